@@ -1,0 +1,46 @@
+"""The public names of Boresight.
+
+>>> from boresight.api import load_catalog, unit_vectors, ARCSEC
+"""
+
+from boresight.catalog.cache import default_cache_dir
+from boresight.catalog.cone import ConeIndex
+from boresight.catalog.gaia import GAIA_EPOCH_YR, StarTable, read_gaia_binary
+from boresight.catalog.pairs import PairCatalog, build_pairs
+from boresight.catalog.starcatalog import (
+    PAPER_D75_PAIRS,
+    PAPER_G75_STARS,
+    CatalogInfo,
+    StarCatalog,
+    load_catalog,
+)
+from boresight.errors import BoresightError, BoresightWarning, CatalogError, InputError
+from boresight.geometry import angle_between, chord_from_angle, radec_from_vectors, unit_vectors
+from boresight.units import ARCMIN, ARCSEC, DEG, MAS
+
+__all__ = [
+    "ARCMIN",
+    "ARCSEC",
+    "DEG",
+    "GAIA_EPOCH_YR",
+    "MAS",
+    "PAPER_D75_PAIRS",
+    "PAPER_G75_STARS",
+    "BoresightError",
+    "BoresightWarning",
+    "CatalogError",
+    "CatalogInfo",
+    "ConeIndex",
+    "InputError",
+    "PairCatalog",
+    "StarCatalog",
+    "StarTable",
+    "angle_between",
+    "build_pairs",
+    "chord_from_angle",
+    "default_cache_dir",
+    "load_catalog",
+    "radec_from_vectors",
+    "read_gaia_binary",
+    "unit_vectors",
+]

@@ -1,0 +1,86 @@
+"""Unit vectors and angles on the celestial sphere.
+
+Vectors have shape ``(N, 3)``, one row per direction, as
+:class:`scipy.spatial.transform.Rotation` and :class:`scipy.spatial.cKDTree`
+expect.  Angles are radians.
+"""
+
+import numpy as np
+
+
+def unit_vectors(ra_rad, dec_rad) -> np.ndarray:
+    """Return the unit vectors of equatorial directions (paper 000, formula (5)).
+
+    ``e_x = cos δ cos α``, ``e_y = cos δ sin α``, ``e_z = sin δ``.
+
+    Parameters
+    ----------
+    ra_rad, dec_rad : array_like
+        Right ascension and declination in radians, broadcast together.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(..., 3)``.
+
+    Examples
+    --------
+    >>> unit_vectors(0.0, np.pi / 2).round(12) + 0.0
+    array([0., 0., 1.])
+    """
+    ra, dec = np.broadcast_arrays(np.asarray(ra_rad, dtype=np.float64),
+                                  np.asarray(dec_rad, dtype=np.float64))
+    cos_dec = np.cos(dec)
+    return np.stack([cos_dec * np.cos(ra), cos_dec * np.sin(ra), np.sin(dec)], axis=-1)
+
+
+def radec_from_vectors(vectors) -> tuple[np.ndarray, np.ndarray]:
+    """Return right ascension in [0, 2π) and declination of direction vectors.
+
+    The inverse of :func:`unit_vectors` (paper 000, formula (19)); the vectors
+    need not be normalised.
+
+    Examples
+    --------
+    >>> ra, dec = radec_from_vectors([0.0, -1.0, 0.0])
+    >>> float(np.degrees(ra)), float(np.degrees(dec))
+    (270.0, 0.0)
+    """
+    v = np.asarray(vectors, dtype=np.float64)
+    ra = np.mod(np.arctan2(v[..., 1], v[..., 0]), 2 * np.pi)
+    # A tiny negative angle (RA 360° rounds to sin = -2e-16) mods to exactly 2π.
+    ra = np.where(ra >= 2 * np.pi, 0.0, ra)
+    dec = np.arctan2(v[..., 2], np.hypot(v[..., 0], v[..., 1]))
+    return ra, dec
+
+
+def angle_between(u, v) -> np.ndarray:
+    """Return the angle in radians between direction vectors ``u`` and ``v``.
+
+    Uses ``atan2(|u × v|, u · v)``, accurate at every angle, where the paper's
+    ``arccos(u · v)`` (formulas (6), (10), (13)) loses half its digits near 0
+    and π.
+
+    Examples
+    --------
+    >>> float(angle_between([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]) / (np.pi / 2))
+    1.0
+    """
+    u = np.asarray(u, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    cross = np.cross(u, v)
+    return np.arctan2(np.sqrt(np.einsum("...i,...i->...", cross, cross)),
+                      np.einsum("...i,...i->...", u, v))
+
+
+def chord_from_angle(angle_rad) -> np.ndarray:
+    """Return the straight-line distance between unit vectors ``angle_rad`` apart.
+
+    KD-trees of unit vectors search by chord; ``chord = 2 sin(θ/2)``.
+
+    Examples
+    --------
+    >>> float(chord_from_angle(np.pi))
+    2.0
+    """
+    return 2.0 * np.sin(0.5 * np.asarray(angle_rad, dtype=np.float64))
