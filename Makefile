@@ -16,8 +16,8 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/boresight catalog build
 	@echo
-	@echo '$$ boresight catalog cone 83.8 -5.4 6 --mag-limit 4   # Orion: the belt, the sword'
-	@$(BIN)/boresight catalog cone 83.8 -5.4 6 --mag-limit 4
+	@echo '$$ boresight catalog cone 84.0 -1.2 3 --mag-limit 4.5   # around Orion'"'"'s belt'
+	@$(BIN)/boresight catalog cone 84.0 -1.2 3 --mag-limit 4.5
 
 ## test: lint, layering contract and the whole test suite
 test: $(STAMP)

@@ -33,7 +33,7 @@ def test_second_load_uses_the_cache_memory_mapped(built, cache):
     cache_dir, first = cache
     again = load_catalog(cache_dir=cache_dir)
     assert again.info.status == "loaded"
-    assert isinstance(again.pairs.separation_rad, np.memmap)
+    assert isinstance(again.pairs.separation_rad.base, np.memmap)  # a view of the file
     np.testing.assert_array_equal(again.pairs.first, first.pairs.first)
     np.testing.assert_array_equal(again.stars.ra_rad, first.stars.ra_rad)
     # Nothing half-written is left beside the cache folder.

@@ -90,14 +90,20 @@ def build_pairs(vectors: np.ndarray, max_separation_rad: float) -> PairCatalog:
     # The KD-tree's own radius test is on chord length and inclusive; the exact
     # strict test d < limit is made on the angle below.
     index = tree.query_pairs(float(chord_from_angle(max_separation_rad)) * (1 + 1e-12),
-                             output_type="ndarray")
+                             output_type="ndarray").astype(np.int32)
     index.sort(axis=1)
-    separation = angle_between(vectors[index[:, 0]], vectors[index[:, 1]])
-    keep = separation < max_separation_rad
-    index, separation = index[keep], separation[keep]
-    order = np.argsort(separation)
+    # The angles in blocks, to keep the temporaries of the gathers small.
+    separation = np.empty(len(index))
+    for start in range(0, len(index), _BLOCK):
+        rows = index[start:start + _BLOCK]
+        separation[start:start + _BLOCK] = angle_between(vectors[rows[:, 0]], vectors[rows[:, 1]])
+    keep = np.flatnonzero(separation < max_separation_rad)
+    order = keep[np.argsort(separation[keep])]
     return PairCatalog(
         separation_rad=separation[order],
-        first=index[order, 0].astype(np.int32),
-        second=index[order, 1].astype(np.int32),
+        first=index[order, 0],
+        second=index[order, 1],
     )
+
+
+_BLOCK = 1 << 19

@@ -175,6 +175,8 @@ def load_catalog(
             log.warning("catalog cache %s %s", folder, status)
         arrays, manifest = _build(sources, mag_limit, max_separation_rad)
         manifest = write_cached(folder, arrays, {**expected, **manifest})
+    # Plain ndarray views of the memory maps: np.memmap slices cost microseconds each.
+    arrays = {name: array.view(np.ndarray) for name, array in arrays.items()}
     stars = StarTable(**{name: arrays[_STAR + name] for name in _star_columns()})
     pairs = PairCatalog(arrays["pair_separation_rad"], arrays["pair_first"],
                         arrays["pair_second"])
