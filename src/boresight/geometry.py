@@ -84,3 +84,62 @@ def chord_from_angle(angle_rad) -> np.ndarray:
     2.0
     """
     return 2.0 * np.sin(0.5 * np.asarray(angle_rad, dtype=np.float64))
+
+
+def camera_from_pointing(ra_rad: float, dec_rad: float, roll_rad: float) -> np.ndarray:
+    """Return the rotation ``camera_from_icrs`` (the paper's R) of a pointing.
+
+    The camera's z axis is the optical axis, at (``ra_rad``, ``dec_rad``); x runs
+    along the image's +X (columns), y along +Y (rows, downwards on the screen).
+    ``roll_rad`` is the position angle of celestial north in the image: the angle
+    from image "up" (−Y) to north, counter-clockwise as the image is displayed
+    (row 0 at the top).  At roll 0 north is up and east is to the left, the sky as
+    seen looking out (parity +1).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(3, 3)`` proper rotation: rows are the camera axes in ICRS, and
+        ``f_camera = R @ e_icrs`` (paper 000, formula (16)).
+
+    Examples
+    --------
+    >>> R = camera_from_pointing(0.0, 0.0, 0.0)
+    >>> (R @ [1.0, 0.0, 0.0]).round(12) + 0.0    # the pointing lands on the axis
+    array([0., 0., 1.])
+    >>> (R @ [0.0, 0.0, 1.0]).round(12) + 0.0    # north is up: -y
+    array([ 0., -1.,  0.])
+    """
+    axis = unit_vectors(ra_rad, dec_rad)
+    east = np.array([-np.sin(ra_rad), np.cos(ra_rad), 0.0])
+    north = np.cross(axis, east)
+    sin_roll, cos_roll = np.sin(roll_rad), np.cos(roll_rad)
+    x_axis = -sin_roll * north - cos_roll * east
+    y_axis = -cos_roll * north + sin_roll * east
+    return np.array([x_axis, y_axis, axis])
+
+
+def pointing_from_camera(camera_from_icrs) -> tuple[float, float, float]:
+    """Return (RA, Dec, roll) in radians of a rotation ``camera_from_icrs``.
+
+    The inverse of :func:`camera_from_pointing`; RA in [0, 2π), roll in [0, 2π).
+    At the celestial poles, where north is undefined, RA is taken from the
+    rotation itself so that the round trip still holds.
+
+    Examples
+    --------
+    >>> ra, dec, roll = pointing_from_camera(camera_from_pointing(1.0, -0.5, 2.0))
+    >>> round(ra, 12), round(dec, 12), round(roll, 12)
+    (1.0, -0.5, 2.0)
+    """
+    R = np.asarray(camera_from_icrs, dtype=np.float64)
+    axis = R[2]
+    ra, dec = radec_from_vectors(axis)
+    if np.hypot(axis[0], axis[1]) < 1e-12:  # at a pole: use the image x axis for RA
+        ra = np.mod(np.arctan2(R[0, 0], -R[0, 1]) if axis[2] > 0 else
+                    np.arctan2(-R[0, 0], R[0, 1]), 2 * np.pi)
+    east = np.array([-np.sin(ra), np.cos(ra), 0.0])
+    north = np.cross(axis, east)
+    north_camera = R @ north
+    roll = np.mod(np.arctan2(-north_camera[0], -north_camera[1]), 2 * np.pi)
+    return float(ra), float(dec), float(roll)

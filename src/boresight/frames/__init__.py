@@ -1,0 +1,1 @@
+"""Frames to stars: reading images, background, detection, photocentres, defects, simulation."""
