@@ -112,11 +112,13 @@ def _block_means(pixels: np.ndarray) -> np.ndarray:
 
 
 def _median3(mesh: np.ndarray) -> np.ndarray:
+    """3×3 median filter of a small mesh, edges replicated (scipy's is slow on tiny arrays)."""
     if min(mesh.shape) < 3:
         return mesh
-    from scipy.ndimage import median_filter
-
-    return median_filter(mesh, size=3, mode="nearest")
+    padded = np.pad(mesh, 1, mode="edge")
+    ny, nx = mesh.shape
+    stack = np.stack([padded[j:j + ny, i:i + nx] for j in range(3) for i in range(3)])
+    return np.median(stack, axis=0).astype(mesh.dtype)
 
 
 def _interpolate(mesh: np.ndarray, shape: tuple[int, int], cell_px: int) -> np.ndarray:

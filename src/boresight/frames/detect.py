@@ -21,17 +21,14 @@ The steps, each chosen for what real star-tracker frames do:
    from the brighter stars.
 """
 
+import threading
 from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.special import erf
 
 from boresight.errors import InputError
-from boresight.frames.background import (
-    MAD_TO_SIGMA,
-    _interpolate,
-    _median3,
-)
+from boresight.frames.background import MAD_TO_SIGMA, _median3
 from boresight.frames.centroid import cut_stamps, stamp_radius, windowed_centroids
 
 PIXEL_VARIANCE = 1.0 / 12.0
@@ -123,32 +120,104 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
         raise InputError(f"threshold_sigma={threshold_sigma!r} must be a positive number")
     if psf_sigma_px is not None and not (0.3 <= psf_sigma_px <= 20):
         raise InputError(f"psf_sigma_px={psf_sigma_px!r} must lie in [0.3, 20] pixels")
-    image = frame.pixels
+    image = np.asarray(frame.pixels, dtype=np.float32)
     if defects is not None:
         image = defects.correct(image)
-    smooth = _box3(image)
-    mesh = _mesh_statistics(image, smooth, cell_px)
-    threshold = _interpolate(mesh.level_smooth + threshold_sigma * mesh.noise_smooth,
-                             image.shape, cell_px)
-    peaks = _peaks(smooth, np.flatnonzero(smooth > threshold))
-    width = image.shape[1]
-    py, px = np.divmod(peaks, width)
-    background = mesh.at(mesh.level, px, py)
-    noise = mesh.at(mesh.noise, px, py)
+    work = _WORKSPACE.get(image.shape)
+    smooth = _box3_sum(image, work.rows, work.smooth)
+    mesh = _mesh_statistics(image, smooth, cell_px, work)
+    candidates = _above_threshold(smooth, mesh, threshold_sigma)
+    peaks = _peaks(smooth, candidates)
+    strength = smooth.ravel()[peaks]
+    py, px = _brightest_nearby(image, *np.divmod(peaks, image.shape[1]))
+    background, noise = mesh.at(mesh.level, px, py), mesh.at(mesh.noise, px, py)
     sigma = 1.2 if psf_sigma_px is None else psf_sigma_px
-    px, py, background, noise = _merge_close(px, py, smooth.ravel()[peaks], background, noise,
-                                             2.0 * sigma + 1.0)
+    keep = _strongest_apart(px, py, strength, 2.0 * sigma + 1.0)
+    px, py, background, noise = px[keep], py[keep], background[keep], noise[keep]
     is_hot = _is_hot_pixel(image, px, py, background, noise, sigma)
     defect_x, defect_y = px[is_hot].astype(float), py[is_hot].astype(float)
     px, py, background, noise = px[~is_hot], py[~is_hot], background[~is_hot], noise[~is_hot]
     if psf_sigma_px is None:
-        sigma = _estimate_psf_sigma(image, px, py, background, frame.saturation_level, sigma)
+        sigma = _estimate_psf_sigma(image, px, py, background, noise, frame.saturation_level,
+                                    sigma)
     stars = _measure(image, px, py, background, noise, sigma, threshold_sigma,
                      frame.saturation_level, gain_e_per_adu)
-    order = np.argsort(-stars["brightness"], kind="stable")[:max_stars]
+    order = np.argsort(-stars["brightness"], kind="stable")
+    order = order[_strongest_apart(stars["x"][order], stars["y"][order], None,
+                                   max(1.0, sigma))][:max_stars]
     return StarList(**{k: v[order] for k, v in stars.items()}, defect_x=defect_x,
                     defect_y=defect_y, noise=float(np.median(mesh.noise)),
                     psf_sigma_px=float(sigma))
+
+
+class _Workspace(threading.local):
+    """Frame-sized scratch arrays, kept per thread and reused while the frame size stays.
+
+    A fresh 1-megapixel array costs more in page faults than the arithmetic
+    done on it, and a session's frames all have one size.
+    """
+
+    def get(self, shape):
+        if getattr(self, "shape", None) != shape:
+            self.shape = shape
+            self.rows = np.empty(shape, dtype=np.float32)
+            self.smooth = np.empty(shape, dtype=np.float32)
+            self.cells: dict = {}
+        return self
+
+
+_WORKSPACE = _Workspace()
+
+
+def _box3_sum(image: np.ndarray, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Sum over each pixel's 3×3 neighbourhood, into ``out`` (edges scaled to nine pixels)."""
+    np.copyto(rows, image)
+    rows[1:] += image[:-1]
+    rows[:-1] += image[1:]
+    np.copyto(out, rows)
+    out[:, 1:] += rows[:, :-1]
+    out[:, :-1] += rows[:, 1:]
+    if out.shape[0] > 1:
+        out[[0, -1]] *= 1.5
+    if out.shape[1] > 1:
+        out[:, [0, -1]] *= 1.5
+    return out
+
+
+def _above_threshold(smooth: np.ndarray, mesh: "_Mesh", threshold_sigma: float) -> np.ndarray:
+    """Flat indices of pixels whose 3×3 sum exceeds the local background + k noise sigmas.
+
+    The threshold is the bilinear interpolation of the mesh.  It is never made
+    into a frame-sized array: each cell's pixels are first compared with the
+    lowest threshold of the cell and its neighbours (a bound, since bilinear
+    interpolation stays between the cell centres around it), in one broadcast
+    pass, and only those candidates are tested against the exact threshold.
+    """
+    height, width = smooth.shape
+    cell = mesh.cell_px
+    level = mesh.level_smooth + threshold_sigma * mesh.noise_smooth
+    bound = _minimum3(level)
+    rows, cols = height // cell, width // cell
+    core = smooth[: rows * cell, : cols * cell].reshape(rows, cell, cols, cell)
+    cy, dy, cx, dx = np.nonzero(core > bound[:rows, None, :cols, None])
+    found = [(cy * cell + dy) * width + cx * cell + dx]
+    floor = bound.min()
+    if rows * cell < height:  # ragged bottom strip
+        y, x = np.nonzero(smooth[rows * cell:] > floor)
+        found.append((y + rows * cell) * width + x)
+    if cols * cell < width:  # ragged right strip
+        y, x = np.nonzero(smooth[: rows * cell, cols * cell:] > floor)
+        found.append(y * width + x + cols * cell)
+    candidates = np.concatenate(found)
+    y, x = np.divmod(candidates, width)
+    return np.sort(candidates[smooth.ravel()[candidates] > mesh.at(level, x, y)])
+
+
+def _minimum3(mesh: np.ndarray) -> np.ndarray:
+    """3×3 minimum filter of a small mesh, edges replicated."""
+    padded = np.pad(mesh, 1, mode="edge")
+    ny, nx = mesh.shape
+    return np.min([padded[j:j + ny, i:i + nx] for j in range(3) for i in range(3)], axis=0)
 
 
 @dataclass(frozen=True)
@@ -160,61 +229,64 @@ class _Mesh:
     cell_px: int
 
     def at(self, mesh: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Bilinear value of a mesh at pixels (x, y)."""
-        fx = np.clip((x + 0.5) / self.cell_px - 0.5, 0, mesh.shape[1] - 1)
-        fy = np.clip((y + 0.5) / self.cell_px - 0.5, 0, mesh.shape[0] - 1)
-        x0 = np.minimum(fx.astype(int), mesh.shape[1] - 2) if mesh.shape[1] > 1 else 0 * fx.astype(int)
-        y0 = np.minimum(fy.astype(int), mesh.shape[0] - 2) if mesh.shape[0] > 1 else 0 * fy.astype(int)
-        tx = np.clip(fx - x0, 0, 1) if mesh.shape[1] > 1 else 0.0
-        ty = np.clip(fy - y0, 0, 1) if mesh.shape[0] > 1 else 0.0
-        x1 = np.minimum(x0 + 1, mesh.shape[1] - 1)
-        y1 = np.minimum(y0 + 1, mesh.shape[0] - 1)
+        """Bilinear value of a mesh (values at cell centres) at pixels (x, y)."""
+        x0, x1, tx = self._axis(x, mesh.shape[1])
+        y0, y1, ty = self._axis(y, mesh.shape[0])
         top = mesh[y0, x0] * (1 - tx) + mesh[y0, x1] * tx
         bottom = mesh[y1, x0] * (1 - tx) + mesh[y1, x1] * tx
         return (top * (1 - ty) + bottom * ty).astype(np.float64)
 
-
-def _mesh_statistics(image: np.ndarray, smooth: np.ndarray, cell_px: int) -> _Mesh:
-    """Median and robust sigma per mesh cell, of the frame and of its 3×3 mean."""
-    if cell_px < 8 or cell_px % 2:
-        raise InputError(f"cell_px={cell_px!r} must be an even number of at least 8 pixels")
-    level, noise = _cell_statistics(image, cell_px)
-    level_s, noise_s = _cell_statistics(smooth, cell_px)
-    return _Mesh(_median3(level), _median3(noise), _median3(level_s), _median3(noise_s), cell_px)
+    def _axis(self, pixel, cells: int):
+        position = np.clip((np.asarray(pixel) + 0.5) / self.cell_px - 0.5, 0, cells - 1)
+        lower = np.minimum(position.astype(np.intp), max(cells - 2, 0))
+        return lower, np.minimum(lower + 1, cells - 1), np.clip(position - lower, 0, 1)
 
 
-def _cell_statistics(values: np.ndarray, cell_px: int) -> tuple[np.ndarray, np.ndarray]:
-    """Median and 1.4826·MAD of every second pixel of each cell (edge cells padded)."""
-    sample = values[::2, ::2]
-    per = cell_px // 2
+def _mesh_statistics(image: np.ndarray, smooth: np.ndarray, cell_px: int, work) -> "_Mesh":
+    """Background and noise per mesh cell, of the frame and of its 3×3 sum.
+
+    The threshold is set against the noise of the 3×3 sum, measured on the sum
+    itself, so that noise correlated between neighbours (debayered colour
+    frames) or far from Gaussian (8-bit frames clipped at zero) is taken as it
+    is; the frame's own per-pixel noise is measured on the frame.
+    """
+    if cell_px < 16 or cell_px % 4:
+        raise InputError(f"cell_px={cell_px!r} must be a multiple of 4, at least 16 pixels")
+    level_s, noise_s = _cell_statistics(smooth, cell_px, work.cells, "smooth")
+    _, noise = _cell_statistics(image, cell_px, work.cells, "image")
+    level_s, noise_s = _median3(level_s), _median3(noise_s)
+    return _Mesh(level_s / 9.0, _median3(noise), level_s, noise_s, cell_px)
+
+
+def _cell_statistics(values, cell_px, buffers, name) -> tuple[np.ndarray, np.ndarray]:
+    """Median and 1.4826·MAD of every fourth pixel of each cell (edge cells padded)."""
+    sample = values[1::4, 1::4]
+    per = cell_px // 4
     ny, nx = -(-sample.shape[0] // per), -(-sample.shape[1] // per)
     pad = ((0, ny * per - sample.shape[0]), (0, nx * per - sample.shape[1]))
     if pad[0][1] or pad[1][1]:
         sample = np.pad(sample, pad, mode="reflect" if min(sample.shape) > per else "edge")
-    cells = sample.reshape(ny, per, nx, per).transpose(0, 2, 1, 3).reshape(ny, nx, -1)
+    key = (name, ny, nx, per)
+    if key not in buffers:
+        buffers[key] = np.empty((ny, nx, per * per), dtype=np.float32)
+    cells = buffers[key]
+    cells.reshape(ny, nx, per, per)[...] = sample.reshape(ny, per, nx, per).transpose(0, 2, 1, 3)
+    spread = cells.std(axis=2)
     middle = cells.shape[2] // 2
-    median = np.partition(cells, middle, axis=2)[..., middle]
-    deviation = np.abs(cells - median[..., None])
-    mad = np.partition(deviation, middle, axis=2)[..., middle]
+    cells.partition(middle, axis=2)
+    median = cells[..., middle].copy()
+    np.abs(cells - median[..., None], out=cells)
+    cells.partition(middle, axis=2)
+    mad = cells[..., middle]
     # Quantised frames (8-bit, few counts) can have MAD 0: fall back to the std.
-    sigma = np.where(mad > 0, MAD_TO_SIGMA * mad, cells.std(axis=2))
+    sigma = np.where(mad > 0, MAD_TO_SIGMA * mad, spread)
     return median.astype(np.float32), np.maximum(sigma, 1e-6).astype(np.float32)
 
 
 def _box3(image: np.ndarray) -> np.ndarray:
-    """Mean over each pixel's 3×3 neighbourhood (edges: the neighbours that exist)."""
-    rows = image.copy()
-    rows[1:] += image[:-1]
-    rows[:-1] += image[1:]
-    out = rows.copy()
-    out[:, 1:] += rows[:, :-1]
-    out[:, :-1] += rows[:, 1:]
-    count = np.full(image.shape[0], 3.0, dtype=np.float32)
-    count[[0, -1]] = 2.0
-    count_x = np.full(image.shape[1], 3.0, dtype=np.float32)
-    count_x[[0, -1]] = 2.0
-    out /= count[:, None] * count_x[None, :]
-    return out
+    """Mean over each pixel's 3×3 neighbourhood (for callers outside detection)."""
+    out = np.empty_like(image, dtype=np.float32)
+    return _box3_sum(image.astype(np.float32), np.empty_like(out), out) / 9.0
 
 
 _NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
@@ -236,18 +308,40 @@ def _peaks(smooth: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     return candidates[is_peak]
 
 
-def _merge_close(x, y, strength, background, noise, radius_px: float):
-    """Drop peaks within ``radius_px`` of a stronger one (one star, several maxima)."""
+def _brightest_nearby(image, y, x):
+    """Move each pixel to the brightest pixel of its 3×3 neighbourhood.
+
+    A lone hot pixel makes a flat 3×3 plateau in the smoothed frame, whose
+    maximum may sit beside it; the raw maximum is the pixel itself.
+    """
+    height, width = image.shape
+    best_y, best_x, best = y.copy(), x.copy(), image[y, x]
+    for dy, dx in _NEIGHBOURS:
+        ny, nx = np.clip(y + dy, 0, height - 1), np.clip(x + dx, 0, width - 1)
+        value = image[ny, nx]
+        brighter = value > best
+        best = np.where(brighter, value, best)
+        best_y, best_x = np.where(brighter, ny, best_y), np.where(brighter, nx, best_x)
+    return best_y, best_x
+
+
+def _strongest_apart(x, y, strength, radius_px: float) -> np.ndarray:
+    """Indices that keep, of any points closer than ``radius_px``, only the strongest.
+
+    With ``strength`` None the points are taken to be sorted strongest first.
+    Returns indices in order of decreasing strength.
+    """
+    order = np.arange(len(x)) if strength is None else np.argsort(-strength, kind="stable")
     if len(x) < 2:
-        return x, y, background, noise
+        return order
     from scipy.spatial import cKDTree
 
-    order = np.argsort(-strength, kind="stable")
-    x, y, background, noise = x[order], y[order], background[order], noise[order]
-    pairs = cKDTree(np.column_stack([x, y])).query_pairs(radius_px, output_type="ndarray")
-    keep = np.ones(len(x), dtype=bool)
-    keep[np.max(pairs, axis=1)] = False if len(pairs) else keep[:0]
-    return x[keep], y[keep], background[keep], noise[keep]
+    points = np.column_stack([x[order], y[order]])
+    pairs = cKDTree(points).query_pairs(radius_px, output_type="ndarray")
+    keep = np.ones(len(order), dtype=bool)
+    if len(pairs):
+        keep[pairs.max(axis=1)] = False
+    return order[keep]
 
 
 def _neighbour_ratio(psf_sigma_px: float) -> float:
@@ -271,34 +365,43 @@ def _is_hot_pixel(image, x, y, background, noise, sigma) -> np.ndarray:
     return (neighbours < expected * peak) & (neighbours < peak - 3.0 * noise)
 
 
-def _estimate_psf_sigma(image, x, y, background, saturation, first_guess) -> float:
-    """PSF sigma from the windowed second moments of up to 30 bright unsaturated stars."""
+def _estimate_psf_sigma(image, x, y, background, noise, saturation, first_guess) -> float:
+    """PSF sigma from the windowed second moments of up to 20 high-SNR unsaturated stars.
+
+    For a Gaussian PSF of variance s² seen through a Gaussian window of variance
+    w², the windowed variance per axis is m = s²w²/(s² + w²), so s² = m w²/(w² − m).
+    The window is kept at least twice the PSF (a first pass with 2 px, a second
+    with twice that estimate): narrower windows see only the central pixel of
+    an undersampled star and the estimate collapses.  Pixel integration adds
+    1/12 px², removed at the end.
+    """
     if len(x) == 0:
         return first_guess
-    radius = stamp_radius(2.5)
+    radius = stamp_radius(2.0)
     stamps, inside = cut_stamps(image, x, y, radius)
     saturated = (np.where(inside, stamps, 0) >= saturation).any(axis=(1, 2))
     stamps = stamps - background[:, None, None].astype(np.float32)
-    flux = np.where(inside, stamps, 0).sum(axis=(1, 2))
-    usable = np.flatnonzero(~saturated & (flux > 0))
-    usable = usable[np.argsort(-flux[usable])][:30]
+    peak_snr = stamps[:, radius, radius] / noise
+    usable = np.flatnonzero(~saturated & (peak_snr > 10))
+    usable = usable[np.argsort(-peak_snr[usable])][:20]
     if len(usable) < 3:
         return first_guess
-    window = 2.0
+    stamps, inside = stamps[usable], inside[usable]
     grid = np.arange(2 * radius + 1) - radius
-    dx, dy = windowed_centroids(stamps[usable], inside[usable], window)
-    gx, gy = grid[None, :] - dx[:, None], grid[None, :] - dy[:, None]
-    w = np.exp(-(gy[:, :, None] ** 2 + gx[:, None, :] ** 2) / (2 * window**2))
-    weighted = np.where(inside[usable], stamps[usable], 0) * w
-    total = weighted.sum(axis=(1, 2))
-    second = (weighted * (gy[:, :, None] ** 2 + gx[:, None, :] ** 2)).sum(axis=(1, 2)) / (
-        2 * total)
-    second = second[(total > 0) & (second > 0) & (second < 0.95 * window**2)]
-    if len(second) < 3:
-        return first_guess
-    # For a Gaussian PSF of variance s² seen through a Gaussian window of variance
-    # w²: the windowed variance is s²w²/(s² + w²).  Pixels add 1/12 px².
-    variance = np.median(second) * window**2 / (window**2 - np.median(second))
+    window = 2.0
+    for _ in range(2):
+        dx, dy = windowed_centroids(stamps, inside, window)
+        r2 = ((grid[None, :, None] - dy[:, None, None]) ** 2
+              + (grid[None, None, :] - dx[:, None, None]) ** 2)
+        weighted = np.where(inside, stamps, 0) * np.exp(-r2 / (2 * window**2))
+        total = weighted.sum(axis=(1, 2))
+        second = (weighted * r2).sum(axis=(1, 2)) / (2 * np.where(total > 0, total, 1))
+        good = (total > 0) & (second > 0) & (second < 0.95 * window**2)
+        if good.sum() < 3:
+            return first_guess
+        m = float(np.median(second[good]))
+        variance = m * window**2 / (window**2 - m)
+        window = max(2.0, 2.0 * np.sqrt(variance))
     return float(np.clip(np.sqrt(max(variance - PIXEL_VARIANCE, 0.09)), 0.4, 10.0))
 
 
@@ -310,8 +413,9 @@ def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturatio
     stamps, usable = _repair_stamps(stamps, inside, noise, sigma)
     dx, dy = windowed_centroids(stamps, usable, sigma)
     grid = np.arange(2 * radius + 1) - radius
-    r2 = (grid[None, :, None] - dy[:, None, None]) ** 2 + (grid[None, None, :] - dx[:, None, None]) ** 2
-    aperture = usable & (r2 <= (STAMP_RADIUS := 3.0 * sigma) ** 2)
+    r2 = ((grid[None, :, None] - dy[:, None, None]) ** 2
+          + (grid[None, None, :] - dx[:, None, None]) ** 2)
+    aperture = usable & (r2 <= (3.0 * sigma) ** 2)
     brightness = np.where(aperture, stamps, 0).sum(axis=(1, 2))
     peak = np.where(usable, stamps, -np.inf).max(axis=(1, 2))
     size = (usable & (stamps > threshold_sigma * noise[:, None, None])).sum(axis=(1, 2))
@@ -320,7 +424,6 @@ def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturatio
     if gain:
         variance = variance + np.clip(brightness, 0, None) / gain
     snr = brightness / np.sqrt(np.maximum(variance, 1e-12))
-    del STAMP_RADIUS
     return {"x": px + dx, "y": py + dy, "brightness": brightness, "peak": peak,
             "size_px": size, "is_saturated": saturated, "snr": snr, "background": background}
 
@@ -331,7 +434,10 @@ def _repair_stamps(stamps, inside, noise, sigma):
                     constant_values=np.nan)
     neighbours = np.stack([padded[:, :-2, 1:-1], padded[:, 2:, 1:-1],
                            padded[:, 1:-1, :-2], padded[:, 1:-1, 2:]])
-    mean4 = np.nanmean(neighbours, axis=0) if np.isnan(neighbours).any() else neighbours.mean(0)
+    present = np.isfinite(neighbours)
+    count = present.sum(axis=0)
+    mean4 = np.where(present, neighbours, 0).sum(axis=0) / np.maximum(count, 1)
+    mean4 = np.where(count > 0, mean4, np.nan)
     allowed = 1.0 - _neighbour_ratio(sigma) + 0.15
     level = 5.0 * noise[:, None, None]
     excess = stamps - mean4

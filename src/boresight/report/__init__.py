@@ -1,0 +1,1 @@
+"""Pictures and reports (matplotlib, imported only when a picture is asked for)."""
