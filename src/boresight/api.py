@@ -3,6 +3,7 @@
 >>> from boresight.api import load_catalog, unit_vectors, ARCSEC
 """
 
+from boresight.camera import CameraModel
 from boresight.catalog.cache import default_cache_dir
 from boresight.catalog.cone import ConeIndex
 from boresight.catalog.gaia import GAIA_EPOCH_YR, StarTable, read_gaia_binary
@@ -15,11 +16,44 @@ from boresight.catalog.starcatalog import (
     load_catalog,
 )
 from boresight.errors import BoresightError, BoresightWarning, CatalogError, InputError
-from boresight.geometry import angle_between, chord_from_angle, radec_from_vectors, unit_vectors
+from boresight.frames.background import Background, estimate_background
+from boresight.frames.defects import (
+    DefectMap,
+    build_defect_map,
+    read_defect_map,
+    repair_pixels,
+    write_defect_map,
+)
+from boresight.frames.detect import StarList, detect_stars
+from boresight.frames.image import Frame, frame_from_array, read_frame, write_frame
+from boresight.geometry import (
+    angle_between,
+    camera_from_pointing,
+    chord_from_angle,
+    pointing_from_camera,
+    radec_from_vectors,
+    unit_vectors,
+)
 from boresight.units import ARCMIN, ARCSEC, DEG, MAS
 
 __all__ = [
     "ARCMIN",
+    "Background",
+    "CameraModel",
+    "DefectMap",
+    "Frame",
+    "StarList",
+    "build_defect_map",
+    "camera_from_pointing",
+    "detect_stars",
+    "estimate_background",
+    "frame_from_array",
+    "pointing_from_camera",
+    "read_defect_map",
+    "read_frame",
+    "repair_pixels",
+    "write_defect_map",
+    "write_frame",
     "ARCSEC",
     "DEG",
     "GAIA_EPOCH_YR",

@@ -77,12 +77,12 @@ def frame_from_array(pixels, bit_depth: int | None = None, saturation_level: flo
         array = _luminance(array)
     if array.ndim != 2:
         raise InputError(f"{source}: a frame must be a 2-D image, got shape {array.shape}")
+    values = array.astype(np.float32)
+    _check_pixels(values, source)
     if bit_depth is None:
         bit_depth = array.dtype.itemsize * 8 if array.dtype.kind in "ui" else 0
     if saturation_level is None:
-        saturation_level = float(2**bit_depth - 1) if bit_depth else float(np.nanmax(array))
-    values = array.astype(np.float32)
-    _check_pixels(values, source)
+        saturation_level = float(2**bit_depth - 1) if bit_depth else float(values.max())
     values.setflags(write=False)
     return Frame(values, int(bit_depth), float(saturation_level), source=source, **metadata)
 

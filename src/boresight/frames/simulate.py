@@ -14,13 +14,11 @@ The frame is built as a sensor records it, in electrons, then read out:
    cold pixels (multiplied), rounding, clipping at full scale ``2**bit_depth − 1``.
 
 ``seed`` drives what changes per exposure (noise, false objects, sky structure),
-``sensor_seed`` what belongs to the sensor (PRNU, defects), so frames at different
-pointings share their defects.  Each part draws from its own child of
-``numpy.random.SeedSequence(seed)``: changing the PRNU, say, does not move the defects.
+``sensor_seed`` the sensor (PRNU, defects: shared by frames at different pointings).
+Each part draws from its own child of ``numpy.random.SeedSequence(seed)``.
 
 The defaults (16-bit, full scale 16,384 e-, sky 150 e-, read noise 5 e-, PSF σ 1.2 px,
-``flux_g0_e`` 2.5·10⁶ e-) saturate the peak pixel of a G = 3 star centred on a pixel
-and give a G = 9 star an SNR of about 10.
+``flux_g0_e`` 2.5·10⁶ e-) saturate a G = 3 star centred on a pixel; G = 9 has SNR ≈ 10.
 """
 
 import json
@@ -50,7 +48,6 @@ TRUTH_FORMAT = "boresight-simulated-frame-truth/1"
 STAMP_SIGMAS = 5.0
 """A star is rendered on ±(ceil(5σ) + 1) pixels: the flux lost beyond is < 1e-8."""
 
-_CONE_MARGIN_RAD = 1e-3
 _SKY_WAVES = 4
 
 
@@ -62,22 +59,17 @@ class SimulationSettings:
     ----------
     mag_limit : float, optional
         Render only stars with G below this (default: the whole deep list, G < 10).
-    psf_sigma_px : float
-        Gaussian PSF sigma, pixels.
-    flux_g0_e : float
-        Total signal of a G = 0 star, electrons.
+    psf_sigma_px, flux_g0_e : float
+        Gaussian PSF sigma (pixels) and the total signal of a G = 0 star (electrons).
     sky_e, sky_gradient_e_per_px, sky_structure_e
         Sky at the frame centre (e-/pixel), its change per pixel along x and y, and
         the RMS of smooth large-scale structure (e-); the sky is clipped at 0.
-    prnu : float
-        Pixel response non-uniformity, RMS fraction.
-    vignetting : float
-        Fractional loss of response at the frame corner farthest from the principal
-        point, quadratic in the distance from it; in [0, 1).
-    read_noise_e : float
-        Gaussian read noise, electrons RMS.
-    has_shot_noise : bool
-        Add Poisson noise; with ``read_noise_e=0`` the frame is noiseless (but rounded).
+    prnu, vignetting : float
+        Pixel response non-uniformity (RMS fraction), and the fractional loss of
+        response at the corner farthest from the principal point, quadratic in radius.
+    read_noise_e, has_shot_noise
+        Gaussian read noise (e- RMS), and whether to add Poisson noise: with
+        ``has_shot_noise=False, read_noise_e=0`` the frame is noiseless (but rounded).
     full_well_e : float
         Electrons at the ADC's full scale, used when ``gain_e_per_adu`` is None.
     gain_e_per_adu, bias_adu : float, optional
@@ -116,8 +108,12 @@ class SimulationSettings:
 
     def __post_init__(self):
         for name in ("sky_gradient_e_per_px", "hot_pixel_range_adu"):
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+            value = getattr(self, name)
+            try:
+                if value is not None:
+                    object.__setattr__(self, name, tuple(float(v) for v in value))
+            except (TypeError, ValueError):
+                raise InputError(f"{name}={value!r} must be a pair of numbers") from None
         _check_settings(self)
 
     @property
@@ -240,8 +236,7 @@ class SimulatedFrame:
     def write(self, image_path, truth_path=None) -> tuple[Path, Path]:
         """Write the image (FITS, PNG or TIFF by extension) and the truth JSON, atomically.
 
-        The truth goes to ``truth_path``, by default beside the image as
-        ``<name>.truth.json``.  Returns both paths.
+        ``truth_path`` defaults to ``<name>.truth.json`` beside the image; returns both.
         """
         image_path = Path(image_path)
         if not image_path.name.lower().endswith(IMAGE_SUFFIXES):
@@ -352,8 +347,7 @@ def sensor_flat(camera: CameraModel, settings: SimulationSettings, sensor_seed: 
     (0.03, 0.8)
     """
     prnu_rng = np.random.default_rng(np.random.SeedSequence(sensor_seed).spawn(2)[0])
-    shape = (camera.height, camera.width)
-    response = 1.0 + settings.prnu * prnu_rng.standard_normal(shape)
+    response = 1.0 + settings.prnu * prnu_rng.standard_normal((camera.height, camera.width))
     cx, cy = camera.principal_point_px
     rows, cols = np.mgrid[0:camera.height, 0:camera.width]
     r2_max = max([(cx - a) ** 2 + (cy - b) ** 2 for a in (0, camera.width - 1)
@@ -485,7 +479,7 @@ def _cone_radius_rad(camera: CameraModel, margin_px: float) -> float:
     angles = np.arccos(np.clip(camera.unproject(x.ravel(), y.ravel())[:, 2], -1.0, 1.0))
     # The pinhole half-diagonal guards against an undistortion that fails far out.
     radius = max(float(np.nanmax(angles, initial=0.0)), camera.fov_rad()[2] / 2)
-    return min(radius + _CONE_MARGIN_RAD, np.pi / 2)
+    return min(radius + 1e-3, np.pi / 2)
 
 
 def _stamp_radius_px(psf_sigma_px: float) -> int:
@@ -562,19 +556,15 @@ def _check_settings(s: SimulationSettings) -> None:
         ("psf_sigma_px", 0.1 <= s.psf_sigma_px <= 50, "must lie in [0.1, 50] pixels"),
         ("flux_g0_e", s.flux_g0_e > 0, "must be a positive number of electrons"),
         ("full_well_e", s.full_well_e > 0, "must be a positive number of electrons"),
-        ("gain_e_per_adu", s.gain_e_per_adu is None or s.gain_e_per_adu > 0,
-         "must be a positive number of electrons per ADU"),
+        ("gain_e_per_adu", s.gain_e_per_adu is None or s.gain_e_per_adu > 0, "must be > 0 e-/ADU"),
         ("prnu", 0 <= s.prnu < 1, "is an RMS fraction in [0, 1), typically 0.005-0.02"),
         ("vignetting", 0 <= s.vignetting < 1, "is the loss at the corner, in [0, 1)"),
         ("bit_depth", s.bit_depth in (8, 16), "must be 8 or 16"),
-        ("bias_adu", 0 <= s.effective_bias_adu < s.full_scale_adu,
-         "must lie in [0, 2**bit_depth - 1) ADU"),
-        ("sky_gradient_e_per_px", len(s.sky_gradient_e_per_px) == 2,
-         "must be two numbers, e-/pixel along x and y"),
+        ("bias_adu", 0 <= s.effective_bias_adu < s.full_scale_adu, "must be in [0, full scale)"),
+        ("sky_gradient_e_per_px", len(s.sky_gradient_e_per_px) == 2, "must be (GX, GY) e-/pixel"),
         ("hot_pixel_range_adu", len(hot) == 2 and 0 < hot[0] <= hot[1],
          "must be (LOW, HIGH) ADU with 0 < LOW <= HIGH"),
-        ("mag_limit", s.mag_limit is None or s.mag_limit > -2,
-         "must be above -2 (the G of the brightest star)"),
+        ("mag_limit", s.mag_limit is None or s.mag_limit > -2, "must be above -2 (Sirius: -1.1)"),
     ]
     for name, is_valid, rule in rules:
         if not is_valid:
@@ -590,14 +580,12 @@ _DTYPES = {"is_inside": bool, "is_saturated": bool, **dict.fromkeys(
 
 
 def _table(cls, columns: dict):
-    return cls(**{field.name: np.asarray(columns[field.name],
-                                         dtype=_DTYPES.get(field.name, np.float64))
-                  for field in fields(cls)})
+    return cls(**{f.name: np.asarray(columns[f.name], _DTYPES.get(f.name, np.float64))
+                  for f in fields(cls)})
 
 
 def _tuples(values: dict) -> dict:
-    return {key: tuple(value) if isinstance(value, list) else value
-            for key, value in values.items()}
+    return {key: tuple(v) if isinstance(v, list) else v for key, v in values.items()}
 
 
 def _write_text_atomically(path: Path, text: str) -> None:
