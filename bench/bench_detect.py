@@ -3,13 +3,15 @@ tetra3rs, side by side in one run, reported as ratios (peer time / Boresight tim
 
     BORESIGHT_DATA=../shared/data /tmp/benchvenv/bin/python bench/bench_detect.py [--repeat 15]
 
-The peers live in their own venv (they pin numpy < 2 and Pillow < 9); see bench/peers.md
-for how to make it, the versions measured and each peer's coordinate convention.
+The peers live in their own venv, not the project's (cedar-solve pins numpy < 2 and
+Pillow < 9, so it goes in with --no-deps); bench/peers.md says how to make it, the versions
+measured and each peer's coordinate convention.
 
 What is timed: one call that turns an already decoded frame into a list of sources.
 Decoding is excluded for every method.  Every method gets the same pixels: the
 float32 (H, W) array of Boresight's `read_frame` (or, if that is not there yet, the
-frame decoded with Pillow, RGB(A) to luma), made C-contiguous once, outside the timing.
+frame decoded with Pillow, RGB(A) to luma), copied once to a writable C-contiguous
+float32 array outside the timing; no method's time includes a dtype conversion.
 Boresight is timed as `detect_stars(frame)`; the peers as their standard call on that
 array with their defaults:
 
@@ -127,7 +129,8 @@ def load_items(data: Path, pattern: str, read_frame) -> list[Item]:
         frame = read_frame(path) if read_frame else None
         pixels = frame.pixels if frame is not None else decode_with_pillow(path)
         key = f"{path.parent.name}/{path.name}"
-        items.append(Item(key, frame, np.ascontiguousarray(pixels, dtype=np.float32)))
+        # A writable copy: Boresight's Frame.pixels is read-only, and sep needs a writable buffer.
+        items.append(Item(key, frame, np.array(pixels, dtype=np.float32, order="C")))
     return items
 
 
