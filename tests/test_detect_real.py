@@ -73,7 +73,8 @@ def test_tetra3_frames_detect_every_reference_star(data_dir, name, report):
 
 @pytest.fixture(scope="module")
 def openstartracker_defects(data_dir):
-    frames = [read_frame(p) for p in sorted((data_dir / "frames" / "openstartracker").glob("*.png"))]
+    folder = data_dir / "frames" / "openstartracker"
+    frames = [read_frame(path) for path in sorted(folder.glob("*.png"))]
     return build_defect_map(frames)
 
 

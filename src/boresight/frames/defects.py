@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from boresight.errors import InputError
+from boresight.fileio import atomic_path
 from boresight.frames.background import MAD_TO_SIGMA, estimate_background
 
 MIN_FRAMES = 3
@@ -168,9 +169,6 @@ def build_defect_map(frames, *, hot_sigma: float = 5.0, cold_sigma: float = 5.0,
 
 def write_defect_map(path, defects: DefectMap) -> None:
     """Write a defect map to FITS (extensions HOT, COLD and FLAT), atomically."""
-    import os
-    import tempfile
-
     from astropy.io import fits
 
     hdus = [fits.PrimaryHDU(), fits.ImageHDU(defects.hot.astype(np.uint8), name="HOT"),
@@ -179,15 +177,8 @@ def write_defect_map(path, defects: DefectMap) -> None:
         hdus.append(fits.ImageHDU(defects.flat, name="FLAT"))
     hdus[0].header["FRAMES"] = (defects.frames, "frames the map was built from")
     hdus[0].header["CREATOR"] = "boresight defects build"
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, temporary = tempfile.mkstemp(prefix=".defects.", suffix=".fits", dir=directory)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=".fits") as temporary:
         fits.HDUList(hdus).writeto(temporary, overwrite=True)
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.remove(temporary)
 
 
 def read_defect_map(path) -> DefectMap:

@@ -11,7 +11,6 @@ temporary file beside it, then a rename), so a reader never sees half a frame.
 """
 
 import os
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from boresight.errors import InputError
+from boresight.fileio import atomic_path
 
 FITS_SUFFIXES = (".fits", ".fit", ".fts", ".fits.gz", ".fit.gz")
 TIFF_SUFFIXES = (".tif", ".tiff")
@@ -122,9 +122,7 @@ def write_frame(path: str | os.PathLike, pixels: np.ndarray, header: dict | None
     if array.ndim != 2:
         raise InputError(f"{path}: can only write a 2-D image, got shape {array.shape}")
     header = header or {}
-    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
-    os.close(fd)
-    try:
+    with atomic_path(path) as temporary:
         if name.endswith(FITS_SUFFIXES):
             _write_fits(temporary, array, header)
         elif name.endswith(TIFF_SUFFIXES):
@@ -137,10 +135,6 @@ def write_frame(path: str | os.PathLike, pixels: np.ndarray, header: dict | None
             _write_png(temporary, array, header)
         else:
             raise InputError(f"{path}: write FITS, TIFF or PNG (by the file's extension)")
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.remove(temporary)
     return path
 
 

@@ -22,8 +22,6 @@ The defaults (16-bit, full scale 16,384 e-, sky 150 e-, read noise 5 e-, PSF σ 
 """
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -33,6 +31,7 @@ from scipy.special import ndtr
 
 from boresight.camera import CameraModel
 from boresight.errors import InputError
+from boresight.fileio import atomic_path
 from boresight.frames.image import Frame, frame_from_array, write_frame
 from boresight.geometry import pointing_from_camera
 
@@ -191,8 +190,7 @@ class SensorDefects:
     def mask(self, height: int, width: int) -> np.ndarray:
         """Return a bool ``(height, width)`` image, True at every defect."""
         mask = np.zeros((height, width), dtype=bool)
-        mask[self.hot_y, self.hot_x] = True
-        mask[self.cold_y, self.cold_x] = True
+        mask[np.r_[self.hot_y, self.cold_y], np.r_[self.hot_x, self.cold_x]] = True
         return mask
 
 
@@ -247,8 +245,7 @@ class SimulatedFrame:
                   "RA_DEG": float(ra), "DEC_DEG": float(dec), "ROLL_DEG": float(roll),
                   "SEED": self.truth.seed, "SENSSEED": self.truth.sensor_seed}
         write_frame(image_path, self.pixels, header)
-        _write_text_atomically(truth_path, json.dumps(_truth_as_dict(self.truth, image_path.name),
-                                                      indent=1, allow_nan=False))
+        _write_text_atomically(truth_path, _json_text(_truth_as_dict(self.truth, image_path.name)))
         return image_path, truth_path
 
 
@@ -373,8 +370,7 @@ def sensor_defects(camera: CameraModel, settings: SimulationSettings,
     n_cold = min(int(round(settings.cold_pixels_per_mp * pixels / 1e6)), pixels - n_hot)
     where = rng.choice(pixels, size=n_hot + n_cold, replace=False)
     y, x = np.divmod(where.astype(np.int64), camera.width)
-    low, high = settings.effective_hot_pixel_range_adu
-    hot_adu = np.exp(rng.uniform(np.log(low), np.log(high), n_hot))
+    hot_adu = np.exp(rng.uniform(*np.log(settings.effective_hot_pixel_range_adu), n_hot))
     cold_factor = rng.uniform(0.0, 0.3, n_cold)
     return SensorDefects(x[:n_hot], y[:n_hot], hot_adu, x[n_hot:], y[n_hot:], cold_factor)
 
@@ -400,10 +396,9 @@ def _sky_background_e(camera: CameraModel, settings: SimulationSettings,
     return np.clip(sky, 0.0, None).astype(np.float32)
 
 
-def _default_truth_path(image_path) -> Path:
+def _default_truth_path(image_path: Path) -> Path:
     """``frame.fits`` → ``frame.truth.json``."""
-    image_path = Path(image_path)
-    return image_path.with_name(image_path.name.split(".")[0] + ".truth.json")
+    return image_path.with_suffix(".truth.json")
 
 
 def _truth_as_dict(truth: FrameTruth, image_name: str = "") -> dict:
@@ -424,9 +419,7 @@ def _truth_as_dict(truth: FrameTruth, image_name: str = "") -> dict:
                       "bias_adu": settings.effective_bias_adu,
                       "full_scale_adu": settings.full_scale_adu,
                       "hot_pixel_range_adu": list(settings.effective_hot_pixel_range_adu)},
-        "stars": _columns(truth.stars),
-        "false_objects": _columns(truth.false_objects),
-        "defects": _columns(truth.defects),
+        **{name: _columns(getattr(truth, name)) for name in ("stars", "false_objects", "defects")},
     }
 
 
@@ -464,10 +457,9 @@ def _stars_in_view(catalog, camera: CameraModel, R: np.ndarray,
     radius = _stamp_radius_px(settings.psf_sigma_px)
     rows = catalog.cone(R[2], _cone_radius_rad(camera, radius + 1), settings.mag_limit)
     x, y = camera.project(catalog.stars.vectors[rows] @ R.T)
-    with np.errstate(invalid="ignore"):
-        ix, iy = np.rint(x), np.rint(y)
-        touches = ((ix + radius >= 0) & (ix - radius <= camera.width - 1)
-                   & (iy + radius >= 0) & (iy - radius <= camera.height - 1))
+    ix, iy = np.rint(x), np.rint(y)  # NaN (behind the camera) compares False
+    touches = ((ix + radius >= 0) & (ix - radius <= camera.width - 1)
+               & (iy + radius >= 0) & (iy - radius <= camera.height - 1))
     return rows[touches], x[touches], y[touches]
 
 
@@ -489,8 +481,8 @@ def _stamp_radius_px(psf_sigma_px: float) -> int:
 def _pixel_weights(center: np.ndarray, radius: int, sigma: float):
     """Return the pixel indices ``(n, 2r+1)`` near each centre and their PSF fractions."""
     pixels = np.rint(center).astype(np.int64)[:, None] + np.arange(-radius, radius + 1)
-    weights = (ndtr((pixels + 0.5 - center[:, None]) / sigma)
-               - ndtr((pixels - 0.5 - center[:, None]) / sigma))
+    weights = np.maximum(ndtr((pixels + 0.5 - center[:, None]) / sigma)
+                         - ndtr((pixels - 0.5 - center[:, None]) / sigma), 0.0)
     return pixels, weights
 
 
@@ -506,10 +498,9 @@ def _false_objects(camera: CameraModel, inside_flux_e: np.ndarray, fraction: flo
 def _read_out(signal_e: np.ndarray, settings: SimulationSettings, defects: SensorDefects,
               rng: np.random.Generator) -> np.ndarray:
     """Return the digitised image: noise, gain, bias, defects, rounding, clipping."""
-    electrons = rng.poisson(signal_e).astype(np.float64) if settings.has_shot_noise \
-        else signal_e.copy()
+    electrons = rng.poisson(signal_e) if settings.has_shot_noise else signal_e.copy()
     if settings.read_noise_e > 0:
-        electrons += rng.normal(0.0, settings.read_noise_e, signal_e.shape)
+        electrons = electrons + rng.normal(0.0, settings.read_noise_e, signal_e.shape)
     adu = electrons / settings.effective_gain_e_per_adu + settings.effective_bias_adu
     adu[defects.hot_y, defects.hot_x] += defects.hot_adu
     adu[defects.cold_y, defects.cold_x] *= defects.cold_factor
@@ -535,9 +526,8 @@ def _checked_rotation(camera_from_icrs) -> np.ndarray:
     if R.shape != (3, 3) or not np.all(np.isfinite(R)):
         raise InputError(f"camera_from_icrs must be a finite 3x3 rotation, got shape {R.shape}")
     if np.abs(R @ R.T - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
-        raise InputError("camera_from_icrs is not a proper rotation (R Rᵀ = I, det R = +1); "
-                         "build it with boresight.geometry.camera_from_pointing, and give a "
-                         "mirrored camera parity=-1 instead of a reflection")
+        raise InputError("camera_from_icrs is not a proper rotation (R Rᵀ = I, det R = +1): "
+                         "use geometry.camera_from_pointing; a mirror is the camera's parity=-1")
     return R
 
 
@@ -588,12 +578,14 @@ def _tuples(values: dict) -> dict:
     return {key: tuple(v) if isinstance(v, list) else v for key, v in values.items()}
 
 
+def _json_text(data: dict, indent: str = " ") -> str:
+    """Return JSON with a line per entry of the top two levels (so a column is one line)."""
+    lines = [f"{indent}{json.dumps(key)}: " + (_json_text(value, indent + " ")
+             if isinstance(value, dict) and len(indent) < 2 else json.dumps(value, allow_nan=False))
+             for key, value in data.items()]
+    return "{\n" + ",\n".join(lines) + "\n" + indent[:-1] + "}"
+
+
 def _write_text_atomically(path: Path, text: str) -> None:
-    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w") as file:
-            file.write(text + "\n")
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.remove(temporary)
+    with atomic_path(path) as temporary:
+        Path(temporary).write_text(text + "\n")

@@ -1,11 +1,11 @@
 """Pictures of frames: the image with its detections circled."""
 
 import os
-import tempfile
 
 import numpy as np
 
 from boresight.errors import InputError
+from boresight.fileio import atomic_path
 from boresight.frames.background import estimate_background
 
 
@@ -59,14 +59,5 @@ def plot_detections(frame, stars, path, title: str | None = None, max_labels: in
 
 def save_figure(figure, path) -> None:
     """Save a matplotlib figure atomically (temporary file beside it, then rename)."""
-    path = os.fspath(path)
-    suffix = os.path.splitext(path)[1] or ".png"
-    fd, temporary = tempfile.mkstemp(prefix=".plot.", suffix=suffix,
-                                     dir=os.path.dirname(os.path.abspath(path)))
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=os.path.splitext(os.fspath(path))[1] or ".png") as temporary:
         figure.savefig(temporary, bbox_inches="tight")
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.remove(temporary)
