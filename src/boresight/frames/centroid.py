@@ -49,7 +49,11 @@ def windowed_centroids(stamps: np.ndarray, weight_mask: np.ndarray, psf_sigma_px
     stamps : numpy.ndarray
         ``(n, m, m)`` background-subtracted pixels, ``m = 2r + 1``.
     weight_mask : numpy.ndarray
-        ``(n, m, m)`` bool: pixels that may be used (in frame, not defective).
+        ``(n, m, m)`` bool: pixels that may be used.  The others (outside the
+        frame, defective) are reconstructed at every iteration from the pixel
+        opposite them through the current centroid, by bilinear interpolation:
+        a PSF is symmetric about its centre, so a star cut by the frame edge or
+        sitting on a defect keeps an unbiased centroid.
     psf_sigma_px : float
         Window sigma; the PSF's.
 
@@ -63,7 +67,8 @@ def windowed_centroids(stamps: np.ndarray, weight_mask: np.ndarray, psf_sigma_px
     n, m, _ = stamps.shape
     radius = m // 2
     grid = np.arange(m, dtype=np.float32) - radius
-    values = np.where(weight_mask, stamps, 0.0)
+    values = np.where(weight_mask, stamps, 0.0).astype(np.float32)
+    missing = np.nonzero(~weight_mask)
     positive = np.clip(values, 0, None)
     total = positive.sum(axis=(1, 2))
     safe = np.where(total > 0, total, 1.0)
@@ -73,6 +78,8 @@ def windowed_centroids(stamps: np.ndarray, weight_mask: np.ndarray, psf_sigma_px
     inverse = 1.0 / (2.0 * psf_sigma_px**2)
     active = np.ones(n, dtype=bool)
     for _ in range(iterations):
+        if len(missing[0]):
+            _mirror_fill(values, stamps, weight_mask, missing, x, y, radius)
         gx = grid[None, :] - x[:, None]
         gy = grid[None, :] - y[:, None]
         wx, wy = np.exp(-gx * gx * inverse), np.exp(-gy * gy * inverse)
@@ -89,3 +96,56 @@ def windowed_centroids(stamps: np.ndarray, weight_mask: np.ndarray, psf_sigma_px
             break
     lost = (np.abs(x) > radius - 0.5) | (np.abs(y) > radius - 0.5) | ~np.isfinite(x + y)
     return np.where(lost, fallback_x, x), np.where(lost, fallback_y, y)
+
+
+def _mirror_fill(values, stamps, usable, missing, x, y, radius) -> None:
+    """Set each unusable pixel to the value at its mirror image through (x, y).
+
+    The value there is interpolated with Keys' cubic convolution (a = −1/2) from
+    the 4×4 pixels around it — a PSF core is curved enough that bilinear
+    interpolation would move a centroid by a few hundredths of a pixel.  Where
+    one of those pixels is itself unusable, its current reconstruction is used
+    (the iterations of the centroid converge on a consistent fill); near the
+    stamp's edge the usable pixels of the 2×2 are interpolated bilinearly.
+    """
+    star, row, col = missing
+    m = values.shape[1]
+    mirror_col = 2.0 * (x[star] + radius) - col
+    mirror_row = 2.0 * (y[star] + radius) - row
+    c0 = np.floor(mirror_col).astype(np.intp)
+    r0 = np.floor(mirror_row).astype(np.intp)
+    tc, tr = mirror_col - c0, mirror_row - r0
+    within = (c0 >= 0) & (r0 >= 0) & (c0 + 1 < m) & (r0 + 1 < m)
+    cubic = within & (c0 >= 1) & (r0 >= 1) & (c0 + 2 < m) & (r0 + 2 < m)
+    source = np.where(usable, stamps, values)
+    total = np.zeros(len(star))
+    wr, wc = _keys_weights(tr), _keys_weights(tc)
+    for j in range(4):
+        rr = np.clip(r0 - 1 + j, 0, m - 1)
+        for i in range(4):
+            cc = np.clip(c0 - 1 + i, 0, m - 1)
+            total += source[star, rr, cc] * wr[j] * wc[i]
+    fill = np.where(cubic, total, np.nan)
+    total, weight = np.zeros(len(star)), np.zeros(len(star))
+    for r, c, w in ((r0, c0, (1 - tr) * (1 - tc)), (r0, c0 + 1, (1 - tr) * tc),
+                    (r0 + 1, c0, tr * (1 - tc)), (r0 + 1, c0 + 1, tr * tc)):
+        r, c = np.clip(r, 0, m - 1), np.clip(c, 0, m - 1)
+        good = usable[star, r, c]
+        total += np.where(good, stamps[star, r, c] * w, 0.0)
+        weight += np.where(good, w, 0.0)
+    linear = within & ~cubic & (weight > 0.5)
+    fill = np.where(linear, total / np.maximum(weight, 1e-12), fill)
+    ok = np.isfinite(fill)
+    values[star[ok], row[ok], col[ok]] = fill[ok]
+
+
+def _keys_weights(t: np.ndarray) -> list[np.ndarray]:
+    """Keys (1981) cubic convolution weights, a = −1/2, for samples at −1, 0, 1, 2."""
+    a = -0.5
+    distances = (1 + t, t, 1 - t, 2 - t)
+    weights = []
+    for d in distances:
+        near = (a + 2) * d**3 - (a + 3) * d**2 + 1
+        far = a * d**3 - 5 * a * d**2 + 8 * a * d - 4 * a
+        weights.append(np.where(d <= 1, near, far))
+    return weights

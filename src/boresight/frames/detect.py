@@ -134,14 +134,19 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
     sigma = 1.2 if psf_sigma_px is None else psf_sigma_px
     keep = _strongest_apart(px, py, strength, 2.0 * sigma + 1.0)
     px, py, background, noise = px[keep], py[keep], background[keep], noise[keep]
-    is_hot = _is_hot_pixel(image, px, py, background, noise, sigma)
+    # A star of any PSF puts light into its peak's neighbours; a lone hot pixel does
+    # not.  The test assumes only that no PSF is sharper than half the first guess:
+    # undersampled star trackers (tetra3's camera: sigma 0.7 px) must keep their stars.
+    is_hot = _is_hot_pixel(image, px, py, background, noise,
+                           min(_neighbour_ratio(max(0.5 * sigma, 0.4)), 0.5) / 3.0)
+    if psf_sigma_px is None:
+        sigma = _estimate_psf_sigma(image, px[~is_hot], py[~is_hot], background[~is_hot],
+                                    noise[~is_hot], frame.saturation_level, sigma)
     defect_x, defect_y = px[is_hot].astype(float), py[is_hot].astype(float)
     px, py, background, noise = px[~is_hot], py[~is_hot], background[~is_hot], noise[~is_hot]
-    if psf_sigma_px is None:
-        sigma = _estimate_psf_sigma(image, px, py, background, noise, frame.saturation_level,
-                                    sigma)
     stars = _measure(image, px, py, background, noise, sigma, threshold_sigma,
-                     frame.saturation_level, gain_e_per_adu)
+                     frame.saturation_level, gain_e_per_adu,
+                     None if defects is None else defects.defective)
     order = np.argsort(-stars["brightness"], kind="stable")
     order = order[_strongest_apart(stars["x"][order], stars["y"][order], None,
                                    max(1.0, sigma))][:max_stars]
@@ -352,17 +357,21 @@ def _neighbour_ratio(psf_sigma_px: float) -> float:
     return float(edge / centre)
 
 
-def _is_hot_pixel(image, x, y, background, noise, sigma) -> np.ndarray:
-    """Whether each peak is a lone bright pixel rather than a star of PSF sigma ``sigma``."""
+def _is_hot_pixel(image, x, y, background, noise, limit_ratio: float) -> np.ndarray:
+    """Whether each peak is a lone bright pixel rather than a star.
+
+    A star puts light into the four direct neighbours of its peak pixel (for a
+    Gaussian PSF of sigma s, a fraction :func:`_neighbour_ratio(s)` of the peak
+    in each); a hot pixel puts none.  A peak whose neighbours' median (a median,
+    so that a second hot pixel beside it does not hide it) stays below
+    ``limit_ratio`` of the peak is hot.
+    """
     height, width = image.shape
     peak = image[y, x] - background
-    around = [image[np.clip(y + dy, 0, height - 1), np.clip(x + dx, 0, width - 1)]
-              for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1))]
-    neighbours = np.mean(around, axis=0) - background
-    # A star puts at least a third of what a centred PSF of half the sigma would
-    # (sharper than any real PSF) into its neighbours; a hot pixel puts noise there.
-    expected = min(_neighbour_ratio(max(0.5 * sigma, 0.4)), 0.5) / 3.0
-    return (neighbours < expected * peak) & (neighbours < peak - 3.0 * noise)
+    around = np.stack([image[np.clip(y + dy, 0, height - 1), np.clip(x + dx, 0, width - 1)]
+                       for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1))])
+    neighbours = np.median(around, axis=0) - background
+    return (neighbours < limit_ratio * peak) & (neighbours < peak - 3.0 * noise)
 
 
 def _estimate_psf_sigma(image, x, y, background, noise, saturation, first_guess) -> float:
@@ -405,20 +414,24 @@ def _estimate_psf_sigma(image, x, y, background, noise, saturation, first_guess)
     return float(np.clip(np.sqrt(max(variance - PIXEL_VARIANCE, 0.09)), 0.4, 10.0))
 
 
-def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturation, gain):
+def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturation, gain,
+             known_bad=None):
     radius = stamp_radius(sigma)
     stamps, inside = cut_stamps(image, px, py, radius)
     saturated = (np.where(inside, stamps, -np.inf) >= saturation).any(axis=(1, 2))
     stamps = stamps - background[:, None, None].astype(np.float32)
     stamps, usable = _repair_stamps(stamps, inside, noise, sigma)
+    if known_bad is not None:
+        bad_stamps, _ = cut_stamps(known_bad, px, py, radius)
+        usable = usable & ~(bad_stamps > 0)
     dx, dy = windowed_centroids(stamps, usable, sigma)
     grid = np.arange(2 * radius + 1) - radius
     r2 = ((grid[None, :, None] - dy[:, None, None]) ** 2
           + (grid[None, None, :] - dx[:, None, None]) ** 2)
-    aperture = usable & (r2 <= (3.0 * sigma) ** 2)
+    aperture = inside & (r2 <= (3.0 * sigma) ** 2)
     brightness = np.where(aperture, stamps, 0).sum(axis=(1, 2))
-    peak = np.where(usable, stamps, -np.inf).max(axis=(1, 2))
-    size = (usable & (stamps > threshold_sigma * noise[:, None, None])).sum(axis=(1, 2))
+    peak = np.where(inside, stamps, -np.inf).max(axis=(1, 2))
+    size = (inside & (stamps > threshold_sigma * noise[:, None, None])).sum(axis=(1, 2))
     area = np.maximum(aperture.sum(axis=(1, 2)), 1)
     variance = noise**2 * np.minimum(area, 4 * np.pi * sigma**2)
     if gain:
@@ -429,20 +442,27 @@ def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturatio
 
 
 def _repair_stamps(stamps, inside, noise, sigma):
-    """Replace pixels that no PSF of this sigma could make (hot or cold) by their neighbours."""
+    """Replace pixels that no PSF of this sigma could make (hot or cold) by their neighbours.
+
+    Each pixel is compared with the median of its four direct neighbours (a
+    median, so that one defect does not condemn the pixels beside it): a star's
+    pixel exceeds that median by at most ``1 − r`` of its value (r the light an
+    edge neighbour gets, :func:`_neighbour_ratio`), a hot pixel by far more; a
+    cold pixel falls far below it.
+    """
     padded = np.pad(np.where(inside, stamps, np.nan), ((0, 0), (1, 1), (1, 1)),
                     constant_values=np.nan)
-    neighbours = np.stack([padded[:, :-2, 1:-1], padded[:, 2:, 1:-1],
-                           padded[:, 1:-1, :-2], padded[:, 1:-1, 2:]])
-    present = np.isfinite(neighbours)
-    count = present.sum(axis=0)
-    mean4 = np.where(present, neighbours, 0).sum(axis=0) / np.maximum(count, 1)
-    mean4 = np.where(count > 0, mean4, np.nan)
+    neighbours = np.sort(np.stack([padded[:, :-2, 1:-1], padded[:, 2:, 1:-1],
+                                   padded[:, 1:-1, :-2], padded[:, 1:-1, 2:]]), axis=0)
+    count = np.isfinite(neighbours).sum(axis=0)  # NaN (outside) sort last
+    low = np.take_along_axis(neighbours, np.maximum((count - 1) // 2, 0)[None], axis=0)[0]
+    high = np.take_along_axis(neighbours, np.maximum(count // 2, 0)[None], axis=0)[0]
+    median4 = np.where(count > 0, 0.5 * (low + high), np.nan)
     allowed = 1.0 - _neighbour_ratio(sigma) + 0.15
     level = 5.0 * noise[:, None, None]
-    excess = stamps - mean4
+    excess = stamps - median4
     hot = excess > allowed * np.clip(stamps, 0, None) + level
-    cold = excess < -(0.5 * np.clip(mean4, 0, None) + level)
-    bad = (hot | cold) & inside & np.isfinite(mean4)
-    repaired = np.where(bad, mean4, stamps)
-    return np.where(inside, repaired, 0.0).astype(np.float32), inside
+    cold = excess < -(0.5 * np.clip(median4, 0, None) + level)
+    bad = (hot | cold) & inside & np.isfinite(median4)
+    repaired = np.where(bad, median4, stamps)
+    return np.where(inside, repaired, 0.0).astype(np.float32), inside & ~bad
