@@ -12,12 +12,21 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-## demo: build the star catalogs (cached), print their summary and a cone search
+DEMO := build/demo
+
+## demo: build the catalogs, search a cone, simulate a star-tracker frame and find its stars
 demo: $(STAMP)
 	$(BIN)/boresight catalog build
 	@echo
 	@echo '$$ boresight catalog cone 84.0 -1.2 3 --mag-limit 4.5   # around Orion'"'"'s belt'
 	@$(BIN)/boresight catalog cone 84.0 -1.2 3 --mag-limit 4.5
+	@mkdir -p $(DEMO)
+	@echo
+	@echo '$$ boresight simulate -o $(DEMO)/orion.fits --hot-pixels-per-mp 200   # 11.5° x 8.6° frame'
+	@$(BIN)/boresight simulate -o $(DEMO)/orion.fits --hot-pixels-per-mp 200
+	@echo
+	@echo '$$ boresight detect $(DEMO)/orion.fits --max-stars 10 --plot $(DEMO)/orion.png'
+	@$(BIN)/boresight detect $(DEMO)/orion.fits --max-stars 10 --plot $(DEMO)/orion.png
 
 ## test: lint, layering contract and the whole test suite
 test: $(STAMP)
@@ -25,9 +34,21 @@ test: $(STAMP)
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest
 
-## bench: the benchmarks under bench/ (not part of the tests)
-bench: $(STAMP)
-	$(BIN)/python bench/bench_catalog.py
+## bench: the benchmarks under bench/ (not part of the tests), peers in their own venv
+BENCH_VENV := .venv-bench
+BENCH_STAMP := $(BENCH_VENV)/.installed-stamp
+
+$(BENCH_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(BENCH_VENV)
+	$(BENCH_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(BENCH_VENV)/bin/python -m pip install --quiet -e . sep tetra3rs
+	# cedar-solve pins numpy<2 and Pillow<9; its extractor runs on today's (bench/peers.md)
+	$(BENCH_VENV)/bin/python -m pip install --quiet --no-deps cedar-solve
+	touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP)
+	$(BENCH_VENV)/bin/python bench/bench_catalog.py
+	$(BENCH_VENV)/bin/python bench/bench_detect.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(BENCH_VENV) build .pytest_cache .ruff_cache

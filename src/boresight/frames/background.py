@@ -1,20 +1,17 @@
 """Background and noise of a star frame, estimated robustly on a coarse mesh.
 
 The frame is cut into square cells (``cell_px``, default 32).  In each cell the
-background is a median that stars cannot pull: the median of 4×4-pixel block
-means, after clipping those more than 3 robust sigmas above a first median
-(block means keep the cost at a sixteenth of a per-pixel median, and a star
-covers few blocks).  The cell values are median-filtered 3×3 across cells, as
-SExtractor does, so that a bright star or a hot cluster in one cell does not
-leave a bump, and interpolated bilinearly back to every pixel through two small
-matrix products.
+background is the median, and the noise 1.4826 × the median absolute deviation,
+of every fourth pixel of every fourth row (64 samples of a 32-pixel cell: stars
+cover few of them, and the cost is a sixteenth of a per-pixel median).  The cell
+values are median-filtered 3×3 across cells, as SExtractor does, so that a bright
+star or a hot cluster in one cell does not leave a bump, and interpolated
+bilinearly back to every pixel.  The scale comes from the data, not from a
+Gaussian assumption, which matters for frames like the openstartracker ones whose
+noise is clipped at zero and skewed.
 
-The noise is measured where it is used: on the residual (frame − background)
-smoothed by the detection kernel, as 1.4826 × its median absolute deviation
-over a regular subsample, and scaled cell by cell by the spread of the block
-means, so that vignetting or a bright corner raises the threshold there.  The
-scale comes from the data, not from a Gaussian assumption, which matters for
-frames like the openstartracker ones whose noise is clipped at zero and skewed.
+Detection (:mod:`boresight.frames.detect`) uses the same cell statistics on the
+3×3-smoothed frame, whose noise is what its threshold is set against.
 """
 
 from dataclasses import dataclass
@@ -26,7 +23,6 @@ from boresight.errors import InputError
 MAD_TO_SIGMA = 1.482602218505602
 """1 / Φ⁻¹(3/4): the median absolute deviation of a Gaussian, in sigmas."""
 
-_BLOCK = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,50 +61,51 @@ def estimate_background(pixels: np.ndarray, cell_px: int = 32) -> Background:
     >>> float(np.abs(bg.level - (100 + 0.1 * x)).max()) < 1.5
     True
     """
-    if cell_px < 2 * _BLOCK or cell_px % _BLOCK:
-        raise InputError(f"cell_px={cell_px!r} must be a multiple of {_BLOCK}, at least "
-                         f"{2 * _BLOCK}")
-    height, width = pixels.shape
-    blocks = _block_means(pixels)
-    per_cell = cell_px // _BLOCK
-    ny, nx = -(-blocks.shape[0] // per_cell), -(-blocks.shape[1] // per_cell)
-    padded = np.full((ny * per_cell, nx * per_cell), np.nan, dtype=np.float32)
-    padded[: blocks.shape[0], : blocks.shape[1]] = blocks
-    cells = padded.reshape(ny, per_cell, nx, per_cell).transpose(0, 2, 1, 3).reshape(ny, nx, -1)
-    median = np.nanmedian(cells, axis=2, keepdims=True)
-    spread = MAD_TO_SIGMA * np.nanmedian(np.abs(cells - median), axis=2, keepdims=True)
-    clipped = np.where(cells > median + 3 * spread, np.nan, cells)
-    level = np.nanmedian(clipped, axis=2)
-    spread = spread[..., 0]
-    level = _median3(level)
-    spread = _median3(spread)
-    typical = np.median(spread)
+    check_cell(cell_px)
+    level, spread = cell_statistics(np.asarray(pixels, dtype=np.float32), cell_px)
+    level, spread = _median3(level), _median3(spread)
+    typical = float(np.median(spread))
     relative = spread / typical if typical > 0 else np.ones_like(spread)
-    return Background(_interpolate(level, (height, width), cell_px), level, relative, cell_px)
+    return Background(_interpolate(level, pixels.shape, cell_px), level, relative, cell_px)
 
 
-def robust_sigma(values: np.ndarray, step: int = 3) -> float:
-    """Return 1.4826 × MAD of a regular subsample (every ``step``-th row and column)."""
-    sample = values[::step, ::step]
-    median = np.median(sample)
-    return float(MAD_TO_SIGMA * np.median(np.abs(sample - median)))
+def check_cell(cell_px: int) -> None:
+    """Raise :class:`InputError` unless ``cell_px`` is a multiple of 4, at least 16."""
+    if cell_px < 16 or cell_px % 4:
+        raise InputError(f"cell_px={cell_px!r} must be a multiple of 4, at least 16 pixels")
 
 
-def _block_means(pixels: np.ndarray) -> np.ndarray:
-    height, width = pixels.shape
-    h, w = height // _BLOCK * _BLOCK, width // _BLOCK * _BLOCK
-    core = pixels[:h, :w].reshape(h // _BLOCK, _BLOCK, w // _BLOCK, _BLOCK).mean(axis=(1, 3))
-    if h == height and w == width:
-        return core.astype(np.float32)
-    # Ragged right and bottom edges: their partial blocks get their own means.
-    ny, nx = -(-height // _BLOCK), -(-width // _BLOCK)
-    out = np.empty((ny, nx), dtype=np.float32)
-    out[: core.shape[0], : core.shape[1]] = core
-    for j in range(ny):
-        for i in range(nx):
-            if j >= core.shape[0] or i >= core.shape[1]:
-                out[j, i] = pixels[j * _BLOCK:(j + 1) * _BLOCK, i * _BLOCK:(i + 1) * _BLOCK].mean()
-    return out
+def cell_statistics(values: np.ndarray, cell_px: int, out: np.ndarray | None = None):
+    """Median and 1.4826·MAD of every fourth pixel of each cell (edge cells padded).
+
+    ``out``, if given, is a float32 scratch array of shape ``(ny, nx, (cell_px/4)²)``
+    reused between calls (see :func:`cell_shape`).
+    """
+    sample = values[1::4, 1::4]
+    per = cell_px // 4
+    ny, nx = -(-sample.shape[0] // per), -(-sample.shape[1] // per)
+    pad = ((0, ny * per - sample.shape[0]), (0, nx * per - sample.shape[1]))
+    if pad[0][1] or pad[1][1]:
+        sample = np.pad(sample, pad, mode="reflect" if min(sample.shape) > per else "edge")
+    cells = np.empty((ny, nx, per * per), dtype=np.float32) if out is None else out
+    cells.reshape(ny, nx, per, per)[...] = sample.reshape(ny, per, nx, per).transpose(0, 2, 1, 3)
+    spread = cells.std(axis=2)
+    middle = cells.shape[2] // 2
+    cells.partition(middle, axis=2)
+    median = cells[..., middle].copy()
+    np.abs(cells - median[..., None], out=cells)
+    cells.partition(middle, axis=2)
+    mad = cells[..., middle]
+    # Quantised frames (8-bit, few counts) can have MAD 0: fall back to the std.
+    sigma = np.where(mad > 0, MAD_TO_SIGMA * mad, spread)
+    return median.astype(np.float32), np.maximum(sigma, 1e-6).astype(np.float32)
+
+
+def cell_shape(shape: tuple[int, int], cell_px: int) -> tuple[int, int, int]:
+    """The shape of the scratch array :func:`cell_statistics` uses for a frame."""
+    per = cell_px // 4
+    rows, cols = -(-shape[0] // 4), -(-shape[1] // 4)
+    return -(-rows // per), -(-cols // per), per * per
 
 
 def _median3(mesh: np.ndarray) -> np.ndarray:
@@ -129,16 +126,30 @@ def _interpolate(mesh: np.ndarray, shape: tuple[int, int], cell_px: int) -> np.n
 
 
 def _weights(n_pixels: int, n_cells: int, cell_px: int) -> np.ndarray:
-    """The (n_pixels, n_cells) matrix of linear interpolation weights along one axis."""
-    centres = (np.arange(n_cells) + 0.5) * cell_px - 0.5
-    centres[-1] = min(centres[-1], (n_pixels - 1 + (n_cells - 1) * cell_px) / 2.0)
-    position = np.clip(np.arange(n_pixels, dtype=np.float64), centres[0], centres[-1])
+    """The (n_pixels, n_cells) matrix of linear interpolation weights along one axis.
+
+    Cell values sit at cell centres; pixels beyond the outermost centres are
+    extrapolated linearly from the two outermost cells (half a cell at most), so
+    a gradient across the frame is followed to its edges.
+    """
     weights = np.zeros((n_pixels, n_cells), dtype=np.float32)
     if n_cells == 1:
         weights[:, 0] = 1.0
         return weights
-    upper = np.clip(np.searchsorted(centres, position, side="right"), 1, n_cells - 1)
-    fraction = (position - centres[upper - 1]) / (centres[upper] - centres[upper - 1])
-    weights[np.arange(n_pixels), upper - 1] = 1.0 - fraction
-    weights[np.arange(n_pixels), upper] = fraction
+    lower, fraction = interpolation_axis(np.arange(n_pixels), n_cells, cell_px)
+    weights[np.arange(n_pixels), lower] = 1.0 - fraction
+    weights[np.arange(n_pixels), lower + 1] = fraction
     return weights
+
+
+def interpolation_axis(pixel, n_cells: int, cell_px: int):
+    """Lower cell index and fraction towards the next, for pixels along one axis.
+
+    The fraction runs outside [0, 1] for pixels beyond the outermost cell centres
+    (linear extrapolation); with one cell it is 0.
+    """
+    position = (np.asarray(pixel, dtype=np.float64) + 0.5) / cell_px - 0.5
+    if n_cells == 1:
+        return np.zeros(position.shape, dtype=np.intp), np.zeros(position.shape)
+    lower = np.clip(np.floor(position).astype(np.intp), 0, n_cells - 2)
+    return lower, position - lower

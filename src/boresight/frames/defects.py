@@ -7,11 +7,11 @@ the stars that fall on them.  In a series of frames taken while the sky moves
 1. each frame has its own smooth background (:mod:`boresight.frames.background`)
    subtracted, which takes out differences of sky level between frames;
 2. a pixel is hot when its residual is above ``hot_sigma`` robust noise sigmas
-   in all frames but one — its second-lowest residual is — and cold when its
-   second-highest residual is below ``−cold_sigma`` sigmas: a star lands on a
-   given pixel in few frames, and noise is that high in nearly every frame
-   almost never (the test does not assume the noise is Gaussian: 8-bit frames
-   clipped at zero are not);
+   in all frames but one (in every frame when there are fewer than five), and
+   cold when below ``−cold_sigma`` sigmas likewise: a star lands on a given pixel
+   in few frames, and noise is that high in nearly every frame almost never (the
+   test does not assume the noise is Gaussian: 8-bit frames clipped at zero are
+   not);
 4. the flat field (pixel response non-uniformity) is the per-pixel median of
    frame / background, where the background is bright enough for the ratio to
    mean something.  Large-scale vignetting cannot be told from the sky's own
@@ -155,9 +155,12 @@ def build_defect_map(frames, *, hot_sigma: float = 5.0, cold_sigma: float = 5.0,
         levels.append(float(np.median(level)))
     single_noise = float(np.median([_robust_sigma(r) for r in residuals]))
     count = len(images)
-    ordered = np.partition(residuals, (1, count - 2), axis=0)
-    hot = ordered[1] > hot_sigma * single_noise
-    cold = ordered[count - 2] < -cold_sigma * single_noise
+    # One frame may disagree (a star on the pixel) from five frames on; with fewer,
+    # two stars landing on one pixel in two of three frames is not rare enough.
+    spare = 1 if count >= 5 else 0
+    ordered = np.partition(residuals, (spare, count - 1 - spare), axis=0)
+    hot = ordered[spare] > hot_sigma * single_noise
+    cold = ordered[count - 1 - spare] < -cold_sigma * single_noise
     del ordered
     flat = None
     if single_noise > 0 and min(levels) > min_flat_snr * single_noise:

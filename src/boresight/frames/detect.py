@@ -28,7 +28,13 @@ import numpy as np
 from scipy.special import erf
 
 from boresight.errors import InputError
-from boresight.frames.background import MAD_TO_SIGMA, _median3
+from boresight.frames.background import (
+    _median3,
+    cell_shape,
+    cell_statistics,
+    check_cell,
+    interpolation_axis,
+)
 from boresight.frames.centroid import cut_stamps, stamp_radius, windowed_centroids
 
 PIXEL_VARIANCE = 1.0 / 12.0
@@ -167,7 +173,7 @@ class _Workspace(threading.local):
             self.shape = shape
             self.rows = np.empty(shape, dtype=np.float32)
             self.smooth = np.empty(shape, dtype=np.float32)
-            self.cells: dict = {}
+            self.cells = None
         return self
 
 
@@ -196,12 +202,16 @@ def _above_threshold(smooth: np.ndarray, mesh: "_Mesh", threshold_sigma: float) 
     into a frame-sized array: each cell's pixels are first compared with the
     lowest threshold of the cell and its neighbours (a bound, since bilinear
     interpolation stays between the cell centres around it), in one broadcast
-    pass, and only those candidates are tested against the exact threshold.
+    pass (less half the local range, for the extrapolated edge band), and only
+    those candidates are tested against the exact threshold.
     """
     height, width = smooth.shape
     cell = mesh.cell_px
     level = mesh.level_smooth + threshold_sigma * mesh.noise_smooth
-    bound = _minimum3(level)
+    # Inside the frame the bilinear threshold stays between the cell centres around
+    # it; the outer half cells extrapolate by up to half their difference.
+    low, high = _minimum3(level), -_minimum3(-level)
+    bound = low - 0.5 * (high - low)
     rows, cols = height // cell, width // cell
     core = smooth[: rows * cell, : cols * cell].reshape(rows, cell, cols, cell)
     cy, dy, cx, dx = np.nonzero(core > bound[:rows, None, :cols, None])
@@ -235,16 +245,12 @@ class _Mesh:
 
     def at(self, mesh: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Bilinear value of a mesh (values at cell centres) at pixels (x, y)."""
-        x0, x1, tx = self._axis(x, mesh.shape[1])
-        y0, y1, ty = self._axis(y, mesh.shape[0])
+        x0, tx = interpolation_axis(x, mesh.shape[1], self.cell_px)
+        y0, ty = interpolation_axis(y, mesh.shape[0], self.cell_px)
+        x1, y1 = np.minimum(x0 + 1, mesh.shape[1] - 1), np.minimum(y0 + 1, mesh.shape[0] - 1)
         top = mesh[y0, x0] * (1 - tx) + mesh[y0, x1] * tx
         bottom = mesh[y1, x0] * (1 - tx) + mesh[y1, x1] * tx
         return (top * (1 - ty) + bottom * ty).astype(np.float64)
-
-    def _axis(self, pixel, cells: int):
-        position = np.clip((np.asarray(pixel) + 0.5) / self.cell_px - 0.5, 0, cells - 1)
-        lower = np.minimum(position.astype(np.intp), max(cells - 2, 0))
-        return lower, np.minimum(lower + 1, cells - 1), np.clip(position - lower, 0, 1)
 
 
 def _mesh_statistics(image: np.ndarray, smooth: np.ndarray, cell_px: int, work) -> "_Mesh":
@@ -255,37 +261,14 @@ def _mesh_statistics(image: np.ndarray, smooth: np.ndarray, cell_px: int, work) 
     frames) or far from Gaussian (8-bit frames clipped at zero) is taken as it
     is; the frame's own per-pixel noise is measured on the frame.
     """
-    if cell_px < 16 or cell_px % 4:
-        raise InputError(f"cell_px={cell_px!r} must be a multiple of 4, at least 16 pixels")
-    level_s, noise_s = _cell_statistics(smooth, cell_px, work.cells, "smooth")
-    _, noise = _cell_statistics(image, cell_px, work.cells, "image")
+    check_cell(cell_px)
+    shape = cell_shape(image.shape, cell_px)
+    if work.cells is None or work.cells.shape != shape:
+        work.cells = np.empty(shape, dtype=np.float32)
+    level_s, noise_s = cell_statistics(smooth, cell_px, work.cells)
+    _, noise = cell_statistics(image, cell_px, work.cells)
     level_s, noise_s = _median3(level_s), _median3(noise_s)
     return _Mesh(level_s / 9.0, _median3(noise), level_s, noise_s, cell_px)
-
-
-def _cell_statistics(values, cell_px, buffers, name) -> tuple[np.ndarray, np.ndarray]:
-    """Median and 1.4826·MAD of every fourth pixel of each cell (edge cells padded)."""
-    sample = values[1::4, 1::4]
-    per = cell_px // 4
-    ny, nx = -(-sample.shape[0] // per), -(-sample.shape[1] // per)
-    pad = ((0, ny * per - sample.shape[0]), (0, nx * per - sample.shape[1]))
-    if pad[0][1] or pad[1][1]:
-        sample = np.pad(sample, pad, mode="reflect" if min(sample.shape) > per else "edge")
-    key = (name, ny, nx, per)
-    if key not in buffers:
-        buffers[key] = np.empty((ny, nx, per * per), dtype=np.float32)
-    cells = buffers[key]
-    cells.reshape(ny, nx, per, per)[...] = sample.reshape(ny, per, nx, per).transpose(0, 2, 1, 3)
-    spread = cells.std(axis=2)
-    middle = cells.shape[2] // 2
-    cells.partition(middle, axis=2)
-    median = cells[..., middle].copy()
-    np.abs(cells - median[..., None], out=cells)
-    cells.partition(middle, axis=2)
-    mad = cells[..., middle]
-    # Quantised frames (8-bit, few counts) can have MAD 0: fall back to the std.
-    sigma = np.where(mad > 0, MAD_TO_SIGMA * mad, spread)
-    return median.astype(np.float32), np.maximum(sigma, 1e-6).astype(np.float32)
 
 
 def _box3(image: np.ndarray) -> np.ndarray:
