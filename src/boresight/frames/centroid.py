@@ -35,8 +35,8 @@ def cut_stamps(image: np.ndarray, x0: np.ndarray, y0: np.ndarray, radius: int):
     cols = x0[:, None] + offsets[None, :]
     inside = ((rows >= 0) & (rows < image.shape[0]))[:, :, None] & (
         (cols >= 0) & (cols < image.shape[1]))[:, None, :]
-    stamps = image[np.clip(rows, 0, image.shape[0] - 1)[:, :, None],
-                   np.clip(cols, 0, image.shape[1] - 1)[:, None, :]]
+    stamps = image[np.minimum(np.maximum(rows, 0), image.shape[0] - 1)[:, :, None],
+                   np.minimum(np.maximum(cols, 0), image.shape[1] - 1)[:, None, :]]
     return np.where(inside, stamps, 0.0).astype(np.float32), inside
 
 
@@ -77,8 +77,9 @@ def windowed_centroids(stamps: np.ndarray, weight_mask: np.ndarray, psf_sigma_px
     fallback_x, fallback_y = x.copy(), y.copy()
     inverse = 1.0 / (2.0 * psf_sigma_px**2)
     active = np.ones(n, dtype=bool)
-    for _ in range(iterations):
-        if len(missing[0]):
+    for iteration in range(iterations):
+        # The fill follows the centroid; after a few steps it no longer moves.
+        if len(missing[0]) and iteration < 4:
             _mirror_fill(values, stamps, weight_mask, missing, x, y, radius)
         gx = grid[None, :] - x[:, None]
         gy = grid[None, :] - y[:, None]
@@ -118,18 +119,16 @@ def _mirror_fill(values, stamps, usable, missing, x, y, radius) -> None:
     within = (c0 >= 0) & (r0 >= 0) & (c0 + 1 < m) & (r0 + 1 < m)
     cubic = within & (c0 >= 1) & (r0 >= 1) & (c0 + 2 < m) & (r0 + 2 < m)
     source = np.where(usable, stamps, values)
-    total = np.zeros(len(star))
     wr, wc = _keys_weights(tr), _keys_weights(tc)
-    for j in range(4):
-        rr = np.clip(r0 - 1 + j, 0, m - 1)
-        for i in range(4):
-            cc = np.clip(c0 - 1 + i, 0, m - 1)
-            total += source[star, rr, cc] * wr[j] * wc[i]
+    rows = np.minimum(np.maximum(r0[:, None] + np.arange(-1, 3)[None, :], 0), m - 1)
+    cols = np.minimum(np.maximum(c0[:, None] + np.arange(-1, 3)[None, :], 0), m - 1)
+    patch = source[star[:, None, None], rows[:, :, None], cols[:, None, :]]
+    total = np.einsum("kji,kj,ki->k", patch, np.stack(wr, axis=1), np.stack(wc, axis=1))
     fill = np.where(cubic, total, np.nan)
     total, weight = np.zeros(len(star)), np.zeros(len(star))
     for r, c, w in ((r0, c0, (1 - tr) * (1 - tc)), (r0, c0 + 1, (1 - tr) * tc),
                     (r0 + 1, c0, tr * (1 - tc)), (r0 + 1, c0 + 1, tr * tc)):
-        r, c = np.clip(r, 0, m - 1), np.clip(c, 0, m - 1)
+        r, c = np.minimum(np.maximum(r, 0), m - 1), np.minimum(np.maximum(c, 0), m - 1)
         good = usable[star, r, c]
         total += np.where(good, stamps[star, r, c] * w, 0.0)
         weight += np.where(good, w, 0.0)

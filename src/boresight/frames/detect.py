@@ -198,41 +198,52 @@ def _box3_sum(image: np.ndarray, rows: np.ndarray, out: np.ndarray) -> np.ndarra
 def _above_threshold(smooth: np.ndarray, mesh: "_Mesh", threshold_sigma: float) -> np.ndarray:
     """Flat indices of pixels whose 3×3 sum exceeds the local background + k noise sigmas.
 
-    The threshold is the bilinear interpolation of the mesh.  It is never made
-    into a frame-sized array: each cell's pixels are first compared with the
-    lowest threshold of the cell and its neighbours (a bound, since bilinear
-    interpolation stays between the cell centres around it), in one broadcast
-    pass (less half the local range, for the extrapolated edge band), and only
-    those candidates are tested against the exact threshold.
+    The threshold is the bilinear interpolation of the mesh values, which sit at
+    cell centres.  It is never made into a frame-sized array.  Between four
+    neighbouring cell centres it stays between their values, so each such patch
+    of pixels is first compared with the lowest of its four corners, in one
+    broadcast pass, and only the pixels above that bound are tested against the
+    exact threshold.  The outer half cells, where the threshold is extrapolated,
+    are thin: there the exact threshold is computed for every pixel.
     """
     height, width = smooth.shape
-    cell = mesh.cell_px
+    cell, half = mesh.cell_px, mesh.cell_px // 2
     level = mesh.level_smooth + threshold_sigma * mesh.noise_smooth
-    # Inside the frame the bilinear threshold stays between the cell centres around
-    # it; the outer half cells extrapolate by up to half their difference.
-    low, high = _minimum3(level), -_minimum3(-level)
-    bound = low - 0.5 * (high - low)
-    rows, cols = height // cell, width // cell
-    core = smooth[: rows * cell, : cols * cell].reshape(rows, cell, cols, cell)
-    cy, dy, cx, dx = np.nonzero(core > bound[:rows, None, :cols, None])
-    found = [(cy * cell + dy) * width + cx * cell + dx]
-    floor = bound.min()
-    if rows * cell < height:  # ragged bottom strip
-        y, x = np.nonzero(smooth[rows * cell:] > floor)
-        found.append((y + rows * cell) * width + x)
-    if cols * cell < width:  # ragged right strip
-        y, x = np.nonzero(smooth[: rows * cell, cols * cell:] > floor)
-        found.append(y * width + x + cols * cell)
+    ny, nx = level.shape
+    found = []
+    rows, cols = min(ny - 1, (height - half) // cell), min(nx - 1, (width - half) // cell)
+    if rows > 0 and cols > 0:
+        corners = np.minimum(np.minimum(level[:-1, :-1], level[:-1, 1:]),
+                             np.minimum(level[1:, :-1], level[1:, 1:]))[:rows, :cols]
+        patch = smooth[half:half + rows * cell, half:half + cols * cell]
+        hits = np.flatnonzero(patch.reshape(rows, cell, cols, cell)
+                              > corners[:, None, :, None])
+        y, x = np.divmod(hits, cols * cell)
+        found.append((y + half) * width + x + half)
+    top, left = half, half
+    bottom, right = half + max(rows, 0) * cell, half + max(cols, 0) * cell
+    exact = []
+    for rs, cs in ((slice(0, top), slice(0, width)), (slice(bottom, height), slice(0, width)),
+                   (slice(top, bottom), slice(0, left)), (slice(top, bottom), slice(right, width))):
+        if rs.stop > rs.start and cs.stop > cs.start:
+            threshold = _threshold_grid(level, np.arange(rs.start, rs.stop),
+                                        np.arange(cs.start, cs.stop), cell)
+            y, x = np.nonzero(smooth[rs, cs] > threshold)
+            exact.append((y + rs.start) * width + x + cs.start)
     candidates = np.concatenate(found)
     y, x = np.divmod(candidates, width)
-    return np.sort(candidates[smooth.ravel()[candidates] > mesh.at(level, x, y)])
+    above = candidates[smooth.ravel()[candidates] > mesh.at(level, x, y)]
+    return np.sort(np.concatenate([above, *exact]))
 
 
-def _minimum3(mesh: np.ndarray) -> np.ndarray:
-    """3×3 minimum filter of a small mesh, edges replicated."""
-    padded = np.pad(mesh, 1, mode="edge")
-    ny, nx = mesh.shape
-    return np.min([padded[j:j + ny, i:i + nx] for j in range(3) for i in range(3)], axis=0)
+def _threshold_grid(level: np.ndarray, rows: np.ndarray, cols: np.ndarray, cell: int):
+    """The bilinear interpolation of a mesh on the grid ``rows`` × ``cols`` of pixels."""
+    lower_c, frac_c = interpolation_axis(cols, level.shape[1], cell)
+    upper_c = np.minimum(lower_c + 1, level.shape[1] - 1)
+    along = level[:, lower_c] * (1 - frac_c) + level[:, upper_c] * frac_c
+    lower_r, frac_r = interpolation_axis(rows, level.shape[0], cell)
+    upper_r = np.minimum(lower_r + 1, level.shape[0] - 1)
+    return along[lower_r] * (1 - frac_r)[:, None] + along[upper_r] * frac_r[:, None]
 
 
 @dataclass(frozen=True)
