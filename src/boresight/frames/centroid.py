@@ -41,7 +41,7 @@ def cut_stamps(image: np.ndarray, x0: np.ndarray, y0: np.ndarray, radius: int):
 
 
 def windowed_centroids(stamps: np.ndarray, weight_mask: np.ndarray, psf_sigma_px: float,
-                       iterations: int = 10, tolerance_px: float = 1e-4):
+                       iterations: int = 8, tolerance_px: float = 3e-4):
     """Return windowed centroids (dx, dy) of stamps, relative to their centre pixels.
 
     Parameters
