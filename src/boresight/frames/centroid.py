@@ -50,101 +50,36 @@ def windowed_centroids(stamps: np.ndarray, weight_mask: np.ndarray, psf_sigma_px
         ``(n, m, m)`` background-subtracted pixels, ``m = 2r + 1``.
     weight_mask : numpy.ndarray
         ``(n, m, m)`` bool: pixels that may be used.  The others (outside the
-        frame, defective) are reconstructed at every iteration from the pixel
-        opposite them through the current centroid, by bilinear interpolation:
-        a PSF is symmetric about its centre, so a star cut by the frame edge or
-        sitting on a defect keeps an unbiased centroid.
+        frame, defective) are reconstructed during the first iterations from the
+        pixel opposite them through the current centroid, by Keys cubic
+        interpolation: a PSF is symmetric about its centre, so a star cut by the
+        frame edge or sitting on a defect keeps an unbiased centroid (bilinear
+        interpolation there moved centroids by up to 0.03 px; cubic, under 0.01).
     psf_sigma_px : float
         Window sigma; the PSF's.
+    iterations, tolerance_px
+        At most this many steps; stop when a step is smaller.
 
     Returns
     -------
     dx, dy : numpy.ndarray
         Offsets from the centre pixel, pixels.  Where the window wanders off the
-        stamp or the weighted flux is not positive, the first-moment centroid
-        of the positive pixels is returned instead.
+        stamp or the weighted flux is not positive, the first-moment centroid of
+        the positive pixels is returned instead.  (More iterations or a tighter
+        tolerance let the windows of noise-floor detections wander off their stars:
+        on the openstartracker frames they lost reference stars.)
+
+    Examples
+    --------
+    >>> grid = np.arange(-6, 7)
+    >>> star = np.exp(-((grid[:, None] - 0.3) ** 2 + (grid[None, :] + 0.2) ** 2) / 4.5)
+    >>> dx, dy = windowed_centroids(star[None], np.ones((1, 13, 13), bool), 1.5)
+    >>> round(float(dx[0]), 3), round(float(dy[0]), 3)
+    (-0.2, 0.3)
     """
-    n, m, _ = stamps.shape
-    radius = m // 2
-    grid = np.arange(m, dtype=np.float32) - radius
-    values = np.where(weight_mask, stamps, 0.0).astype(np.float32)
-    missing = np.nonzero(~weight_mask)
-    positive = np.clip(values, 0, None)
-    total = positive.sum(axis=(1, 2))
-    safe = np.where(total > 0, total, 1.0)
-    x = np.where(total > 0, (positive.sum(axis=1) * grid).sum(axis=1) / safe, 0.0)
-    y = np.where(total > 0, (positive.sum(axis=2) * grid).sum(axis=1) / safe, 0.0)
-    fallback_x, fallback_y = x.copy(), y.copy()
-    inverse = 1.0 / (2.0 * psf_sigma_px**2)
-    active = np.ones(n, dtype=bool)
-    for iteration in range(iterations):
-        # The fill follows the centroid; after a few steps it no longer moves.
-        if len(missing[0]) and iteration < 4:
-            _mirror_fill(values, stamps, weight_mask, missing, x, y, radius)
-        gx = grid[None, :] - x[:, None]
-        gy = grid[None, :] - y[:, None]
-        wx, wy = np.exp(-gx * gx * inverse), np.exp(-gy * gy * inverse)
-        weighted = values * wy[:, :, None] * wx[:, None, :]
-        flux = weighted.sum(axis=(1, 2))
-        ok = flux > 0
-        safe_flux = np.where(ok, flux, 1.0)
-        step_x = 2.0 * (weighted.sum(axis=1) * gx).sum(axis=1) / safe_flux
-        step_y = 2.0 * (weighted.sum(axis=2) * gy).sum(axis=1) / safe_flux
-        step_x, step_y = np.where(active & ok, step_x, 0.0), np.where(active & ok, step_y, 0.0)
-        x, y = x + step_x, y + step_y
-        active &= ok & (np.abs(step_x) + np.abs(step_y) > tolerance_px)
-        if not active.any():
-            break
-    lost = (np.abs(x) > radius - 0.5) | (np.abs(y) > radius - 0.5) | ~np.isfinite(x + y)
-    return np.where(lost, fallback_x, x), np.where(lost, fallback_y, y)
+    from boresight.frames.kernels import windowed_centroids as kernel
 
-
-def _mirror_fill(values, stamps, usable, missing, x, y, radius) -> None:
-    """Set each unusable pixel to the value at its mirror image through (x, y).
-
-    The value there is interpolated with Keys' cubic convolution (a = −1/2) from
-    the 4×4 pixels around it — a PSF core is curved enough that bilinear
-    interpolation would move a centroid by a few hundredths of a pixel.  Where
-    one of those pixels is itself unusable, its current reconstruction is used
-    (the iterations of the centroid converge on a consistent fill); near the
-    stamp's edge the usable pixels of the 2×2 are interpolated bilinearly.
-    """
-    star, row, col = missing
-    m = values.shape[1]
-    mirror_col = 2.0 * (x[star] + radius) - col
-    mirror_row = 2.0 * (y[star] + radius) - row
-    c0 = np.floor(mirror_col).astype(np.intp)
-    r0 = np.floor(mirror_row).astype(np.intp)
-    tc, tr = mirror_col - c0, mirror_row - r0
-    within = (c0 >= 0) & (r0 >= 0) & (c0 + 1 < m) & (r0 + 1 < m)
-    cubic = within & (c0 >= 1) & (r0 >= 1) & (c0 + 2 < m) & (r0 + 2 < m)
-    source = np.where(usable, stamps, values)
-    wr, wc = _keys_weights(tr), _keys_weights(tc)
-    rows = np.minimum(np.maximum(r0[:, None] + np.arange(-1, 3)[None, :], 0), m - 1)
-    cols = np.minimum(np.maximum(c0[:, None] + np.arange(-1, 3)[None, :], 0), m - 1)
-    patch = source[star[:, None, None], rows[:, :, None], cols[:, None, :]]
-    total = np.einsum("kji,kj,ki->k", patch, np.stack(wr, axis=1), np.stack(wc, axis=1))
-    fill = np.where(cubic, total, np.nan)
-    total, weight = np.zeros(len(star)), np.zeros(len(star))
-    for r, c, w in ((r0, c0, (1 - tr) * (1 - tc)), (r0, c0 + 1, (1 - tr) * tc),
-                    (r0 + 1, c0, tr * (1 - tc)), (r0 + 1, c0 + 1, tr * tc)):
-        r, c = np.minimum(np.maximum(r, 0), m - 1), np.minimum(np.maximum(c, 0), m - 1)
-        good = usable[star, r, c]
-        total += np.where(good, stamps[star, r, c] * w, 0.0)
-        weight += np.where(good, w, 0.0)
-    linear = within & ~cubic & (weight > 0.5)
-    fill = np.where(linear, total / np.maximum(weight, 1e-12), fill)
-    ok = np.isfinite(fill)
-    values[star[ok], row[ok], col[ok]] = fill[ok]
-
-
-def _keys_weights(t: np.ndarray) -> list[np.ndarray]:
-    """Keys (1981) cubic convolution weights, a = −1/2, for samples at −1, 0, 1, 2."""
-    a = -0.5
-    distances = (1 + t, t, 1 - t, 2 - t)
-    weights = []
-    for d in distances:
-        near = (a + 2) * d**3 - (a + 3) * d**2 + 1
-        far = a * d**3 - 5 * a * d**2 + 8 * a * d - 4 * a
-        weights.append(np.where(d <= 1, near, far))
-    return weights
+    radius = stamps.shape[1] // 2
+    return kernel(np.ascontiguousarray(stamps, dtype=np.float32),
+                  np.ascontiguousarray(weight_mask, dtype=np.bool_), float(psf_sigma_px),
+                  int(iterations), float(tolerance_px), radius - 0.5)

@@ -40,6 +40,12 @@ from boresight.frames.centroid import cut_stamps, stamp_radius, windowed_centroi
 PIXEL_VARIANCE = 1.0 / 12.0
 """Variance (px²) that integration over a square pixel adds to a PSF."""
 
+MIN_WINDOW_PX = 1.2
+"""Narrowest centroid window.  For undersampled stars a window as narrow as the PSF
+sees a few pixels and the centroid is pulled towards pixel centres: 0.038 px at
+most for a PSF sigma of 0.7 px (the tetra3 camera's), 0.002 px with this window,
+which costs about 13 % of the precision there (``tests/test_kernels.py``)."""
+
 
 @dataclass(frozen=True, eq=False)
 class StarList:
@@ -129,11 +135,12 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
     image = np.asarray(frame.pixels, dtype=np.float32)
     if defects is not None:
         image = defects.correct(image)
+    from boresight.frames import kernels  # numba: imported (and compiled) on first use
+
     work = _WORKSPACE.get(image.shape)
-    smooth = _box3_sum(image, work.rows, work.smooth)
+    smooth = kernels.box3_sum(image, work.smooth, work.row)
     mesh = _mesh_statistics(image, smooth, cell_px, work)
-    candidates = _above_threshold(smooth, mesh, threshold_sigma)
-    peaks = _peaks(smooth, candidates)
+    peaks = _peaks_above_threshold(smooth, mesh, threshold_sigma)
     strength = smooth.ravel()[peaks]
     py, px = _brightest_nearby(image, *np.divmod(peaks, image.shape[1]))
     background, noise = mesh.at(mesh.level, px, py), mesh.at(mesh.noise, px, py)
@@ -171,7 +178,7 @@ class _Workspace(threading.local):
     def get(self, shape):
         if getattr(self, "shape", None) != shape:
             self.shape = shape
-            self.rows = np.empty(shape, dtype=np.float32)
+            self.row = np.empty(shape[1], dtype=np.float32)
             self.smooth = np.empty(shape, dtype=np.float32)
             self.cells = None
         return self
@@ -180,70 +187,23 @@ class _Workspace(threading.local):
 _WORKSPACE = _Workspace()
 
 
-def _box3_sum(image: np.ndarray, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Sum over each pixel's 3×3 neighbourhood, into ``out`` (edges scaled to nine pixels)."""
-    np.copyto(rows, image)
-    rows[1:] += image[:-1]
-    rows[:-1] += image[1:]
-    np.copyto(out, rows)
-    out[:, 1:] += rows[:, :-1]
-    out[:, :-1] += rows[:, 1:]
-    if out.shape[0] > 1:
-        out[[0, -1]] *= 1.5
-    if out.shape[1] > 1:
-        out[:, [0, -1]] *= 1.5
-    return out
+def _peaks_above_threshold(smooth, mesh: "_Mesh", threshold_sigma: float) -> np.ndarray:
+    """Flat indices of the local maxima of the 3×3 sum above background + k noise sigmas.
 
-
-def _above_threshold(smooth: np.ndarray, mesh: "_Mesh", threshold_sigma: float) -> np.ndarray:
-    """Flat indices of pixels whose 3×3 sum exceeds the local background + k noise sigmas.
-
-    The threshold is the bilinear interpolation of the mesh values, which sit at
-    cell centres.  It is never made into a frame-sized array.  Between four
-    neighbouring cell centres it stays between their values, so each such patch
-    of pixels is first compared with the lowest of its four corners, in one
-    broadcast pass, and only the pixels above that bound are tested against the
-    exact threshold.  The outer half cells, where the threshold is extrapolated,
-    are thin: there the exact threshold is computed for every pixel.
+    The threshold is the bilinear interpolation of the mesh (values at cell
+    centres, extrapolated over the outer half cells): interpolated along x once
+    per mesh row here, blended between two rows per image row in the kernel.
     """
     height, width = smooth.shape
-    cell, half = mesh.cell_px, mesh.cell_px // 2
     level = mesh.level_smooth + threshold_sigma * mesh.noise_smooth
-    ny, nx = level.shape
-    found = []
-    rows, cols = min(ny - 1, (height - half) // cell), min(nx - 1, (width - half) // cell)
-    if rows > 0 and cols > 0:
-        corners = np.minimum(np.minimum(level[:-1, :-1], level[:-1, 1:]),
-                             np.minimum(level[1:, :-1], level[1:, 1:]))[:rows, :cols]
-        patch = smooth[half:half + rows * cell, half:half + cols * cell]
-        hits = np.flatnonzero(patch.reshape(rows, cell, cols, cell)
-                              > corners[:, None, :, None])
-        y, x = np.divmod(hits, cols * cell)
-        found.append((y + half) * width + x + half)
-    top, left = half, half
-    bottom, right = half + max(rows, 0) * cell, half + max(cols, 0) * cell
-    exact = []
-    for rs, cs in ((slice(0, top), slice(0, width)), (slice(bottom, height), slice(0, width)),
-                   (slice(top, bottom), slice(0, left)), (slice(top, bottom), slice(right, width))):
-        if rs.stop > rs.start and cs.stop > cs.start:
-            threshold = _threshold_grid(level, np.arange(rs.start, rs.stop),
-                                        np.arange(cs.start, cs.stop), cell)
-            y, x = np.nonzero(smooth[rs, cs] > threshold)
-            exact.append((y + rs.start) * width + x + cs.start)
-    candidates = np.concatenate(found)
-    y, x = np.divmod(candidates, width)
-    above = candidates[smooth.ravel()[candidates] > mesh.at(level, x, y)]
-    return np.sort(np.concatenate([above, *exact]))
+    lower, fraction = interpolation_axis(np.arange(width), level.shape[1], mesh.cell_px)
+    upper = np.minimum(lower + 1, level.shape[1] - 1)
+    along_x = (level[:, lower] * (1 - fraction) + level[:, upper] * fraction).astype(np.float32)
+    rows, row_fraction = interpolation_axis(np.arange(height), level.shape[0], mesh.cell_px)
+    from boresight.frames import kernels
 
-
-def _threshold_grid(level: np.ndarray, rows: np.ndarray, cols: np.ndarray, cell: int):
-    """The bilinear interpolation of a mesh on the grid ``rows`` × ``cols`` of pixels."""
-    lower_c, frac_c = interpolation_axis(cols, level.shape[1], cell)
-    upper_c = np.minimum(lower_c + 1, level.shape[1] - 1)
-    along = level[:, lower_c] * (1 - frac_c) + level[:, upper_c] * frac_c
-    lower_r, frac_r = interpolation_axis(rows, level.shape[0], cell)
-    upper_r = np.minimum(lower_r + 1, level.shape[0] - 1)
-    return along[lower_r] * (1 - frac_r)[:, None] + along[upper_r] * frac_r[:, None]
+    return kernels.peaks_above(smooth, along_x, rows.astype(np.int64),
+                               row_fraction.astype(np.float32))
 
 
 @dataclass(frozen=True)
@@ -282,29 +242,7 @@ def _mesh_statistics(image: np.ndarray, smooth: np.ndarray, cell_px: int, work) 
     return _Mesh(level_s / 9.0, _median3(noise), level_s, noise_s, cell_px)
 
 
-def _box3(image: np.ndarray) -> np.ndarray:
-    """Mean over each pixel's 3×3 neighbourhood (for callers outside detection)."""
-    out = np.empty_like(image, dtype=np.float32)
-    return _box3_sum(image.astype(np.float32), np.empty_like(out), out) / 9.0
-
-
 _NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
-
-
-def _peaks(smooth: np.ndarray, candidates: np.ndarray) -> np.ndarray:
-    """Candidates that are local maxima of the smoothed frame (ties: the first in raster order)."""
-    height, width = smooth.shape
-    flat = smooth.ravel()
-    y, x = np.divmod(candidates, width)
-    value = flat[candidates]
-    is_peak = np.ones(len(candidates), dtype=bool)
-    for dy, dx in _NEIGHBOURS:
-        ny, nx = np.clip(y + dy, 0, height - 1), np.clip(x + dx, 0, width - 1)
-        neighbour = ny * width + nx
-        other = flat[neighbour]
-        earlier = neighbour < candidates
-        is_peak &= (value > other) | ((value == other) & ~earlier) | (neighbour == candidates)
-    return candidates[is_peak]
 
 
 def _brightest_nearby(image, y, x):
@@ -418,7 +356,7 @@ def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturatio
     if known_bad is not None:
         bad_stamps, _ = cut_stamps(known_bad, px, py, radius)
         usable = usable & ~(bad_stamps > 0)
-    dx, dy = windowed_centroids(stamps, usable, sigma)
+    dx, dy = windowed_centroids(stamps, usable, max(sigma, MIN_WINDOW_PX))
     grid = np.arange(2 * radius + 1) - radius
     r2 = ((grid[None, :, None] - dy[:, None, None]) ** 2
           + (grid[None, None, :] - dx[:, None, None]) ** 2)

@@ -1,0 +1,92 @@
+"""The compiled kernels of detection against plain numpy expressions of the same thing."""
+
+import numpy as np
+import pytest
+from scipy.special import ndtr
+
+from boresight.frames import kernels
+from boresight.frames.centroid import windowed_centroids
+from boresight.frames.detect import MIN_WINDOW_PX
+
+
+@pytest.fixture
+def image():
+    return np.random.default_rng(5).normal(100, 10, (37, 53)).astype(np.float32)
+
+
+def test_box3_sum_is_the_3x3_sum_scaled_to_nine_pixels_at_the_edges(image):
+    padded = np.pad(image.astype(np.float64), 1, constant_values=np.nan)
+    windows = np.stack([padded[j:j + image.shape[0], i:i + image.shape[1]]
+                        for j in range(3) for i in range(3)])
+    expected = 9.0 * np.nanmean(windows, axis=0)
+    out = kernels.box3_sum(image, np.empty_like(image), np.empty(image.shape[1], np.float32))
+    np.testing.assert_allclose(out, expected, rtol=1e-6)
+
+
+def test_peaks_above_are_the_strict_local_maxima_above_the_threshold(image):
+    image = np.round(image / 5) * 5  # plateaus: ties must give one peak each
+    threshold = np.linspace(90, 115, image.shape[1], dtype=np.float32)
+    along_x = np.stack([threshold, threshold + 5]).astype(np.float32)
+    rows = np.zeros(image.shape[0], dtype=np.int64)
+    fraction = np.linspace(0, 1, image.shape[0]).astype(np.float32)
+    peaks = kernels.peaks_above(image, along_x, rows, fraction)
+    level = threshold[None, :] * (1 - fraction[:, None]) + (threshold[None, :] + 5) * fraction[
+        :, None]
+    padded = np.pad(image, 1, constant_values=-np.inf)
+    h, w = image.shape
+    index = np.arange(h * w).reshape(h, w)
+    padded_index = np.pad(index, 1, constant_values=-1)
+    is_peak = image > level
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy == dx == 0:
+                continue
+            other = padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+            earlier = padded_index[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] < index
+            earlier &= padded_index[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] >= 0
+            is_peak &= ~((other > image) | ((other == image) & earlier))
+    np.testing.assert_array_equal(peaks, np.flatnonzero(is_peak))
+
+
+def _star(x0, y0, sigma, radius):
+    grid = np.arange(-radius, radius + 1)
+    fx = ndtr((grid + 0.5 - x0) / sigma) - ndtr((grid - 0.5 - x0) / sigma)
+    fy = ndtr((grid + 0.5 - y0) / sigma) - ndtr((grid - 0.5 - y0) / sigma)
+    return (1e4 * np.outer(fy, fx)).astype(np.float32)
+
+
+@pytest.mark.parametrize("sigma", [0.7, 1.0, 1.5])
+def test_windowed_centroid_of_pixel_integrated_gaussians(sigma):
+    """With the detection's window (the PSF sigma, at least MIN_WINDOW_PX) the
+    pixel-phase bias of undersampled stars stays within a few thousandths of a pixel."""
+    rng = np.random.default_rng(2)
+    truth = rng.uniform(-0.5, 0.5, (200, 2))
+    window = max(sigma, MIN_WINDOW_PX)
+    radius = int(np.ceil(3 * window)) + 1
+    stamps = np.array([_star(x, y, sigma, radius) for x, y in truth])
+    dx, dy = windowed_centroids(stamps, np.ones(stamps.shape, bool), window)
+    assert np.abs(dx - truth[:, 0]).max() < 3e-3
+    assert np.abs(dy - truth[:, 1]).max() < 3e-3
+
+
+def test_a_window_as_narrow_as_an_undersampled_psf_is_biased():
+    """Why MIN_WINDOW_PX: sigma 0.7 px seen through a 0.7 px window."""
+    truth = np.linspace(-0.5, 0.5, 41)
+    stamps = np.array([_star(x, 0.0, 0.7, 4) for x in truth])
+    dx, _ = windowed_centroids(stamps, np.ones(stamps.shape, bool), 0.7)
+    assert np.abs(dx - truth).max() > 0.02
+
+
+def test_missing_pixels_are_rebuilt_by_symmetry():
+    rng = np.random.default_rng(3)
+    truth = rng.uniform(-0.5, 0.5, (60, 2))
+    stamps = np.array([_star(x, y, 1.25, 5) for x, y in truth])
+    usable = np.ones(stamps.shape, bool)
+    for k in range(len(stamps)):  # one defect in the core, or the frame edge 3 px away
+        if k % 2:
+            usable[k, 5 + rng.integers(-1, 2), 5 + rng.integers(-1, 2)] = False
+        else:
+            usable[k, :, :2] = False
+    lost = np.where(usable, stamps, 0.0)
+    dx, dy = windowed_centroids(lost, usable, 1.25)
+    assert np.hypot(dx - truth[:, 0], dy - truth[:, 1]).max() < 0.015
