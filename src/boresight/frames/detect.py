@@ -348,53 +348,21 @@ def _estimate_psf_sigma(image, x, y, background, noise, saturation, first_guess)
 
 def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturation, gain,
              known_bad=None):
-    radius = stamp_radius(sigma)
-    stamps, inside = cut_stamps(image, px, py, radius)
-    saturated = (np.where(inside, stamps, -np.inf) >= saturation).any(axis=(1, 2))
-    stamps = stamps - background[:, None, None].astype(np.float32)
-    stamps, usable = _repair_stamps(stamps, inside, noise, sigma)
-    if known_bad is not None:
-        bad_stamps, _ = cut_stamps(known_bad, px, py, radius)
-        usable = usable & ~(bad_stamps > 0)
-    dx, dy = windowed_centroids(stamps, usable, max(sigma, MIN_WINDOW_PX))
-    grid = np.arange(2 * radius + 1) - radius
-    r2 = ((grid[None, :, None] - dy[:, None, None]) ** 2
-          + (grid[None, None, :] - dx[:, None, None]) ** 2)
-    aperture = inside & (r2 <= (3.0 * sigma) ** 2)
-    brightness = np.where(aperture, stamps, 0).sum(axis=(1, 2))
-    peak = np.where(inside, stamps, -np.inf).max(axis=(1, 2))
-    size = (inside & (stamps > threshold_sigma * noise[:, None, None])).sum(axis=(1, 2))
-    area = np.maximum(aperture.sum(axis=(1, 2)), 1)
-    variance = noise**2 * np.minimum(area, 4 * np.pi * sigma**2)
+    from boresight.frames import kernels
+
+    window = max(sigma, MIN_WINDOW_PX)
+    radius = stamp_radius(window)
+    x, y, brightness, peak, size, saturated = kernels.measure_stars(
+        image, px.astype(np.int64), py.astype(np.int64), background.astype(np.float64),
+        noise.astype(np.float64),
+        np.zeros((0, 0), np.bool_) if known_bad is None else known_bad,
+        radius, window, 1.0 - _neighbour_ratio(sigma) + 0.15, float(threshold_sigma),
+        float(saturation), 3.0 * sigma, 8, 3e-4)
+    area = np.pi * (3.0 * sigma) ** 2
+    variance = noise**2 * min(area, 4 * np.pi * sigma**2)
     if gain:
         variance = variance + np.clip(brightness, 0, None) / gain
     snr = brightness / np.sqrt(np.maximum(variance, 1e-12))
-    return {"x": px + dx, "y": py + dy, "brightness": brightness, "peak": peak,
-            "size_px": size, "is_saturated": saturated, "snr": snr, "background": background}
-
-
-def _repair_stamps(stamps, inside, noise, sigma):
-    """Replace pixels that no PSF of this sigma could make (hot or cold) by their neighbours.
-
-    Each pixel is compared with the median of its four direct neighbours (a
-    median, so that one defect does not condemn the pixels beside it): a star's
-    pixel exceeds that median by at most ``1 − r`` of its value (r the light an
-    edge neighbour gets, :func:`_neighbour_ratio`), a hot pixel by far more; a
-    cold pixel falls far below it.
-    """
-    padded = np.pad(np.where(inside, stamps, np.nan), ((0, 0), (1, 1), (1, 1)),
-                    constant_values=np.nan)
-    neighbours = np.sort(np.stack([padded[:, :-2, 1:-1], padded[:, 2:, 1:-1],
-                                   padded[:, 1:-1, :-2], padded[:, 1:-1, 2:]]), axis=0)
-    count = np.isfinite(neighbours).sum(axis=0)  # NaN (outside) sort last
-    low = np.take_along_axis(neighbours, np.maximum((count - 1) // 2, 0)[None], axis=0)[0]
-    high = np.take_along_axis(neighbours, np.maximum(count // 2, 0)[None], axis=0)[0]
-    median4 = np.where(count > 0, 0.5 * (low + high), np.nan)
-    allowed = 1.0 - _neighbour_ratio(sigma) + 0.15
-    level = 5.0 * noise[:, None, None]
-    excess = stamps - median4
-    hot = excess > allowed * np.clip(stamps, 0, None) + level
-    cold = excess < -(0.5 * np.clip(median4, 0, None) + level)
-    bad = (hot | cold) & inside & np.isfinite(median4)
-    repaired = np.where(bad, median4, stamps)
-    return np.where(inside, repaired, 0.0).astype(np.float32), inside & ~bad
+    return {"x": x, "y": y, "brightness": brightness.astype(np.float32),
+            "peak": peak.astype(np.float32), "size_px": size, "is_saturated": saturated,
+            "snr": snr, "background": background}

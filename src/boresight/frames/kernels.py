@@ -113,60 +113,166 @@ def windowed_centroids(stamps, usable, sigma, iterations, tolerance, wander):
     (its edge, as called) or its flux is not positive, the first moment is returned.
     """
     n, m, _ = stamps.shape
-    radius = m // 2
     out_x = np.empty(n)
     out_y = np.empty(n)
     values = np.empty((m, m))
-    inverse = 1.0 / (2.0 * sigma * sigma)
     wx = np.empty(m)
     wy = np.empty(m)
     for k in range(n):
-        total = 0.0
-        sx = 0.0
-        sy = 0.0
-        any_missing = False
+        out_x[k], out_y[k] = _centroid_one(stamps[k], usable[k], sigma, iterations, tolerance,
+                                           wander, values, wx, wy)
+    return out_x, out_y
+
+
+@numba.njit(cache=True, nogil=True)
+def _centroid_one(stamp, usable, sigma, iterations, tolerance, wander, values, wx, wy):
+    m = stamp.shape[0]
+    radius = m // 2
+    inverse = 1.0 / (2.0 * sigma * sigma)
+    total = 0.0
+    sx = 0.0
+    sy = 0.0
+    any_missing = False
+    for j in range(m):
+        for i in range(m):
+            v = stamp[j, i] if usable[j, i] else 0.0
+            values[j, i] = v
+            if not usable[j, i]:
+                any_missing = True
+            if v > 0:
+                total += v
+                sx += v * (i - radius)
+                sy += v * (j - radius)
+    x0 = sx / total if total > 0 else 0.0
+    y0 = sy / total if total > 0 else 0.0
+    x, y = x0, y0
+    for iteration in range(iterations):
+        if any_missing and iteration < 4:
+            _mirror_fill(values, stamp, usable, x, y, radius)
+        for i in range(m):
+            g = i - radius - x
+            wx[i] = np.exp(-g * g * inverse)
+            g = i - radius - y
+            wy[i] = np.exp(-g * g * inverse)
+        flux = 0.0
+        mx = 0.0
+        my = 0.0
         for j in range(m):
             for i in range(m):
-                v = stamps[k, j, i] if usable[k, j, i] else 0.0
-                values[j, i] = v
-                if not usable[k, j, i]:
-                    any_missing = True
-                if v > 0:
-                    total += v
-                    sx += v * (i - radius)
-                    sy += v * (j - radius)
-        x0 = sx / total if total > 0 else 0.0
-        y0 = sy / total if total > 0 else 0.0
-        x, y = x0, y0
-        for iteration in range(iterations):
-            if any_missing and iteration < 4:
-                _mirror_fill(values, stamps[k], usable[k], x, y, radius)
+                w = values[j, i] * wy[j] * wx[i]
+                flux += w
+                mx += w * (i - radius - x)
+                my += w * (j - radius - y)
+        if flux <= 0:
+            break
+        step_x = 2.0 * mx / flux
+        step_y = 2.0 * my / flux
+        x += step_x
+        y += step_y
+        if abs(step_x) + abs(step_y) <= tolerance:
+            break
+    if abs(x) > wander or abs(y) > wander or not np.isfinite(x + y):
+        return x0, y0
+    return x, y
+
+
+@numba.njit(cache=True, nogil=True)
+def measure_stars(image, px, py, background, noise, known_bad, radius, window, allowed,
+                  threshold_sigma, saturation, aperture_px, iterations, tolerance):
+    """Photocentre and photometry of the stars whose brightest pixels are (px, py).
+
+    For each star, on the ``(2r+1)²`` stamp around its brightest pixel, less its
+    background: pixels that no PSF could make are repaired from the median of
+    their four direct neighbours (hot: above it by more than ``allowed`` of their
+    value plus 5 noise sigmas; cold: below it by more than half of it plus 5
+    sigmas) and, with the pixels off the frame and those of ``known_bad`` (an
+    empty array for none), left out of the centroid, which rebuilds them by
+    symmetry (:func:`windowed_centroids`).  Brightness is the sum within
+    ``aperture_px`` of the centroid; peak the highest pixel; size the pixels above
+    ``threshold_sigma`` noise sigmas; saturated whether a raw pixel reached
+    ``saturation``.
+    """
+    n = px.shape[0]
+    m = 2 * radius + 1
+    height, width = image.shape
+    has_map = known_bad.shape[0] == height
+    out_x, out_y = np.empty(n), np.empty(n)
+    brightness, peak = np.empty(n), np.empty(n)
+    size = np.empty(n, dtype=np.int64)
+    saturated = np.zeros(n, dtype=np.bool_)
+    stamp = np.empty((m, m))
+    repaired = np.empty((m, m))
+    inside = np.empty((m, m), dtype=np.bool_)
+    usable = np.empty((m, m), dtype=np.bool_)
+    values = np.empty((m, m))
+    wx, wy = np.empty(m), np.empty(m)
+    around = np.empty(4)
+    for k in range(n):
+        level = 5.0 * noise[k]
+        for j in range(m):
+            yy = py[k] + j - radius
             for i in range(m):
-                g = i - radius - x
-                wx[i] = np.exp(-g * g * inverse)
-                g = i - radius - y
-                wy[i] = np.exp(-g * g * inverse)
-            flux = 0.0
-            mx = 0.0
-            my = 0.0
-            for j in range(m):
-                for i in range(m):
-                    w = values[j, i] * wy[j] * wx[i]
-                    flux += w
-                    mx += w * (i - radius - x)
-                    my += w * (j - radius - y)
-            if flux <= 0:
-                break
-            step_x = 2.0 * mx / flux
-            step_y = 2.0 * my / flux
-            x += step_x
-            y += step_y
-            if abs(step_x) + abs(step_y) <= tolerance:
-                break
-        lost = abs(x) > wander or abs(y) > wander or not np.isfinite(x + y)
-        out_x[k] = x0 if lost else x
-        out_y[k] = y0 if lost else y
-    return out_x, out_y
+                xx = px[k] + i - radius
+                inside[j, i] = 0 <= yy < height and 0 <= xx < width
+                if inside[j, i]:
+                    raw = image[yy, xx]
+                    if raw >= saturation:
+                        saturated[k] = True
+                    stamp[j, i] = raw - background[k]
+                else:
+                    stamp[j, i] = 0.0
+        for j in range(m):
+            for i in range(m):
+                repaired[j, i] = stamp[j, i]
+                usable[j, i] = inside[j, i]
+                if not inside[j, i]:
+                    continue
+                count = 0
+                if j > 0 and inside[j - 1, i]:
+                    count = _insert(around, count, stamp[j - 1, i])
+                if j + 1 < m and inside[j + 1, i]:
+                    count = _insert(around, count, stamp[j + 1, i])
+                if i > 0 and inside[j, i - 1]:
+                    count = _insert(around, count, stamp[j, i - 1])
+                if i + 1 < m and inside[j, i + 1]:
+                    count = _insert(around, count, stamp[j, i + 1])
+                if count == 0:
+                    continue
+                median = 0.5 * (around[(count - 1) // 2] + around[count // 2])
+                excess = stamp[j, i] - median
+                if (excess > allowed * max(stamp[j, i], 0.0) + level
+                        or excess < -(0.5 * max(median, 0.0) + level)):
+                    repaired[j, i] = median
+                    usable[j, i] = False
+                if has_map and known_bad[py[k] + j - radius, px[k] + i - radius]:
+                    usable[j, i] = False
+        dx, dy = _centroid_one(repaired, usable, window, iterations, tolerance, radius - 0.5,
+                               values, wx, wy)
+        out_x[k], out_y[k] = px[k] + dx, py[k] + dy
+        total, highest, above = 0.0, -np.inf, 0
+        for j in range(m):
+            for i in range(m):
+                if not inside[j, i]:
+                    continue
+                v = repaired[j, i]
+                if (i - radius - dx) ** 2 + (j - radius - dy) ** 2 <= aperture_px * aperture_px:
+                    total += v
+                highest = max(highest, v)
+                if v > threshold_sigma * noise[k]:
+                    above += 1
+        brightness[k], peak[k], size[k] = total, highest, above
+    return out_x, out_y, brightness, peak, size, saturated
+
+
+@numba.njit(cache=True, nogil=True)
+def _insert(ordered, count, value):
+    """Insert ``value`` into the sorted first ``count`` entries of ``ordered``."""
+    at = count
+    while at > 0 and ordered[at - 1] > value:
+        ordered[at] = ordered[at - 1]
+        at -= 1
+    ordered[at] = value
+    return count + 1
 
 
 @numba.njit(cache=True, nogil=True)
