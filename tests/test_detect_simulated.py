@@ -60,7 +60,7 @@ def match(stars, x, y):
 
 @cache
 def scores(catalog, psf_sigma_px):
-    errors, snrs, detected_snr, false, true = [], [], [], 0, 0
+    errors, snrs, aperture_snrs, detected_snr, false, true = [], [], [], [], 0, 0
     for k in range(len(POINTINGS)):
         sim = simulated(catalog, psf_sigma_px, k)
         stars = detect_stars(sim.to_frame())
@@ -72,13 +72,25 @@ def scores(catalog, psf_sigma_px):
         dy = stars.y[nearest] - truth.stars.y[good]
         errors.append(np.hypot(dx, dy)[found])
         snrs.append(truth.stars.snr[good][found])
+        aperture_snrs.append(aperture_snr(truth)[good][found])
         detected_snr.append((truth.stars.snr[good], found))
         is_real = is_real_detection(stars, truth)
         false += int(np.sum(~is_real))
         true += int(np.sum(is_real))
     return (np.concatenate(errors), np.concatenate(snrs),
             np.concatenate([s for s, _ in detected_snr]),
-            np.concatenate([f for _, f in detected_snr]), false, true)
+            np.concatenate([f for _, f in detected_snr]), false, true,
+            np.concatenate(aperture_snrs))
+
+
+def aperture_snr(truth):
+    """The CCD-equation SNR of aperture photometry within 3 PSF sigmas (99 % of the light),
+    S / sqrt(S + n_pix (B + read noise²)), the other common meaning of a star's SNR."""
+    settings = truth.settings
+    stars = truth.stars
+    n_pix = np.pi * (3 * settings.psf_sigma_px) ** 2
+    sky = settings.sky_e
+    return stars.flux_e / np.sqrt(stars.flux_e + n_pix * (sky + settings.read_noise_e**2))
 
 
 def is_real_detection(stars, truth):
@@ -115,13 +127,16 @@ def cramer_rao_rms(psf_sigma_px, snr):
 
 @pytest.mark.parametrize("psf_sigma_px", PSF_SIGMAS_PX)
 def test_photocentre_accuracy(catalog, psf_sigma_px, report):
-    errors, snr, _, _, _, _ = scores(catalog, psf_sigma_px)
+    errors, snr, _, _, _, _, snr_ap = scores(catalog, psf_sigma_px)
     high = snr >= 50
     ten = (snr >= 8) & (snr < 12.5)
     bound = cramer_rao_rms(psf_sigma_px, snr[ten])
+    ap_ten = (snr_ap >= 8) & (snr_ap < 12.5)
     report(f"PSF sigma {psf_sigma_px} px: photocentre RMS {rms(errors[high]):.4f} px at "
            f"SNR >= 50 ({high.sum()} stars; target 0.05), {rms(errors[ten]):.3f} px at "
-           f"SNR 8-12.5 ({ten.sum()} stars; target 0.2; Cramér-Rao bound {bound:.3f})")
+           f"SNR 8-12.5 ({ten.sum()} stars; target 0.2; Cramér-Rao bound {bound:.3f}); "
+           f"with the 3-sigma aperture SNR instead: {rms(errors[snr_ap >= 50]):.4f} px at "
+           f">= 50, {rms(errors[ap_ten]):.3f} px at 8-12.5 ({ap_ten.sum()} stars)")
     assert high.sum() >= 30 and ten.sum() >= 30, "too few stars to score"
     assert rms(errors[high]) <= 0.05
     # Within 20 % of the best any unbiased estimator can do on these pixels.
@@ -135,7 +150,7 @@ def test_photocentre_accuracy(catalog, psf_sigma_px, report):
 
 @pytest.mark.parametrize("psf_sigma_px", PSF_SIGMAS_PX)
 def test_completeness_and_false_detections(catalog, psf_sigma_px, report):
-    _, _, snr, found, false, true = scores(catalog, psf_sigma_px)
+    _, _, snr, found, false, true, _ = scores(catalog, psf_sigma_px)
     bright = snr >= 10
     completeness = found[bright].mean()
     report(f"PSF sigma {psf_sigma_px} px: {completeness:.2%} of {bright.sum()} stars with "
