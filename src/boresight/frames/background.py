@@ -44,9 +44,6 @@ class Background:
     cell_spread: np.ndarray
     cell_px: int
 
-    def relative_noise(self) -> np.ndarray:
-        """Return the noise at every pixel relative to the frame's median noise."""
-        return _interpolate(self.cell_spread, self.level.shape, self.cell_px)
 
 
 def estimate_background(pixels: np.ndarray, cell_px: int = 32) -> Background:
