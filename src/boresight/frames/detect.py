@@ -319,15 +319,17 @@ def _estimate_psf_sigma(image, x, y, background, noise, saturation, first_guess)
     if len(x) == 0:
         return first_guess
     radius = stamp_radius(2.0)
-    stamps, inside = cut_stamps(image, x, y, radius)
+    peak_snr = (image[y, x] - background) / noise
+    # The 20 best-measured stars; a saturated one is replaced by the next (60 looked at).
+    chosen = np.flatnonzero(peak_snr > 10)
+    chosen = chosen[np.argsort(-peak_snr[chosen])][:60]
+    stamps, inside = cut_stamps(image, x[chosen], y[chosen], radius)
     saturated = (np.where(inside, stamps, 0) >= saturation).any(axis=(1, 2))
-    stamps = stamps - background[:, None, None].astype(np.float32)
-    peak_snr = stamps[:, radius, radius] / noise
-    usable = np.flatnonzero(~saturated & (peak_snr > 10))
-    usable = usable[np.argsort(-peak_snr[usable])][:20]
-    if len(usable) < 3:
+    keep = np.flatnonzero(~saturated)[:20]
+    if len(keep) < 3:
         return first_guess
-    stamps, inside = stamps[usable], inside[usable]
+    stamps = stamps[keep] - background[chosen[keep], None, None].astype(np.float32)
+    inside = inside[keep]
     grid = np.arange(2 * radius + 1) - radius
     window = 2.0
     for _ in range(2):
