@@ -21,6 +21,8 @@ The steps, each chosen for what real star-tracker frames do:
    from the brighter stars.
 """
 
+import logging
+import os
 import threading
 from dataclasses import dataclass, fields
 
@@ -36,6 +38,8 @@ from boresight.frames.background import (
     interpolation_axis,
 )
 from boresight.frames.centroid import cut_stamps, stamp_radius, windowed_centroids
+
+log = logging.getLogger(__name__)
 
 PIXEL_VARIANCE = 1.0 / 12.0
 """Variance (px²) that integration over a square pixel adds to a PSF."""
@@ -135,8 +139,7 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
     image = np.asarray(frame.pixels, dtype=np.float32)
     if defects is not None:
         image = defects.correct(image)
-    from boresight.frames import kernels  # numba: imported (and compiled) on first use
-
+    kernels = _kernels()
     work = _WORKSPACE.get(image.shape)
     smooth = kernels.box3_sum(image, work.smooth, work.row)
     mesh = _mesh_statistics(image, smooth, cell_px, work)
@@ -166,6 +169,27 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
     return StarList(**{k: v[order] for k, v in stars.items()}, defect_x=defect_x,
                     defect_y=defect_y, noise=float(np.median(mesh.noise)),
                     psf_sigma_px=float(sigma))
+
+
+def _kernels():
+    """The compiled kernels, imported on first use (numba costs 0.5 s to import).
+
+    The first run after installation compiles them, which takes about ten
+    seconds; say so rather than seem to hang.
+    """
+    from boresight.frames import kernels
+
+    cache = getattr(kernels.measure_stars, "_cache", None)
+    folder = getattr(cache, "_cache_path", None)
+    if folder and not _kernels.checked:
+        _kernels.checked = True
+        if not any(name.startswith("kernels.measure_stars") and name.endswith(".nbi")
+                   for name in (os.listdir(folder) if os.path.isdir(folder) else ())):
+            log.warning("compiling the detection kernels (first run only, about 10 s)")
+    return kernels
+
+
+_kernels.checked = False
 
 
 class _Workspace(threading.local):
@@ -200,9 +224,7 @@ def _peaks_above_threshold(smooth, mesh: "_Mesh", threshold_sigma: float) -> np.
     upper = np.minimum(lower + 1, level.shape[1] - 1)
     along_x = (level[:, lower] * (1 - fraction) + level[:, upper] * fraction).astype(np.float32)
     rows, row_fraction = interpolation_axis(np.arange(height), level.shape[0], mesh.cell_px)
-    from boresight.frames import kernels
-
-    return kernels.peaks_above(smooth, along_x, rows.astype(np.int64),
+    return _kernels().peaks_above(smooth, along_x, rows.astype(np.int64),
                                row_fraction.astype(np.float32))
 
 
@@ -350,8 +372,7 @@ def _estimate_psf_sigma(image, x, y, background, noise, saturation, first_guess)
 
 def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturation, gain,
              known_bad=None):
-    from boresight.frames import kernels
-
+    kernels = _kernels()
     window = max(sigma, MIN_WINDOW_PX)
     radius = stamp_radius(window)
     x, y, brightness, peak, size, saturated = kernels.measure_stars(
