@@ -12,8 +12,8 @@ Decoding is excluded for every method.  Every method gets the same pixels: the
 float32 (H, W) array of Boresight's `read_frame` (or, if that is not there yet, the
 frame decoded with Pillow, RGB(A) to luma), copied once to a writable C-contiguous
 float32 array outside the timing; no method's time includes a dtype conversion.
-Boresight is timed as `detect_stars(frame)`; the peers as their standard call on that
-array with their defaults:
+Boresight is timed as `detect_stars(frame)` (all cores) and `detect_stars(frame, threads=1)`;
+the peers as their standard call on that array with their defaults:
 
 - sep: `Background(data)`, `data - bkg`, `extract(data_sub, 5.0, err=bkg.globalrms)`;
 - cedar-solve: `tetra3.get_centroids_from_image(data)` (its own extractor);
@@ -134,14 +134,14 @@ def load_items(data: Path, pattern: str, read_frame) -> list[Item]:
     return items
 
 
-def boresight_method(detect_stars) -> Method:
-    def run(item: Item):
-        return detect_stars(item.frame)
+def boresight_methods(detect_stars) -> list[Method]:
+    """Boresight with its default threads (all cores, as tetra3rs) and with one."""
 
     def xy(stars, item: Item) -> np.ndarray:
         return np.column_stack([np.asarray(stars.x), np.asarray(stars.y)]).reshape(-1, 2)
 
-    return Method("boresight", run, xy)
+    return [Method("boresight", lambda item: detect_stars(item.frame), xy),
+            Method("boresight 1 thread", lambda item: detect_stars(item.frame, threads=1), xy)]
 
 
 def sep_method(sep) -> Method:
@@ -271,6 +271,10 @@ def summarise(methods: list[Method], rows: list[dict]) -> dict:
             entry["ratio"] = statistics.median(r["ms"] / b["boresight"]["ms"]
                                                for r, b in zip(per_frame, rows, strict=True))
             entry["top20_near_boresight"] = summed(r["top"] for r in per_frame)
+        if "boresight 1 thread" in rows[0]:
+            entry["ratio_1_thread"] = statistics.median(
+                r["ms"] / b["boresight 1 thread"]["ms"]
+                for r, b in zip(per_frame, rows, strict=True))
         references = [r["ref"] for r in per_frame if r["ref"] is not None]
         entry["astrometry_net_recovered"] = summed(references) if references else None
         summary[method.name] = entry
@@ -289,13 +293,15 @@ def fraction(pair) -> str:
 def print_table(set_name: str, summary: dict) -> None:
     frames = next(iter(summary.values()))["frames"]
     print(f"\n{set_name} ({frames} frames)")
-    header = (f"{'method':<18} {'ms/frame':>9} {'ratio':>7} {'sources':>8} "
+    header = (f"{'method':<18} {'ms/frame':>9} {'ratio':>7} {'ratio 1T':>8} {'sources':>8} "
               f"{'top20 near boresight':>21} {'astrometry.net stars in top 50':>31}")
     print(header)
     print("-" * len(header))
     for name, entry in summary.items():
         ratio = f"{entry['ratio']:.2f}" if "ratio" in entry else "n/a"
-        print(f"{name:<18} {entry['median_ms']:>9.2f} {ratio:>7} {entry['sources']:>8} "
+        ratio_1 = f"{entry['ratio_1_thread']:.2f}" if "ratio_1_thread" in entry else "n/a"
+        print(f"{name:<18} {entry['median_ms']:>9.2f} {ratio:>7} {ratio_1:>8} "
+              f"{entry['sources']:>8} "
               f"{fraction(entry.get('top20_near_boresight')):>21} "
               f"{fraction(entry['astrometry_net_recovered']):>31}")
 
@@ -332,7 +338,7 @@ def main() -> None:
     warnings.filterwarnings("ignore", message="Please import", category=DeprecationWarning)
 
     read_frame, detect_stars = boresight_api()
-    methods = [boresight_method(detect_stars)] if detect_stars else []
+    methods = boresight_methods(detect_stars) if detect_stars else []
     methods += peer_methods()
     if not methods:
         sys.exit("bench_detect: nothing to time (no Boresight detect_stars, no peer imports)")
@@ -348,7 +354,8 @@ def main() -> None:
         print_table(set_name, results[set_name])
         if args.per_frame:
             print_frames(set_name, items, rows)
-    print("\nratio = median over frames of (method ms / boresight ms); sources summed over frames;"
+    print("\nratio = median over frames of (method ms / boresight ms); ratio 1T the same against"
+          " boresight with one thread; sources summed over frames;"
           f" near = within {MATCH_PX} px")
     print(json.dumps({"command": command, "versions": versions, "repeat": args.repeat,
                       "results": results}))

@@ -19,17 +19,34 @@ def test_box3_sum_is_the_3x3_sum_scaled_to_nine_pixels_at_the_edges(image):
     windows = np.stack([padded[j:j + image.shape[0], i:i + image.shape[1]]
                         for j in range(3) for i in range(3)])
     expected = 9.0 * np.nanmean(windows, axis=0)
-    out = kernels.box3_sum(image, np.empty_like(image), np.empty(image.shape[1], np.float32))
-    np.testing.assert_allclose(out, expected, rtol=1e-6)
+    np.testing.assert_allclose(kernels.box3_sum(image), expected, rtol=1e-6)
 
 
-def test_peaks_above_are_the_strict_local_maxima_above_the_threshold(image):
-    image = np.round(image / 5) * 5  # plateaus: ties must give one peak each
-    threshold = np.linspace(90, 115, image.shape[1], dtype=np.float32)
+@pytest.mark.parametrize("shape", [(37, 53), (1, 9), (9, 1), (2, 2)])
+def test_cell_samples_are_the_pixels_and_their_3x3_sums_cell_by_cell(shape):
+    image = np.random.default_rng(1).normal(100, 10, shape).astype(np.float32)
+    rows = np.array([[0, shape[0] - 1], [shape[0] // 2, 0]])
+    columns = np.array([[shape[1] - 1, 0, shape[1] // 2]])
+    out = kernels.cell_samples(image, rows, columns)
+    smooth = kernels.box3_sum(image)
+    assert out.shape == (2, 2, 1, 6)
+    for j in range(2):
+        np.testing.assert_array_equal(out[0, j, 0], image[np.ix_(rows[j], columns[0])].ravel())
+        np.testing.assert_allclose(out[1, j, 0], smooth[np.ix_(rows[j], columns[0])].ravel(),
+                                   rtol=1e-6)
+
+
+def test_find_peaks_are_the_strict_local_maxima_of_the_3x3_sum_above_the_threshold(image):
+    raw = np.round(image / 5) * 5  # plateaus: ties must give one peak each
+    image = kernels.box3_sum(raw)
+    threshold = np.linspace(900, 935, image.shape[1], dtype=np.float32)
     along_x = np.stack([threshold, threshold + 5]).astype(np.float32)
     rows = np.zeros(image.shape[0], dtype=np.int64)
     fraction = np.linspace(0, 1, image.shape[0]).astype(np.float32)
-    peaks = kernels.peaks_above(image, along_x, rows, fraction)
+    peaks, strength = kernels.find_peaks(raw, along_x, rows, fraction, 0, raw.shape[0])
+    strips = [kernels.find_peaks(raw, along_x, rows, fraction, start, start + 10)
+              for start in range(-5, raw.shape[0], 10)]
+    np.testing.assert_array_equal(np.concatenate([s[0] for s in strips]), peaks)
     level = threshold[None, :] * (1 - fraction[:, None]) + (threshold[None, :] + 5) * fraction[
         :, None]
     padded = np.pad(image, 1, constant_values=-np.inf)
@@ -45,7 +62,9 @@ def test_peaks_above_are_the_strict_local_maxima_above_the_threshold(image):
             earlier = padded_index[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] < index
             earlier &= padded_index[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] >= 0
             is_peak &= ~((other > image) | ((other == image) & earlier))
+    assert is_peak.sum() > 5
     np.testing.assert_array_equal(peaks, np.flatnonzero(is_peak))
+    np.testing.assert_array_equal(strength, image.ravel()[peaks])
 
 
 def _star(x0, y0, sigma, radius):

@@ -3,17 +3,23 @@
 The frame is cut into square cells (``cell_px``, default 32).  In each cell the
 background is the median, and the noise 1.4826 × the median absolute deviation,
 of every fourth pixel of every fourth row (64 samples of a 32-pixel cell: stars
-cover few of them, and the cost is a sixteenth of a per-pixel median).  The cell
-values are median-filtered 3×3 across cells, as SExtractor does, so that a bright
-star or a hot cluster in one cell does not leave a bump, and interpolated
-bilinearly back to every pixel.  The scale comes from the data, not from a
-Gaussian assumption, which matters for frames like the openstartracker ones whose
-noise is clipped at zero and skewed.
+cover few of them, and the cost is a sixteenth of a per-pixel median).  Where the
+frame does not divide into whole cells, the last cell of a row or column takes
+the last ``cell_px`` pixels (overlapping its neighbour), so every cell has its
+full count of samples.  The cell values are median-filtered 3×3 across cells, as
+SExtractor does, so that a bright star or a hot cluster in one cell does not
+leave a bump; beyond the outer cells the mesh is continued linearly for that
+filter, so that a gradient is not flattened at the frame's edges.  The values are
+then interpolated bilinearly between the cells' true centres (extrapolated over
+the outer half cells).  The scale comes from the data, not from a Gaussian
+assumption, which matters for frames like the openstartracker ones whose noise is
+clipped at zero and skewed.
 
 Detection (:mod:`boresight.frames.detect`) uses the same cell statistics on the
 3×3-smoothed frame, whose noise is what its threshold is set against.
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +29,60 @@ from boresight.errors import InputError
 MAD_TO_SIGMA = 1.482602218505602
 """1 / Φ⁻¹(3/4): the median absolute deviation of a Gaussian, in sigmas."""
 
+SAMPLE_STEP = 4
+"""The statistics look at every fourth pixel of every fourth row, from pixel 1."""
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """Cell centres of a frame's mesh along each axis, and bilinear interpolation on it.
+
+    Attributes
+    ----------
+    x_centres, y_centres : numpy.ndarray
+        Pixel coordinate of each column's and each row's cell centre (the mean
+        position of the samples it holds).
+    columns, rows : numpy.ndarray
+        ``(cells, samples)`` pixel indices that each column and row of cells samples.
+    cell_px : int
+        Cell size in pixels.
+    """
+
+    x_centres: np.ndarray
+    y_centres: np.ndarray
+    columns: np.ndarray
+    rows: np.ndarray
+    cell_px: int
+
+    @classmethod
+    def for_frame(cls, shape: tuple[int, int], cell_px: int) -> "Mesh":
+        """The mesh of a frame of ``shape`` (cached: a session's frames share one)."""
+        check_cell(cell_px)
+        return _mesh_for(tuple(int(n) for n in shape), int(cell_px))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self.y_centres), len(self.x_centres)
+
+    def at(self, values: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Bilinear value of a mesh of cell ``values`` at pixels (x, y), float64."""
+        x0, tx = interpolation_axis(x, self.x_centres)
+        y0, ty = interpolation_axis(y, self.y_centres)
+        x1 = np.minimum(x0 + 1, len(self.x_centres) - 1)
+        y1 = np.minimum(y0 + 1, len(self.y_centres) - 1)
+        top = values[y0, x0] * (1 - tx) + values[y0, x1] * tx
+        bottom = values[y1, x0] * (1 - tx) + values[y1, x1] * tx
+        return (top * (1 - ty) + bottom * ty).astype(np.float64)
+
+    def along_x(self, values: np.ndarray, width: int) -> np.ndarray:
+        """Each mesh row interpolated to every column: float32 ``(rows, width)``."""
+        return (values.astype(np.float32) @ _weights(width, self.x_centres).T)
+
+    def interpolate(self, values: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """Bilinear interpolation of cell ``values`` to every pixel: float32 ``shape``."""
+        rows = _weights(shape[0], self.y_centres)
+        cols = _weights(shape[1], self.x_centres)
+        return (rows @ values.astype(np.float32) @ cols.T).astype(np.float32)
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,15 +95,14 @@ class Background:
         float32 ``(height, width)``: background at every pixel.
     cell_level, cell_spread : numpy.ndarray
         The coarse mesh: background and relative noise of each cell.
-    cell_px : int
-        Cell size in pixels.
+    mesh : Mesh
+        Where the cells are.
     """
 
     level: np.ndarray
     cell_level: np.ndarray
     cell_spread: np.ndarray
-    cell_px: int
-
+    mesh: Mesh
 
 
 def estimate_background(pixels: np.ndarray, cell_px: int = 32) -> Background:
@@ -52,101 +111,146 @@ def estimate_background(pixels: np.ndarray, cell_px: int = 32) -> Background:
     Examples
     --------
     >>> rng = np.random.default_rng(0)
-    >>> y, x = np.mgrid[0:128, 0:160]
+    >>> y, x = np.mgrid[0:128, 0:150]
     >>> frame = (100 + 0.1 * x + rng.normal(0, 2, x.shape)).astype(np.float32)
     >>> bg = estimate_background(frame)
-    >>> float(np.abs(bg.level - (100 + 0.1 * x)).max()) < 1.5
+    >>> float(np.abs(bg.level - (100 + 0.1 * x)).max()) < 1.0
     True
     """
-    check_cell(cell_px)
-    level, spread = cell_statistics(np.asarray(pixels, dtype=np.float32), cell_px)
-    level, spread = _median3(level), _median3(spread)
+    pixels = np.asarray(pixels, dtype=np.float32)
+    mesh = Mesh.for_frame(pixels.shape, cell_px)
+    level, spread = median3(cell_statistics(pixels, mesh)[:, 0])
     typical = float(np.median(spread))
     relative = spread / typical if typical > 0 else np.ones_like(spread)
-    return Background(_interpolate(level, pixels.shape, cell_px), level, relative, cell_px)
+    return Background(mesh.interpolate(level, pixels.shape), level, relative, mesh)
 
 
 def check_cell(cell_px: int) -> None:
     """Raise :class:`InputError` unless ``cell_px`` is a multiple of 4, at least 16."""
-    if cell_px < 16 or cell_px % 4:
+    if cell_px < 16 or cell_px % SAMPLE_STEP:
         raise InputError(f"cell_px={cell_px!r} must be a multiple of 4, at least 16 pixels")
 
 
-def cell_statistics(values: np.ndarray, cell_px: int, out: np.ndarray | None = None):
-    """Median and 1.4826·MAD of every fourth pixel of each cell (edge cells padded).
+def cell_statistics(pixels: np.ndarray, mesh: Mesh, cell_rows: slice = slice(None)) -> np.ndarray:
+    """Median and 1.4826·MAD of the samples of each cell, of the frame and of its 3×3 sum.
 
-    ``out``, if given, is a float32 scratch array of shape ``(ny, nx, (cell_px/4)²)``
-    reused between calls (see :func:`cell_shape`).
+    Returns float32 ``(2, 2, ny, nx)``: ``[0]`` median, ``[1]`` sigma; ``[:, 0]`` of
+    the frame, ``[:, 1]`` of the 3×3 sum (edges scaled to nine pixels).  Where
+    the MAD is 0 (quantised frames) the standard deviation stands in; never below
+    1e-6.  ``cell_rows`` selects rows of cells (for work split between threads).
     """
-    sample = values[1::4, 1::4]
-    per = cell_px // 4
-    ny, nx = -(-sample.shape[0] // per), -(-sample.shape[1] // per)
-    pad = ((0, ny * per - sample.shape[0]), (0, nx * per - sample.shape[1]))
-    if pad[0][1] or pad[1][1]:
-        sample = np.pad(sample, pad, mode="reflect" if min(sample.shape) > per else "edge")
-    cells = np.empty((ny, nx, per * per), dtype=np.float32) if out is None else out
-    cells.reshape(ny, nx, per, per)[...] = sample.reshape(ny, per, nx, per).transpose(0, 2, 1, 3)
-    spread = cells.std(axis=2)
-    middle = cells.shape[2] // 2
-    cells.partition(middle, axis=2)
-    median = cells[..., middle].copy()
-    np.abs(cells - median[..., None], out=cells)
-    cells.partition(middle, axis=2)
-    mad = cells[..., middle]
-    # Quantised frames (8-bit, few counts) can have MAD 0: fall back to the std.
-    sigma = np.where(mad > 0, MAD_TO_SIGMA * mad, spread)
+    from boresight.frames import kernels  # numba is imported only when needed
+
+    pixels = np.ascontiguousarray(pixels, dtype=np.float32)
+    samples = kernels.cell_samples(pixels, mesh.rows[cell_rows], mesh.columns)
+    return np.stack(robust_statistics(samples))
+
+
+def robust_statistics(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Median and 1.4826·MAD along the last axis (the std where the MAD is 0, never
+    below 1e-6).  ``samples`` is reordered and overwritten.
+
+    numpy's introselect, run across all cells at once, is several times faster
+    here than a compiled loop per cell.
+    """
+    mean = samples.mean(axis=-1, dtype=np.float64)
+    median = _median_last_axis(samples)
+    np.abs(samples - median[..., None], out=samples)
+    sigma = MAD_TO_SIGMA * _median_last_axis(samples)
+    flat = sigma <= 0
+    if flat.any():  # quantised frames (8-bit, few counts): the std stands in
+        second = np.mean(np.square(samples[flat], dtype=np.float64), axis=-1)
+        sigma[flat] = np.sqrt(np.maximum(second - (mean[flat] - median[flat]) ** 2, 0.0))
     return median.astype(np.float32), np.maximum(sigma, 1e-6).astype(np.float32)
 
 
-def cell_shape(shape: tuple[int, int], cell_px: int) -> tuple[int, int, int]:
-    """The shape of the scratch array :func:`cell_statistics` uses for a frame."""
-    per = cell_px // 4
-    rows, cols = -(-shape[0] // 4), -(-shape[1] // 4)
-    return -(-rows // per), -(-cols // per), per * per
+def _median_last_axis(blocks: np.ndarray) -> np.ndarray:
+    """Median along the last axis, reordering it in place: for an even length the
+    mean of the two middle values (the upper one alone would be biased by half the
+    step between neighbouring values on a gradient)."""
+    middle = blocks.shape[-1] // 2
+    blocks.partition(middle, axis=-1)
+    upper = blocks[..., middle]
+    if blocks.shape[-1] % 2:
+        return upper.copy()
+    return 0.5 * (upper + blocks[..., :middle].max(axis=-1))
 
 
-def _median3(mesh: np.ndarray) -> np.ndarray:
-    """3×3 median filter of a small mesh, edges replicated (scipy's is slow on tiny arrays)."""
-    if min(mesh.shape) < 3:
+@functools.lru_cache(maxsize=8)
+def _mesh_for(shape: tuple[int, int], cell_px: int) -> Mesh:
+    rows, columns = _cell_pixels(shape[0], cell_px), _cell_pixels(shape[1], cell_px)
+    arrays = [columns.mean(axis=1), rows.mean(axis=1), columns, rows]
+    for array in arrays:
+        array.flags.writeable = False
+    return Mesh(*arrays, cell_px)
+
+
+def _cell_pixels(n_pixels: int, cell_px: int) -> np.ndarray:
+    """``(cells, cell_px / 4)`` pixel indices that each cell samples along one axis:
+    every fourth pixel from 1, in whole cells, then the last ``cell_px`` pixels for a
+    partial last cell (samples repeated when the frame is smaller than a cell)."""
+    if n_pixels < 1:
+        raise InputError("the frame has no pixels along one axis")
+    per = cell_px // SAMPLE_STEP
+    n_samples = max(1, len(range(1, n_pixels, SAMPLE_STEP)))
+    cells = -(-n_samples // per)
+    index = np.arange(cells)[:, None] * per + np.arange(per)[None, :]
+    if cells * per > n_samples:
+        index[-1] = np.arange(n_samples - per, n_samples)
+    index = np.clip(index, 0, n_samples - 1)
+    return np.minimum(1 + SAMPLE_STEP * index, n_pixels - 1).astype(np.int64)
+
+
+def median3(mesh: np.ndarray) -> np.ndarray:
+    """3×3 median filter of a small mesh, or of each of a stack of meshes ``(..., ny, nx)``
+    (scipy's is slow on tiny arrays).
+
+    Beyond the edges the mesh is continued linearly (odd reflection), so a
+    gradient keeps its slope up to the outer cells instead of being flattened.
+    """
+    if min(mesh.shape[-2:]) < 3:
         return mesh
-    padded = np.pad(mesh, 1, mode="edge")
-    ny, nx = mesh.shape
-    stack = np.stack([padded[j:j + ny, i:i + nx] for j in range(3) for i in range(3)])
+    pad = [(0, 0)] * (mesh.ndim - 2) + [(1, 1), (1, 1)]
+    padded = np.pad(mesh.astype(np.float64), pad, mode="reflect", reflect_type="odd")
+    ny, nx = mesh.shape[-2:]
+    stack = np.stack([padded[..., j:j + ny, i:i + nx] for j in range(3) for i in range(3)])
     return np.median(stack, axis=0).astype(mesh.dtype)
 
 
-def _interpolate(mesh: np.ndarray, shape: tuple[int, int], cell_px: int) -> np.ndarray:
-    """Bilinear interpolation of cell values (at cell centres) to every pixel."""
-    rows = _weights(shape[0], mesh.shape[0], cell_px)
-    cols = _weights(shape[1], mesh.shape[1], cell_px)
-    return (rows @ mesh.astype(np.float32) @ cols.T).astype(np.float32)
-
-
-def _weights(n_pixels: int, n_cells: int, cell_px: int) -> np.ndarray:
-    """The (n_pixels, n_cells) matrix of linear interpolation weights along one axis.
-
-    Cell values sit at cell centres; pixels beyond the outermost centres are
-    extrapolated linearly from the two outermost cells (half a cell at most), so
-    a gradient across the frame is followed to its edges.
-    """
-    weights = np.zeros((n_pixels, n_cells), dtype=np.float32)
-    if n_cells == 1:
-        weights[:, 0] = 1.0
-        return weights
-    lower, fraction = interpolation_axis(np.arange(n_pixels), n_cells, cell_px)
-    weights[np.arange(n_pixels), lower] = 1.0 - fraction
-    weights[np.arange(n_pixels), lower + 1] = fraction
+@functools.lru_cache(maxsize=16)
+def _cached_weights(n_pixels: int, centres: bytes) -> np.ndarray:
+    weights = _interpolation_weights(n_pixels, np.frombuffer(centres))
+    weights.flags.writeable = False
     return weights
 
 
-def interpolation_axis(pixel, n_cells: int, cell_px: int):
+def _weights(n_pixels: int, centres: np.ndarray) -> np.ndarray:
+    """The (n_pixels, n_cells) matrix of linear interpolation weights (cached)."""
+    return _cached_weights(n_pixels, np.asarray(centres, dtype=np.float64).tobytes())
+
+
+def _interpolation_weights(n_pixels: int, centres: np.ndarray) -> np.ndarray:
+    """The (n_pixels, n_cells) matrix of linear interpolation weights along one axis.
+
+    Pixels beyond the outermost centres are extrapolated linearly from the two
+    outermost cells (half a cell at most), so a gradient is followed to the edges.
+    """
+    weights = np.zeros((n_pixels, len(centres)), dtype=np.float32)
+    lower, fraction = interpolation_axis(np.arange(n_pixels), centres)
+    weights[np.arange(n_pixels), lower] = 1.0 - fraction
+    if len(centres) > 1:
+        weights[np.arange(n_pixels), lower + 1] = fraction
+    return weights
+
+
+def interpolation_axis(pixel, centres: np.ndarray):
     """Lower cell index and fraction towards the next, for pixels along one axis.
 
     The fraction runs outside [0, 1] for pixels beyond the outermost cell centres
     (linear extrapolation); with one cell it is 0.
     """
-    position = (np.asarray(pixel, dtype=np.float64) + 0.5) / cell_px - 0.5
-    if n_cells == 1:
+    position = np.asarray(pixel, dtype=np.float64)
+    if len(centres) == 1:
         return np.zeros(position.shape, dtype=np.intp), np.zeros(position.shape)
-    lower = np.clip(np.floor(position).astype(np.intp), 0, n_cells - 2)
-    return lower, position - lower
+    lower = np.clip(np.searchsorted(centres, position, side="right") - 1, 0, len(centres) - 2)
+    return lower, (position - centres[lower]) / (centres[lower + 1] - centres[lower])

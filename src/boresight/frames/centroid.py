@@ -25,21 +25,6 @@ def stamp_radius(psf_sigma_px: float) -> int:
     return max(2, int(np.ceil(STAMP_RADIUS_SIGMAS * psf_sigma_px)))
 
 
-def cut_stamps(image: np.ndarray, x0: np.ndarray, y0: np.ndarray, radius: int):
-    """Return stamps ``(n, 2r+1, 2r+1)`` centred on integer pixels, and an in-frame mask.
-
-    Pixels outside the frame are 0 with ``inside`` False.
-    """
-    offsets = np.arange(-radius, radius + 1)
-    rows = y0[:, None] + offsets[None, :]
-    cols = x0[:, None] + offsets[None, :]
-    inside = ((rows >= 0) & (rows < image.shape[0]))[:, :, None] & (
-        (cols >= 0) & (cols < image.shape[1]))[:, None, :]
-    stamps = image[np.minimum(np.maximum(rows, 0), image.shape[0] - 1)[:, :, None],
-                   np.minimum(np.maximum(cols, 0), image.shape[1] - 1)[:, None, :]]
-    return np.where(inside, stamps, 0.0).astype(np.float32), inside
-
-
 def windowed_centroids(stamps: np.ndarray, weight_mask: np.ndarray, psf_sigma_px: float,
                        iterations: int = 8, tolerance_px: float = 3e-4):
     """Return windowed centroids (dx, dy) of stamps, relative to their centre pixels.

@@ -24,20 +24,15 @@ The steps, each chosen for what real star-tracker frames do:
 import logging
 import os
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.special import erf
 
 from boresight.errors import InputError
-from boresight.frames.background import (
-    _median3,
-    cell_shape,
-    cell_statistics,
-    check_cell,
-    interpolation_axis,
-)
-from boresight.frames.centroid import cut_stamps, stamp_radius, windowed_centroids
+from boresight.frames.background import Mesh, cell_statistics, interpolation_axis, median3
+from boresight.frames.centroid import stamp_radius
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +103,7 @@ class StarList:
 
 def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | None = None,
                  defects=None, cell_px: int = 32, max_stars: int | None = None,
-                 gain_e_per_adu: float | None = None) -> StarList:
+                 gain_e_per_adu: float | None = None, threads: int | None = None) -> StarList:
     """Find the stars of a frame and measure their photocentres.
 
     Parameters
@@ -127,6 +122,10 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
         Keep only this many of the brightest.
     gain_e_per_adu : float, optional
         Electrons per ADU, to include the stars' own shot noise in ``snr``.
+    threads : int, optional
+        Threads for the two passes over the frame (the mesh statistics and the
+        peak search); all cores by default, at most 8.  The result does not
+        depend on it.
 
     Returns
     -------
@@ -139,13 +138,13 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
     image = np.asarray(frame.pixels, dtype=np.float32)
     if defects is not None:
         image = defects.correct(image)
-    kernels = _kernels()
-    work = _WORKSPACE.get(image.shape)
-    smooth = kernels.box3_sum(image, work.smooth, work.row)
-    mesh = _mesh_statistics(image, smooth, cell_px, work)
-    peaks = _peaks_above_threshold(smooth, mesh, threshold_sigma)
-    strength = smooth.ravel()[peaks]
-    py, px = _brightest_nearby(image, *np.divmod(peaks, image.shape[1]))
+    pool = _Threads.get(threads)
+    mesh = _mesh_statistics(image, cell_px, pool)
+    peaks, strength = _peaks_above_threshold(image, mesh, threshold_sigma, pool)
+    # A lone hot pixel makes a flat 3×3 plateau in the smoothed frame, whose maximum
+    # may sit beside it; the raw maximum is the pixel itself.
+    py, px = np.divmod(peaks, image.shape[1])
+    px, py = _kernels().brightest_nearby(image, px, py)
     background, noise = mesh.at(mesh.level, px, py), mesh.at(mesh.noise, px, py)
     sigma = 1.2 if psf_sigma_px is None else psf_sigma_px
     keep = _strongest_apart(px, py, strength, 2.0 * sigma + 1.0)
@@ -171,6 +170,43 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
                     psf_sigma_px=float(sigma))
 
 
+_CORES = min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+             else os.cpu_count() or 1, 8)
+
+
+class _Threads:
+    """A pool of threads kept between calls, and how many parts to split the work in.
+
+    The compiled kernels release the GIL and numpy's partition does too, so the
+    parts run in parallel.
+    """
+
+    _pools: dict = {}
+    _lock = threading.Lock()
+
+    def __init__(self, parts: int, executor):
+        self.parts, self.executor = parts, executor
+
+    @classmethod
+    def get(cls, threads: int | None) -> "_Threads":
+        if threads is None:
+            threads = _CORES
+        if not (isinstance(threads, int | np.integer) and threads >= 1):
+            raise InputError(f"threads={threads!r} must be a positive whole number")
+        threads = int(threads)
+        with cls._lock:
+            if threads not in cls._pools:
+                executor = (None if threads == 1 else
+                            ThreadPoolExecutor(threads, thread_name_prefix="boresight-detect"))
+                cls._pools[threads] = cls(threads, executor)
+            return cls._pools[threads]
+
+    def map(self, task) -> list:
+        if self.executor is None:
+            return [task(0)]
+        return list(self.executor.map(task, range(self.parts)))
+
+
 def _kernels():
     """The compiled kernels, imported on first use (numba costs 0.5 s to import).
 
@@ -192,96 +228,53 @@ def _kernels():
 _kernels.checked = False
 
 
-class _Workspace(threading.local):
-    """Frame-sized scratch arrays, kept per thread and reused while the frame size stays.
-
-    A fresh 1-megapixel array costs more in page faults than the arithmetic
-    done on it, and a session's frames all have one size.
-    """
-
-    def get(self, shape):
-        if getattr(self, "shape", None) != shape:
-            self.shape = shape
-            self.row = np.empty(shape[1], dtype=np.float32)
-            self.smooth = np.empty(shape, dtype=np.float32)
-            self.cells = None
-        return self
-
-
-_WORKSPACE = _Workspace()
-
-
-def _peaks_above_threshold(smooth, mesh: "_Mesh", threshold_sigma: float) -> np.ndarray:
-    """Flat indices of the local maxima of the 3×3 sum above background + k noise sigmas.
+def _peaks_above_threshold(image, mesh: "_MeshStatistics", threshold_sigma: float, pool):
+    """Flat indices, and 3×3 sums, of the local maxima of the 3×3 sum above background
+    + k noise sigmas.
 
     The threshold is the bilinear interpolation of the mesh (values at cell
     centres, extrapolated over the outer half cells): interpolated along x once
     per mesh row here, blended between two rows per image row in the kernel.
     """
-    height, width = smooth.shape
+    height, width = image.shape
     level = mesh.level_smooth + threshold_sigma * mesh.noise_smooth
-    lower, fraction = interpolation_axis(np.arange(width), level.shape[1], mesh.cell_px)
-    upper = np.minimum(lower + 1, level.shape[1] - 1)
-    along_x = (level[:, lower] * (1 - fraction) + level[:, upper] * fraction).astype(np.float32)
-    rows, row_fraction = interpolation_axis(np.arange(height), level.shape[0], mesh.cell_px)
-    return _kernels().peaks_above(smooth, along_x, rows.astype(np.int64),
-                               row_fraction.astype(np.float32))
+    along_x = mesh.mesh.along_x(level, width)
+    rows, row_fraction = interpolation_axis(np.arange(height), mesh.mesh.y_centres)
+    rows, row_fraction = rows.astype(np.int64), row_fraction.astype(np.float32)
+    find = _kernels().find_peaks
+    edges = np.linspace(0, height, pool.parts + 1).astype(int)
+    strips = pool.map(lambda k: find(image, along_x, rows, row_fraction, edges[k], edges[k + 1]))
+    return np.concatenate([s[0] for s in strips]), np.concatenate([s[1] for s in strips])
 
 
 @dataclass(frozen=True)
-class _Mesh:
+class _MeshStatistics:
+    mesh: Mesh
     level: np.ndarray
     noise: np.ndarray
     level_smooth: np.ndarray
     noise_smooth: np.ndarray
-    cell_px: int
 
-    def at(self, mesh: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Bilinear value of a mesh (values at cell centres) at pixels (x, y)."""
-        x0, tx = interpolation_axis(x, mesh.shape[1], self.cell_px)
-        y0, ty = interpolation_axis(y, mesh.shape[0], self.cell_px)
-        x1, y1 = np.minimum(x0 + 1, mesh.shape[1] - 1), np.minimum(y0 + 1, mesh.shape[0] - 1)
-        top = mesh[y0, x0] * (1 - tx) + mesh[y0, x1] * tx
-        bottom = mesh[y1, x0] * (1 - tx) + mesh[y1, x1] * tx
-        return (top * (1 - ty) + bottom * ty).astype(np.float64)
+    def at(self, values: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return self.mesh.at(values, x, y)
 
 
-def _mesh_statistics(image: np.ndarray, smooth: np.ndarray, cell_px: int, work) -> "_Mesh":
+def _mesh_statistics(image: np.ndarray, cell_px: int, pool) -> _MeshStatistics:
     """Background and noise per mesh cell, of the frame and of its 3×3 sum.
 
     The threshold is set against the noise of the 3×3 sum, measured on the sum
-    itself, so that noise correlated between neighbours (debayered colour
-    frames) or far from Gaussian (8-bit frames clipped at zero) is taken as it
-    is; the frame's own per-pixel noise is measured on the frame.
+    itself (at the mesh's sample pixels only), so that noise correlated between
+    neighbours (debayered colour frames) or far from Gaussian (8-bit frames
+    clipped at zero) is taken as it is; the frame's own per-pixel noise is
+    measured on the frame.
     """
-    check_cell(cell_px)
-    shape = cell_shape(image.shape, cell_px)
-    if work.cells is None or work.cells.shape != shape:
-        work.cells = np.empty(shape, dtype=np.float32)
-    level_s, noise_s = cell_statistics(smooth, cell_px, work.cells)
-    _, noise = cell_statistics(image, cell_px, work.cells)
-    level_s, noise_s = _median3(level_s), _median3(noise_s)
-    return _Mesh(level_s / 9.0, _median3(noise), level_s, noise_s, cell_px)
-
-
-_NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
-
-
-def _brightest_nearby(image, y, x):
-    """Move each pixel to the brightest pixel of its 3×3 neighbourhood.
-
-    A lone hot pixel makes a flat 3×3 plateau in the smoothed frame, whose
-    maximum may sit beside it; the raw maximum is the pixel itself.
-    """
-    height, width = image.shape
-    best_y, best_x, best = y.copy(), x.copy(), image[y, x]
-    for dy, dx in _NEIGHBOURS:
-        ny, nx = np.clip(y + dy, 0, height - 1), np.clip(x + dx, 0, width - 1)
-        value = image[ny, nx]
-        brighter = value > best
-        best = np.where(brighter, value, best)
-        best_y, best_x = np.where(brighter, ny, best_y), np.where(brighter, nx, best_x)
-    return best_y, best_x
+    mesh = Mesh.for_frame(image.shape, cell_px)
+    _kernels()  # says so when they compile
+    edges = np.linspace(0, mesh.shape[0], pool.parts + 1).astype(int)
+    parts = pool.map(lambda k: cell_statistics(image, mesh, slice(edges[k], edges[k + 1])))
+    (_, level_s), (noise, noise_s) = np.concatenate(parts, axis=2)
+    level_s, noise_s, noise = median3(np.stack([level_s, noise_s, noise]))
+    return _MeshStatistics(mesh, level_s / 9.0, noise, level_s, noise_s)
 
 
 def _strongest_apart(x, y, strength, radius_px: float) -> np.ndarray:
@@ -318,14 +311,9 @@ def _is_hot_pixel(image, x, y, background, noise, limit_ratio: float) -> np.ndar
     Gaussian PSF of sigma s, a fraction :func:`_neighbour_ratio(s)` of the peak
     in each); a hot pixel puts none.  A peak whose neighbours' median (a median,
     so that a second hot pixel beside it does not hide it) stays below
-    ``limit_ratio`` of the peak is hot.
+    ``limit_ratio`` of the peak is hot (:func:`~boresight.frames.kernels.lone_peaks`).
     """
-    height, width = image.shape
-    peak = image[y, x] - background
-    around = np.stack([image[np.clip(y + dy, 0, height - 1), np.clip(x + dx, 0, width - 1)]
-                       for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1))])
-    neighbours = np.median(around, axis=0) - background
-    return (neighbours < limit_ratio * peak) & (neighbours < peak - 3.0 * noise)
+    return _kernels().lone_peaks(image, x, y, background, noise, float(limit_ratio))
 
 
 def _estimate_psf_sigma(image, x, y, background, noise, saturation, first_guess) -> float:
@@ -340,27 +328,23 @@ def _estimate_psf_sigma(image, x, y, background, noise, saturation, first_guess)
     """
     if len(x) == 0:
         return first_guess
-    radius = stamp_radius(2.0)
+    kernels = _kernels()
     peak_snr = (image[y, x] - background) / noise
     # The 20 best-measured stars; a saturated one is replaced by the next (60 looked at).
     chosen = np.flatnonzero(peak_snr > 10)
     chosen = chosen[np.argsort(-peak_snr[chosen])][:60]
-    stamps, inside = cut_stamps(image, x[chosen], y[chosen], radius)
-    saturated = (np.where(inside, stamps, 0) >= saturation).any(axis=(1, 2))
+    x, y, background = x[chosen], y[chosen], background[chosen]
+    radius = stamp_radius(2.0)
+    _, _, saturated = kernels.windowed_moments(image, x, y, background, radius, 2.0,
+                                               float(saturation))
     keep = np.flatnonzero(~saturated)[:20]
     if len(keep) < 3:
         return first_guess
-    stamps = stamps[keep] - background[chosen[keep], None, None].astype(np.float32)
-    inside = inside[keep]
-    grid = np.arange(2 * radius + 1) - radius
+    x, y, background = x[keep], y[keep], background[keep]
     window = 2.0
     for _ in range(2):
-        dx, dy = windowed_centroids(stamps, inside, window)
-        r2 = ((grid[None, :, None] - dy[:, None, None]) ** 2
-              + (grid[None, None, :] - dx[:, None, None]) ** 2)
-        weighted = np.where(inside, stamps, 0) * np.exp(-r2 / (2 * window**2))
-        total = weighted.sum(axis=(1, 2))
-        second = (weighted * r2).sum(axis=(1, 2)) / (2 * np.where(total > 0, total, 1))
+        total, second, _ = kernels.windowed_moments(image, x, y, background, radius, window,
+                                                    float(saturation))
         good = (total > 0) & (second > 0) & (second < 0.95 * window**2)
         if good.sum() < 3:
             return first_guess

@@ -11,81 +11,151 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, nogil=True)
-def box3_sum(image, out, row):
-    """Sum over each pixel's 3×3 neighbourhood into ``out``; at the edges, the sum of
-    the neighbours that exist scaled to nine pixels.  ``row`` is scratch of width W."""
+@numba.njit(cache=True, nogil=True, inline="always")
+def _box3_row(image, y, row, out):
+    """Row ``y`` of the 3×3 sum into ``out``; at the edges, the sum of the neighbours
+    that exist scaled to nine pixels.  ``row`` is scratch of width W."""
     height, width = image.shape
+    rows = 1 + (y > 0) + (y < height - 1)
+    for x in range(width):
+        value = image[y, x]
+        if y > 0:
+            value += image[y - 1, x]
+        if y < height - 1:
+            value += image[y + 1, x]
+        row[x] = value
+    full = np.float32(9.0 / (rows * 3))
+    edge = np.float32(9.0 / (rows * 2)) if width > 1 else np.float32(9.0 / rows)
+    if width == 1:
+        out[0] = row[0] * edge
+        return
+    out[0] = (row[0] + row[1]) * edge
+    for x in range(1, width - 1):
+        out[x] = (row[x] + row[x - 1] + row[x + 1]) * full
+    out[width - 1] = (row[width - 1] + row[width - 2]) * edge
+
+
+@numba.njit(cache=True, nogil=True)
+def box3_sum(image):
+    """The 3×3 sum of every pixel, edges scaled to nine pixels (as :func:`find_peaks`
+    sees the frame; for tests and plots, detection never builds it whole)."""
+    height, width = image.shape
+    out = np.empty((height, width), dtype=np.float32)
+    row = np.empty(width, dtype=np.float32)
     for y in range(height):
-        rows = 1 + (y > 0) + (y < height - 1)
-        for x in range(width):
-            value = image[y, x]
-            if y > 0:
-                value += image[y - 1, x]
-            if y < height - 1:
-                value += image[y + 1, x]
-            row[x] = value
-        for x in range(width):
-            value = row[x]
-            columns = 1
-            if x > 0:
-                value += row[x - 1]
-                columns += 1
-            if x < width - 1:
-                value += row[x + 1]
-                columns += 1
-            out[y, x] = value * (9.0 / (rows * columns))
+        _box3_row(image, y, row, out[y])
     return out
 
 
 @numba.njit(cache=True, nogil=True)
-def peaks_above(smooth, along_x, row_lower, row_fraction):
-    """Flat indices (raster order) of the local maxima of ``smooth`` above a threshold.
+def cell_samples(image, rows, cols):
+    """The pixels, and their 3×3 sums (edges scaled to nine pixels), that each mesh
+    cell samples: ``out[0, j, i]`` holds ``image[rows[j, a], cols[i, b]]`` for all
+    (a, b) of cell (j, i), raster order; ``out[1]`` the same of ``box3_sum(image)``.
 
-    The threshold at (y, x) blends two rows of ``along_x`` (a mesh already
-    interpolated along x): ``along_x[j, x]·(1 − t) + along_x[j + 1, x]·t`` with
-    ``j = row_lower[y]``, ``t = row_fraction[y]`` (t may fall outside [0, 1] at the
-    edges: extrapolation).  A pixel is a local maximum when no 8-neighbour is
-    larger, nor equal and earlier in raster order (so a plateau yields one peak).
+    ``rows`` is ``(ny, p)`` and ``cols`` ``(nx, q)``: pixel indices per cell.
     """
-    height, width = smooth.shape
+    height, width = image.shape
+    ny, p = rows.shape
+    nx, q = cols.shape
+    out = np.empty((2, ny, nx, p * q), dtype=np.float32)
+    for j in range(ny):
+        for a in range(p):
+            y = rows[j, a]
+            y0, y1 = max(y - 1, 0), min(y + 1, height - 1)
+            for i in range(nx):
+                for b in range(q):
+                    x = cols[i, b]
+                    x0, x1 = max(x - 1, 0), min(x + 1, width - 1)
+                    total = np.float32(0.0)
+                    for xx in range(x0, x1 + 1):
+                        column = image[y, xx]
+                        if y > 0:
+                            column += image[y - 1, xx]
+                        if y < height - 1:
+                            column += image[y + 1, xx]
+                        total += column
+                    k = a * q + b
+                    out[0, j, i, k] = image[y, x]
+                    out[1, j, i, k] = total * np.float32(9.0 / ((y1 - y0 + 1) * (x1 - x0 + 1)))
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def find_peaks(image, along_x, row_lower, row_fraction, first_row, stop_row):
+    """Local maxima of the 3×3 sum of ``image`` above a threshold, in one pass over
+    rows ``first_row`` to ``stop_row`` (exclusive; their neighbours outside are read).
+
+    Returns their flat indices (raster order) and their 3×3 sums.  The sum is
+    that of :func:`box3_sum`, kept three rows at a time.  The threshold at (y, x)
+    blends two rows of ``along_x`` (a mesh already interpolated along x):
+    ``along_x[j, x]·(1 − t) + along_x[j + 1, x]·t`` with ``j = row_lower[y]``,
+    ``t = row_fraction[y]`` (t may fall outside [0, 1] at the edges:
+    extrapolation).  A pixel is a local maximum when no 8-neighbour is larger,
+    nor equal and earlier in raster order (so a plateau yields one peak).
+    Each row is first compared with its threshold in one vectorised loop, so the
+    branches of the peak test run only in rows where something rises above it.
+    """
+    height, width = image.shape
     last = along_x.shape[0] - 1
-    found = np.empty(height * width // 64 + 1024, dtype=np.int64)
-    threshold = np.empty(width, dtype=np.float32)
+    found = np.empty(1024, dtype=np.int64)
+    strength = np.empty(1024, dtype=np.float32)
+    ring = np.empty((3, width), dtype=np.float32)
+    scratch = np.empty(width, dtype=np.float32)
+    flags = np.empty(width, dtype=np.uint8)
     count = 0
-    for y in range(height):
-        j = row_lower[y]
-        k = min(j + 1, last)
+    first_row, stop_row = max(first_row, 0), min(stop_row, height)
+    if first_row >= stop_row or width == 0:
+        return found[:0], strength[:0]
+    if first_row > 0:
+        _box3_row(image, first_row - 1, scratch, ring[(first_row - 1) % 3])
+    _box3_row(image, first_row, scratch, ring[first_row % 3])
+    for y in range(first_row, stop_row):
+        if y + 1 < height:
+            _box3_row(image, y + 1, scratch, ring[(y + 1) % 3])
+        here = ring[y % 3]
+        lower = along_x[row_lower[y]]
+        upper = along_x[min(row_lower[y] + 1, last)]
         t = np.float32(row_fraction[y])
+        u = np.float32(1.0) - t
+        above = 0
         for x in range(width):  # a loop the compiler vectorises
-            threshold[x] = along_x[j, x] * (np.float32(1.0) - t) + along_x[k, x] * t
+            flag = here[x] > lower[x] * u + upper[x] * t
+            flags[x] = flag
+            above += flag
+        if above == 0:
+            continue
+        before = ring[(y + 2) % 3]  # row y - 1 (unused in the first row)
+        after = ring[(y + 1) % 3]  # row y + 1 (unused in the last row)
         for x in range(width):
-            value = smooth[y, x]
-            if value <= threshold[x]:
+            if not flags[x]:
                 continue
-            is_peak = True
-            for dy in range(-1, 2):
-                yy = y + dy
-                if yy < 0 or yy >= height:
-                    continue
-                for dx in range(-1, 2):
-                    xx = x + dx
-                    if (dy == 0 and dx == 0) or xx < 0 or xx >= width:
-                        continue
-                    other = smooth[yy, xx]
-                    if other > value or (other == value and (dy < 0 or (dy == 0 and dx < 0))):
+            value = here[x]
+            first, final = max(x - 1, 0), min(x + 1, width - 1)
+            # Earlier neighbours (the row above, the left one) lose ties; later ones win them.
+            is_peak = not ((x > 0 and here[x - 1] >= value)
+                           or (x + 1 < width and here[x + 1] > value))
+            if is_peak and y > 0:
+                for xx in range(first, final + 1):
+                    if before[xx] >= value:
                         is_peak = False
-                        break
-                if not is_peak:
-                    break
-            if is_peak:
-                if count == found.shape[0]:
-                    grown = np.empty(2 * count, dtype=np.int64)
-                    grown[:count] = found
-                    found = grown
-                found[count] = y * width + x
-                count += 1
-    return found[:count]
+            if is_peak and y + 1 < height:
+                for xx in range(first, final + 1):
+                    if after[xx] > value:
+                        is_peak = False
+            if not is_peak:
+                continue
+            if count == found.shape[0]:
+                grown = np.empty(2 * count, dtype=np.int64)
+                grown[:count] = found
+                found = grown
+                more = np.empty(2 * count, dtype=np.float32)
+                more[:count] = strength
+                strength = more
+            found[count] = y * width + x
+            strength[count] = value
+            count += 1
+    return found[:count], strength[:count]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -311,3 +381,90 @@ def _mirror_fill(values, stamp, usable, x, y, radius):
                             weight += w
                 if weight > 0.5:
                     values[row, col] = total / weight
+
+
+@numba.njit(cache=True, nogil=True)
+def brightest_nearby(image, px, py):
+    """Each (px, py) moved to the brightest pixel of its 3×3 neighbourhood (the first
+    in raster order of equals; the pixel itself unless a neighbour is brighter)."""
+    height, width = image.shape
+    out_x, out_y = px.copy(), py.copy()
+    for k in range(px.shape[0]):
+        best = image[py[k], px[k]]
+        for dy in range(-1, 2):
+            y = py[k] + dy
+            if y < 0 or y >= height:
+                continue
+            for dx in range(-1, 2):
+                x = px[k] + dx
+                if 0 <= x < width and image[y, x] > best:
+                    best = image[y, x]
+                    out_x[k], out_y[k] = x, y
+    return out_x, out_y
+
+
+@numba.njit(cache=True, nogil=True)
+def lone_peaks(image, px, py, background, noise, limit_ratio):
+    """Whether the median of each peak's four direct neighbours (edges replicated),
+    less the background, is below both ``limit_ratio`` of the peak and the peak
+    less three noise sigmas: a hot pixel's signature."""
+    height, width = image.shape
+    out = np.zeros(px.shape[0], dtype=np.bool_)
+    around = np.empty(4)
+    for k in range(px.shape[0]):
+        x, y = px[k], py[k]
+        around[0] = image[max(y - 1, 0), x]
+        around[1] = image[min(y + 1, height - 1), x]
+        around[2] = image[y, max(x - 1, 0)]
+        around[3] = image[y, min(x + 1, width - 1)]
+        around.sort()
+        neighbours = 0.5 * (around[1] + around[2]) - background[k]
+        peak = image[y, x] - background[k]
+        out[k] = neighbours < limit_ratio * peak and neighbours < peak - 3.0 * noise[k]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def windowed_moments(image, px, py, background, radius, window, saturation):
+    """Windowed flux and second moment of the stars at (px, py), for the PSF estimate.
+
+    On each ``(2r+1)²`` stamp less its background, with the windowed centroid
+    (``_centroid_one``, off-frame pixels rebuilt by symmetry), the Gaussian window
+    of sigma ``window`` about it gives the flux Σ w I and the per-axis second
+    moment Σ w I r² / (2 Σ w I) of the in-frame pixels.  ``saturated`` is whether a
+    raw pixel of the stamp reached ``saturation``.
+    """
+    n = px.shape[0]
+    m = 2 * radius + 1
+    height, width = image.shape
+    total = np.zeros(n)
+    second = np.zeros(n)
+    saturated = np.zeros(n, dtype=np.bool_)
+    stamp = np.empty((m, m))
+    usable = np.empty((m, m), dtype=np.bool_)
+    values = np.empty((m, m))
+    wx, wy = np.empty(m), np.empty(m)
+    inverse = 1.0 / (2.0 * window * window)
+    for k in range(n):
+        for j in range(m):
+            y = py[k] + j - radius
+            for i in range(m):
+                x = px[k] + i - radius
+                usable[j, i] = 0 <= y < height and 0 <= x < width
+                stamp[j, i] = 0.0
+                if usable[j, i]:
+                    raw = image[y, x]
+                    saturated[k] = saturated[k] or raw >= saturation
+                    stamp[j, i] = np.float32(raw - background[k])
+        dx, dy = _centroid_one(stamp, usable, window, 8, 3e-4, radius - 0.5, values, wx, wy)
+        flux, moment = 0.0, 0.0
+        for j in range(m):
+            for i in range(m):
+                if usable[j, i]:
+                    r2 = (i - radius - dx) ** 2 + (j - radius - dy) ** 2
+                    w = stamp[j, i] * np.exp(-r2 * inverse)
+                    flux += w
+                    moment += w * r2
+        total[k] = flux
+        second[k] = moment / (2.0 * flux) if flux > 0 else 0.0
+    return total, second, saturated

@@ -1,0 +1,64 @@
+"""Mesh statistics of the background against a per-cell numpy expression."""
+
+import numpy as np
+import pytest
+
+from boresight.frames import kernels
+from boresight.frames.background import (
+    MAD_TO_SIGMA,
+    Mesh,
+    cell_statistics,
+    estimate_background,
+    robust_statistics,
+)
+
+
+def test_robust_statistics_are_the_median_and_mad_of_each_cell():
+    rng = np.random.default_rng(3)
+    samples = rng.normal(50, 4, (3, 4, 64)).astype(np.float32)
+    samples[0, 0] = 0.0  # all but one zero: the MAD falls back to the std
+    samples[0, 0, 5] = 9.0
+    expected = samples.astype(np.float64)
+    median, sigma = robust_statistics(samples.copy())
+    for j in range(3):
+        for i in range(4):
+            block = expected[j, i]
+            mad = np.median(np.abs(block - np.median(block)))
+            assert median[j, i] == pytest.approx(np.median(block), rel=1e-6)
+            assert sigma[j, i] == pytest.approx(MAD_TO_SIGMA * mad if mad > 0 else block.std(),
+                                                rel=1e-5)
+    assert sigma[0, 0] == pytest.approx(9.0 / 64.0 * np.sqrt(63.0), rel=1e-5)
+
+
+@pytest.mark.parametrize("shape", [(96, 128), (99, 130), (10, 13)])
+def test_cell_statistics_sample_every_fourth_pixel_and_its_3x3_sum(shape):
+    rng = np.random.default_rng(4)
+    pixels = rng.normal(100, 5, shape).astype(np.float32)
+    mesh = Mesh.for_frame(shape, 32)
+    stats = cell_statistics(pixels, mesh)
+    smooth = kernels.box3_sum(pixels)
+    assert stats.shape == (2, 2, *mesh.shape)
+    for j, rows in enumerate(mesh.rows):
+        for i, columns in enumerate(mesh.columns):
+            for which, image in enumerate((pixels, smooth)):
+                block = image[np.ix_(rows, columns)].astype(np.float64)
+                assert stats[0, which, j, i] == pytest.approx(np.median(block), rel=1e-6)
+    assert np.all(np.diff(mesh.rows[:-1, :], axis=1) == 4)  # whole cells
+    assert mesh.rows[-1, -1] == min(shape[0] - 1, 1 + 4 * ((shape[0] - 2) // 4))
+    np.testing.assert_allclose(mesh.y_centres, mesh.rows.mean(axis=1))
+
+
+@pytest.mark.parametrize("shape", [(300, 410), (256, 384)])
+def test_a_gradient_is_followed_to_the_edges_and_corners(shape):
+    """A steep gradient (6.4 ADU per cell) is neither flattened at the edges by the
+    median filter nor shifted where the frame does not divide into whole cells.
+    Before the mesh was continued linearly this was 3-6 ADU off at the edges."""
+    rng = np.random.default_rng(0)
+    y, x = np.mgrid[0:shape[0], 0:shape[1]]
+    truth = 200 + 0.2 * x - 0.1 * y
+    frame = (truth + rng.normal(0, 0.3, x.shape)).astype(np.float32)
+    error = np.abs(estimate_background(frame).level - truth)
+    # ADU: the cell medians scatter by 0.15 here (the gradient spans 6.4 ADU in a
+    # cell), which extrapolation over the outer half cells can triple.
+    assert error.max() < 1.0
+    assert np.sqrt(np.mean(error**2)) < 0.2
