@@ -12,7 +12,7 @@ Decoding is excluded for every method.  Every method gets the same pixels: the
 float32 (H, W) array of Boresight's `read_frame` (or, if that is not there yet, the
 frame decoded with Pillow, RGB(A) to luma), copied once to a writable C-contiguous
 float32 array outside the timing; no method's time includes a dtype conversion.
-Boresight is timed as `detect_stars(frame)` (all cores) and `detect_stars(frame, threads=1)`;
+Boresight is timed as `detect_stars(frame)` (one thread) and `detect_stars(frame, threads=None)`;
 the peers as their standard call on that array with their defaults:
 
 - sep: `Background(data)`, `data - bkg`, `extract(data_sub, 5.0, err=bkg.globalrms)`;
@@ -135,13 +135,14 @@ def load_items(data: Path, pattern: str, read_frame) -> list[Item]:
 
 
 def boresight_methods(detect_stars) -> list[Method]:
-    """Boresight with its default threads (all cores, as tetra3rs) and with one."""
+    """Boresight with its default (one thread) and with all cores (as tetra3rs by default)."""
 
     def xy(stars, item: Item) -> np.ndarray:
         return np.column_stack([np.asarray(stars.x), np.asarray(stars.y)]).reshape(-1, 2)
 
     return [Method("boresight", lambda item: detect_stars(item.frame), xy),
-            Method("boresight 1 thread", lambda item: detect_stars(item.frame, threads=1), xy)]
+            Method("boresight all cores",
+                   lambda item: detect_stars(item.frame, threads=None), xy)]
 
 
 def sep_method(sep) -> Method:
@@ -271,9 +272,9 @@ def summarise(methods: list[Method], rows: list[dict]) -> dict:
             entry["ratio"] = statistics.median(r["ms"] / b["boresight"]["ms"]
                                                for r, b in zip(per_frame, rows, strict=True))
             entry["top20_near_boresight"] = summed(r["top"] for r in per_frame)
-        if "boresight 1 thread" in rows[0]:
-            entry["ratio_1_thread"] = statistics.median(
-                r["ms"] / b["boresight 1 thread"]["ms"]
+        if "boresight all cores" in rows[0]:
+            entry["ratio_all_cores"] = statistics.median(
+                r["ms"] / b["boresight all cores"]["ms"]
                 for r, b in zip(per_frame, rows, strict=True))
         references = [r["ref"] for r in per_frame if r["ref"] is not None]
         entry["astrometry_net_recovered"] = summed(references) if references else None
@@ -293,13 +294,13 @@ def fraction(pair) -> str:
 def print_table(set_name: str, summary: dict) -> None:
     frames = next(iter(summary.values()))["frames"]
     print(f"\n{set_name} ({frames} frames)")
-    header = (f"{'method':<18} {'ms/frame':>9} {'ratio':>7} {'ratio 1T':>8} {'sources':>8} "
+    header = (f"{'method':<18} {'ms/frame':>9} {'ratio':>7} {'ratio AC':>8} {'sources':>8} "
               f"{'top20 near boresight':>21} {'astrometry.net stars in top 50':>31}")
     print(header)
     print("-" * len(header))
     for name, entry in summary.items():
         ratio = f"{entry['ratio']:.2f}" if "ratio" in entry else "n/a"
-        ratio_1 = f"{entry['ratio_1_thread']:.2f}" if "ratio_1_thread" in entry else "n/a"
+        ratio_1 = f"{entry['ratio_all_cores']:.2f}" if "ratio_all_cores" in entry else "n/a"
         print(f"{name:<18} {entry['median_ms']:>9.2f} {ratio:>7} {ratio_1:>8} "
               f"{entry['sources']:>8} "
               f"{fraction(entry.get('top20_near_boresight')):>21} "
@@ -354,8 +355,8 @@ def main() -> None:
         print_table(set_name, results[set_name])
         if args.per_frame:
             print_frames(set_name, items, rows)
-    print("\nratio = median over frames of (method ms / boresight ms); ratio 1T the same against"
-          " boresight with one thread; sources summed over frames;"
+    print("\nratio = median over frames of (method ms / boresight ms); ratio AC the same against"
+          " boresight on all cores; sources summed over frames;"
           f" near = within {MATCH_PX} px")
     print(json.dumps({"command": command, "versions": versions, "repeat": args.repeat,
                       "results": results}))

@@ -63,6 +63,25 @@ class ConeIndex:
         rows.sort()
         return rows
 
+    def nearest(self, directions, radius_rad: float, mag_limit: float | None = None):
+        """Return, for each direction ``(N, 3)``, the nearest row within ``radius_rad``
+        (among the stars brighter than ``mag_limit``), or −1 where there is none.
+
+        With a magnitude limit the nearest star of any magnitude is looked up
+        first; where it is too faint the search is repeated among the bright ones.
+        """
+        directions = np.atleast_2d(np.asarray(directions, dtype=np.float64))
+        chord = float(chord_from_angle(radius_rad))
+        distance, rows = self._tree.query(directions, distance_upper_bound=chord)
+        rows = np.where(np.isfinite(distance), rows, -1).astype(np.intp)
+        if mag_limit is not None:
+            limit = np.searchsorted(self._magnitudes, mag_limit, side="left")
+            for k in np.flatnonzero(rows >= limit):
+                near = [r for r in self._tree.query_ball_point(directions[k], chord) if r < limit]
+                rows[k] = min(near, key=lambda r: np.linalg.norm(
+                    self._tree.data[r] - directions[k])) if near else -1
+        return rows
+
 
 def _unit(center) -> np.ndarray:
     center = np.asarray(center, dtype=np.float64)

@@ -123,6 +123,13 @@ class StarCatalog:
         """
         return self._cone_index.query(center, radius_rad, mag_limit)
 
+    def nearest(self, directions, radius_rad: float, mag_limit: float | None = None):
+        """Return the deep-list row nearest each direction within ``radius_rad``, or −1.
+
+        See :meth:`~boresight.catalog.cone.ConeIndex.nearest`.
+        """
+        return self._cone_index.nearest(directions, radius_rad, mag_limit)
+
 
 def load_catalog(
     mag_limit: float = DEFAULT_MAG_LIMIT,

@@ -10,14 +10,14 @@ import logging
 import sys
 
 from boresight import __version__
-from boresight.cli import catalog, frames, info, simulate
+from boresight.cli import catalog, frames, info, simulate, solve
 from boresight.errors import BoresightError
 
 EXIT_OK = 0
 EXIT_NOT_FOUND = 1
 EXIT_BAD_INPUT = 2
 
-_SUBCOMMANDS = (info, catalog, frames, simulate)
+_SUBCOMMANDS = (info, catalog, frames, simulate, solve)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -103,7 +103,7 @@ class StarList:
 
 def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | None = None,
                  defects=None, cell_px: int = 32, max_stars: int | None = None,
-                 gain_e_per_adu: float | None = None, threads: int | None = None) -> StarList:
+                 gain_e_per_adu: float | None = None, threads: int | None = 1) -> StarList:
     """Find the stars of a frame and measure their photocentres.
 
     Parameters
@@ -124,8 +124,9 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
         Electrons per ADU, to include the stars' own shot noise in ``snr``.
     threads : int, optional
         Threads for the two passes over the frame (the mesh statistics and the
-        peak search); all cores by default, at most 8.  The result does not
-        depend on it.
+        peak search); None for all cores (at most 8).  The result does not depend
+        on it.  One by default: on the 2-core shared machine of the benchmark two
+        threads were slower than one (``make bench``).
 
     Returns
     -------

@@ -1,0 +1,171 @@
+"""``boresight solve``: frames (or star lists) to attitude, with a known focal length."""
+
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from boresight.catalog.starcatalog import load_catalog
+from boresight.cli.output import print_json
+from boresight.errors import InputError
+from boresight.frames.defects import read_defect_map
+from boresight.frames.detect import detect_stars
+from boresight.frames.image import read_frame
+from boresight.solve.lost_in_space import CRITERIA, SolveSettings, solve_lost_in_space
+
+
+def register(commands) -> None:
+    """Add the ``solve`` subcommand."""
+    solve = commands.add_parser(
+        "solve", help="identify the stars of frames and find the attitude (known focal length)",
+        description="Identify the stars of each frame in the Gaia catalog and find the "
+        "attitude, knowing the focal length (paper 000 §4, with a false-match test and a "
+        "least-squares refinement). Prints the solution; with several frames, one JSON line "
+        "each. Exit 0 when every frame solved, 1 when one did not, 2 on bad input.")
+    solve.add_argument("frames", nargs="*", metavar="FRAME", help="image files")
+    solve.add_argument("--stars", metavar="STARS.csv",
+                       help="a star list instead of a frame: columns x, y (pixels, (0, 0) the "
+                       "centre of the first pixel) and optionally brightness")
+    solve.add_argument("--width", type=int, help="frame width in pixels (with --stars)")
+    solve.add_argument("--height", type=int, help="frame height in pixels (with --stars)")
+    solve.add_argument("--focal-length-px", type=float, required=True,
+                       help="focal length in pixels (the paper's Φ)")
+    solve.add_argument("--pixel-error-px", type=float, default=1.0,
+                       help="Δx, the star position error in pixels (default: %(default)s)")
+    solve.add_argument("--n-sigma", type=float, default=3.0,
+                       help="N_σ of the pair windows (default: %(default)s)")
+    solve.add_argument("--n-delta", type=float, default=3.0,
+                       help="N_δ of the match radius N_δ·Δx (default: %(default)s)")
+    solve.add_argument("--deep-mag-limit", type=float, default=None,
+                       help="G limit of the deep list (default: the catalog's, 10)")
+    solve.add_argument("--criterion", choices=CRITERIA, default="probability",
+                       help="accept by false-match probability (default) or the paper's "
+                       "> 50 %% rule")
+    solve.add_argument("--false-match-threshold", type=float, default=1e-6,
+                       help="largest false-match probability accepted (default: %(default)s)")
+    solve.add_argument("--parity", type=int, choices=(1, -1), default=None,
+                       help="allow only this parity (default: both)")
+    solve.add_argument("--fit-principal-point", action="store_true",
+                       help="also fit the principal point (kept where the frame fixes it "
+                       "to 0.1 px)")
+    solve.add_argument("--defects", metavar="MAP", help="defect map for detection")
+    solve.add_argument("--threshold-sigma", type=float, default=5.0,
+                       help="detection threshold in noise sigmas (default: %(default)s)")
+    solve.add_argument("--timeout-s", type=float, default=None, help="give up after this long")
+    solve.add_argument("--json", action="store_true", help="print JSON")
+    solve.add_argument("--plot", metavar="OUT.png",
+                       help="draw the frame with identified stars (one frame only)")
+    solve.set_defaults(run=run_solve)
+
+
+def run_solve(args) -> int:
+    """Solve each frame (or the star list) and print the solutions."""
+    if bool(args.frames) == bool(args.stars):
+        raise InputError("give FRAME arguments or --stars STARS.csv (one of the two)")
+    if args.plot and len(args.frames) > 1:
+        raise InputError("--plot draws one frame; give a single FRAME with it")
+    settings = SolveSettings(pixel_error_px=args.pixel_error_px, n_sigma=args.n_sigma,
+                             n_delta=args.n_delta, deep_mag_limit=args.deep_mag_limit,
+                             criterion=args.criterion,
+                             false_match_threshold=args.false_match_threshold,
+                             parity=args.parity, fit_principal_point=args.fit_principal_point,
+                             timeout_s=args.timeout_s)
+    if not (args.focal_length_px and args.focal_length_px > 0):
+        raise InputError(f"--focal-length-px {args.focal_length_px!r} must be positive")
+    defects = read_defect_map(args.defects) if args.defects else None
+    catalog = load_catalog()
+    jobs = [("stars", args.stars)] if args.stars else [("frame", f) for f in args.frames]
+    many = len(jobs) > 1
+    all_solved = True
+    started = time.perf_counter()
+    for number, (kind, path) in enumerate(jobs, 1):
+        frame = None
+        if kind == "stars":
+            if not (args.width and args.height and args.width > 0 and args.height > 0):
+                raise InputError("--stars needs --width and --height (positive pixels)")
+            x, y = read_star_list(path)
+            width, height, stars = args.width, args.height, None
+        else:
+            frame = read_frame(path)
+            stars = detect_stars(frame, threshold_sigma=args.threshold_sigma, defects=defects)
+            x, y, width, height = stars.x, stars.y, frame.width, frame.height
+        solution = solve_lost_in_space(x, y, width, height, args.focal_length_px, catalog,
+                                       settings=settings)
+        all_solved &= solution.solved
+        result = {"input": str(path), **solution.as_dict(catalog)}
+        if many:
+            print(json.dumps(result, default=_plain, allow_nan=False), flush=True)
+            _progress(number, len(jobs), started, solution.status)
+        elif args.json:
+            print_json(result)
+        else:
+            _print_summary(result)
+        if args.plot:
+            from boresight.report.solve import plot_solution
+
+            plot_solution(solution, catalog, args.plot, frame=frame, stars=stars or _xy(x, y),
+                          width=width, height=height)
+            print(f"boresight: wrote {args.plot}", file=sys.stderr)
+    return 0 if all_solved else 1
+
+
+def read_star_list(path) -> tuple[np.ndarray, np.ndarray]:
+    """x, y of a CSV star list, sorted by decreasing brightness when it has that column."""
+    path = Path(path)
+    try:
+        with path.open(newline="") as file:
+            rows = list(csv.DictReader(file))
+    except OSError as error:
+        raise InputError(f"{path}: cannot read the star list ({error.strerror})") from None
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise InputError(f"{path}: not a CSV star list ({error})") from None
+    if not rows or not {"x", "y"} <= set(rows[0]):
+        raise InputError(f"{path}: a star list needs a header with columns x and y")
+    try:
+        x = np.array([float(r["x"]) for r in rows])
+        y = np.array([float(r["y"]) for r in rows])
+        if "brightness" in rows[0]:
+            order = np.argsort(-np.array([float(r["brightness"]) for r in rows]), kind="stable")
+            x, y = x[order], y[order]
+    except (TypeError, ValueError) as error:
+        raise InputError(f"{path}: star positions must be numbers ({error})") from None
+    return x, y
+
+
+class _xy:
+    """Positions to draw when there is no StarList (a CSV star list)."""
+
+    def __init__(self, x, y):
+        self.x, self.y = x, y
+
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+def _progress(done: int, total: int, started: float, status: str) -> None:
+    elapsed = time.perf_counter() - started
+    left = elapsed / done * (total - done)
+    end = "\n" if done == total or not sys.stderr.isatty() else "\r"
+    print(f"solve: {done}/{total} frames ({status}), {elapsed:.1f} s, ~{left:.0f} s left",
+          end=end, file=sys.stderr, flush=True)
+
+
+def _print_summary(result: dict) -> None:
+    if result["status"] != "solved":
+        print(f"{result['input']}: not solved ({result['status']}) after "
+              f"{result['triangles']} triangles, {result['timing_ms']['total_ms']:.0f} ms")
+        return
+    print(f"{result['input']}: solved, RA {result['ra_deg']:.5f}° Dec {result['dec_deg']:+.5f}° "
+          f"roll {result['roll_deg']:.4f}°, focal length {result['focal_length_px']:.2f} px, "
+          f"parity {result['parity']:+d}")
+    print(f"  {result['matched']} stars identified, RMS {result['rmse_px']:.3f} px, "
+          f"false-match probability {result['false_match_probability']:.1e}, "
+          f"{result['timing_ms']['total_ms']:.1f} ms; counts {result['stats']}")

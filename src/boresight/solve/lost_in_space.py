@@ -1,0 +1,534 @@
+"""Lost-in-space identification with a known focal length, exactly as paper 000 §4, and beyond.
+
+The paper's algorithm, step by step (the names are the paper's):
+
+1. The frame's stars T, sorted by decreasing brightness Bri, give unit vectors F
+   by (7)-(9).  Triples i0 < i1 < i2 of the brightest are taken in turn, the
+   brightest first; their sides d01, d02, d12 (13) must be below the pair
+   catalog's maximum (10°).
+2. D1 holds the catalog pairs (D7.5) whose separation lies within N_σ·Δx of d01,
+   D2 those for d02 (14), both orders of each pair counting; D01 is their join on
+   the first star (n0, n1, n2); D12 the pairs for d12 (15); D3 the triples of D01
+   whose (n1, n2) is in D12 (:func:`~boresight.solve.kernels.candidate_triangles`).
+   Δx is in pixels: the window on the angle is N_σ·Δx/Φ radians.
+3. For each triangle of D3, R is built from the two pairs (E0, F0), (E1, F1)
+   (:func:`~boresight.solve.attitude.rotation_from_two_pairs`; the paper's R =
+   BE·BFᵀ is read as the matrix with f = R·e, see there), checked to be a proper
+   rotation, and checked by (16)-(17).  The centre of the frame on the sky (19),
+   the deep list G within the circle of diameter W around it (G < G_max), the
+   predicted positions (18) inside the frame, matching within ΔR = N_δ·Δx (20),
+   and the counts T0 … GT follow (:mod:`boresight.solve.verify`).
+4. The paper accepts a candidate when more than half of the shorter list is
+   matched; triples are tried until one is accepted or they run out.
+
+Beyond the paper:
+
+- parity: a mirrored image (parity −1) turns the triangle's handedness over, so
+  the sign of F0·(F1×F2) against E0·(E1×E2) gives each candidate's parity for
+  free; the frame's x is mirrored accordingly before R is built;
+- a quick test before the full verification: the brightest frame stars outside
+  the triangle, turned to the sky by R, must find deep-list stars within ΔR
+  (at least two of them), and the candidates are verified in order of how many
+  do; the right one almost always comes first;
+- the false-match probability (:func:`~boresight.solve.verify.false_match_probability`),
+  by default the acceptance rule: a candidate is reported only when chance
+  explains its matches with a probability below ``false_match_threshold``, so
+  frames of random dots or taken with another focal length come back "no_match";
+- the optimal attitude from all matches, focal length and principal point by
+  least squares (:mod:`boresight.solve.refine`), residuals, their RMS, and Δx
+  re-estimated from them.
+"""
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from boresight.camera import CameraModel
+from boresight.errors import InputError
+from boresight.geometry import angle_between, pointing_from_camera, radec_from_vectors
+from boresight.solve.attitude import is_rotation, rotation_from_two_pairs
+from boresight.solve.refine import project, refine_camera
+from boresight.solve.verify import (
+    MatchCounts,
+    false_match_probability,
+    match_counts,
+    mutual_matches,
+)
+
+CRITERIA = ("probability", "paper")
+
+
+@dataclass(frozen=True)
+class SolveSettings:
+    """Parameters of the lost-in-space solve, with the paper's names where it has them.
+
+    Attributes
+    ----------
+    pixel_error_px : float
+        Δx, the error of the star positions in the focal plane, pixels.
+    n_sigma : float
+        N_σ of the windows (14)-(15); the paper found N_σ < 5 best.
+    n_delta : float
+        N_δ of the match radius ΔR = N_δ·Δx (20).
+    deep_mag_limit : float, optional
+        G_max of the deep list G; the catalog's own limit (G < 10) by default.
+    triangle_stars : int
+        How many of the brightest stars form triangles.
+    verify_stars : int
+        How many of the brightest stars form the list T of the verification.
+    criterion : str
+        "probability" (default): accept when the false-match probability is
+        below ``false_match_threshold``; "paper": the paper's > 50 % rule.
+    false_match_threshold : float
+        Largest false-match probability reported as solved.
+    parity : int, optional
+        +1 or −1 to allow only that parity; both by default.
+    refine : bool
+        Refine attitude, focal length and principal point from all matches.
+    fit_focal_length, fit_principal_point : bool
+        What the refinement may change; the principal point is kept only where the
+        frame determines it to better than ``max_principal_point_sigma_px``.
+    max_principal_point_sigma_px : float
+    min_side_px : float
+        Triangles with a side shorter than this are skipped (their sides' relative
+        error is large and they match many catalog pairs).
+    max_candidates : int
+        At most this many D3 triangles are examined per triple.
+    timeout_s : float, optional
+        Give up ("timeout") after this long.
+    """
+
+    pixel_error_px: float = 1.0
+    n_sigma: float = 3.0
+    n_delta: float = 3.0
+    deep_mag_limit: float | None = None
+    triangle_stars: int = 10
+    verify_stars: int = 100
+    criterion: str = "probability"
+    false_match_threshold: float = 1e-6
+    parity: int | None = None
+    refine: bool = True
+    fit_focal_length: bool = True
+    fit_principal_point: bool = False
+    max_principal_point_sigma_px: float = 0.1
+    min_side_px: float = 10.0
+    max_candidates: int = 100_000
+    timeout_s: float | None = None
+
+    def __post_init__(self):
+        for name in ("pixel_error_px", "n_sigma", "n_delta", "min_side_px",
+                     "max_principal_point_sigma_px"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(f"{name}={value!r} must be a positive number")
+        if self.criterion not in CRITERIA:
+            raise InputError(f"criterion={self.criterion!r} must be one of {CRITERIA}")
+        if self.parity not in (None, 1, -1):
+            raise InputError(f"parity={self.parity!r} must be +1, -1 or None (both)")
+        if self.triangle_stars < 3 or self.verify_stars < 3:
+            raise InputError("triangle_stars and verify_stars must be at least 3")
+        if not (0 < self.false_match_threshold < 1):
+            raise InputError(f"false_match_threshold={self.false_match_threshold!r} must lie "
+                             "in (0, 1)")
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """The outcome of a solve.
+
+    Attributes
+    ----------
+    status : str
+        "solved", or why not: "no_match", "too_few_stars", "timeout".
+    camera : CameraModel or None
+        The camera as solved (focal length, principal point, parity).
+    camera_from_icrs : numpy.ndarray or None
+        R, ``f = R·e``.
+    stats : MatchCounts or None
+        The paper's counts at the final attitude.
+    matches : dict
+        Per matched star: ``star`` (index into the input list), ``row`` (deep-list
+        row), ``x``, ``y``, ``predicted_x``, ``predicted_y``, ``residual_px``.
+    rmse_px : float
+        RMS of the match residuals (radial), pixels.
+    delta_x_px : float
+        Δx re-estimated from the residuals: their RMS per axis.
+    false_match_probability : float
+    sigma : dict
+        One-sigma uncertainties of the refined parameters.
+    triangles : int
+        Triples of frame stars tried.
+    candidates : int
+        D3 triangles examined.
+    timing_ms : dict
+        Time per stage and in all.
+    paper_criterion : bool
+        Whether the paper's > 50 % rule holds at the accepted candidate.
+    """
+
+    status: str
+    camera: CameraModel | None = None
+    camera_from_icrs: np.ndarray | None = None
+    stats: MatchCounts | None = None
+    matches: dict = field(default_factory=dict)
+    rmse_px: float = float("nan")
+    delta_x_px: float = float("nan")
+    false_match_probability: float = 1.0
+    sigma: dict = field(default_factory=dict)
+    triangles: int = 0
+    candidates: int = 0
+    timing_ms: dict = field(default_factory=dict)
+    paper_criterion: bool = False
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    def pointing_rad(self) -> tuple[float, float, float]:
+        """(RA, Dec, roll) of the optical axis, radians (see :mod:`boresight.geometry`)."""
+        return pointing_from_camera(self.camera_from_icrs)
+
+    def as_dict(self, catalog) -> dict:
+        """The JSON of ``boresight solve`` (MISSION.md): plain Python values."""
+        out = {"status": self.status}
+        if self.solved:
+            ra, dec, roll = np.degrees(self.pointing_rad())
+            stars = catalog.stars
+            rows = self.matches["row"]
+            sky_ra, sky_dec = np.degrees(stars.ra_rad[rows]), np.degrees(stars.dec_rad[rows])
+            out.update({
+                "ra_deg": float(ra), "dec_deg": float(dec), "roll_deg": float(roll),
+                "camera_from_icrs": np.asarray(self.camera_from_icrs).tolist(),
+                "focal_length_px": float(self.camera.focal_length_px),
+                "principal_point_px": [float(v) for v in self.camera.principal_point_px],
+                "parity": int(self.camera.parity),
+                "fov_deg": [float(v) for v in np.degrees(self.camera.fov_rad())],
+                "matched": int(len(rows)),
+                "stats": self.stats.as_dict(),
+                "paper_criterion": bool(self.paper_criterion),
+                "rmse_px": float(self.rmse_px), "delta_x_px": float(self.delta_x_px),
+                "false_match_probability": float(self.false_match_probability),
+                "sigma": {k: (None if v is None else np.asarray(v, float).tolist())
+                          for k, v in self.sigma.items()},
+                "matches": [
+                    {"star": int(i), "x": float(x), "y": float(y),
+                     "source_id": int(stars.source_id[r]), "ra_deg": float(a),
+                     "dec_deg": float(d), "mag": float(stars.g_mag[r]),
+                     "residual_px": float(res)}
+                    for i, x, y, r, a, d, res in zip(
+                        self.matches["star"], self.matches["x"], self.matches["y"], rows,
+                        sky_ra, sky_dec, self.matches["residual_px"], strict=True)],
+            })
+        out.update({"triangles": int(self.triangles), "candidates": int(self.candidates),
+                    "timing_ms": dict(self.timing_ms)})
+        return out
+
+
+def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, catalog, *,
+                        settings: SolveSettings | None = None,
+                        principal_point_px=None) -> Solution:
+    """Identify a frame's stars and find the attitude, knowing the focal length.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Star positions, pixels ((0, 0) the centre of the first pixel), sorted by
+        decreasing brightness.
+    width, height : int
+        Frame size N_X, N_Y.
+    focal_length_px : float
+        Φ, pixels.
+    catalog : StarCatalog
+        From :func:`~boresight.catalog.load_catalog`.
+    settings : SolveSettings, optional
+    principal_point_px : (float, float), optional
+        Default the frame centre (4).
+
+    Returns
+    -------
+    Solution
+    """
+    started = time.perf_counter()
+    settings = settings or SolveSettings()
+    x, y = _checked_positions(x, y)
+    camera = CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
+    timing = {"triangles_ms": 0.0, "verify_ms": 0.0, "refine_ms": 0.0}
+    if len(x) < 3:
+        return Solution("too_few_stars", timing_ms=_total(timing, started))
+    search = _Search(x, y, camera, catalog, settings, started, timing)
+    found = search.run()
+    if found is None:
+        return Solution(search.status, triangles=search.triangles, candidates=search.candidates,
+                        timing_ms=_total(timing, started))
+    return _finish(search, found)
+
+
+@dataclass
+class _Candidate:
+    R: np.ndarray
+    parity: int
+    triangle: tuple[int, int, int]
+    probability: float
+    counts: MatchCounts
+    focal_length_px: float
+
+
+class _Search:
+    """The loop over triples and their D3 candidates (steps 1-4 of the module docstring)."""
+
+    def __init__(self, x, y, camera, catalog, settings, started, timing):
+        from boresight.solve import kernels  # numba, imported when first needed
+
+        self.kernels = kernels
+        self.x, self.y, self.camera, self.catalog = x, y, camera, catalog
+        self.settings, self.started, self.timing = settings, started, timing
+        self.mag_limit = (catalog.info.deep_mag_limit if settings.deep_mag_limit is None
+                          else settings.deep_mag_limit)
+        self.vectors = camera.unproject(x, y)  # F, parity +1: (7)-(9)
+        self.tolerance = settings.n_sigma * settings.pixel_error_px / camera.focal_length_px
+        self.radius_px = settings.n_delta * settings.pixel_error_px
+        self.bright = catalog.bright.vectors
+        self.head = np.full(len(self.bright), -1, dtype=np.int32)
+        self.triangles = self.candidates = 0
+        self.status = "no_match"
+
+    def run(self):
+        n = min(self.settings.triangle_stars, len(self.x))
+        f = self.vectors[:n]
+        cosines = np.clip(f @ f.T, -1.0, 1.0)
+        angles = np.arccos(cosines)
+        sides_px = np.hypot(self.x[:n, None] - self.x[None, :n],
+                            self.y[:n, None] - self.y[None, :n])
+        largest = self.catalog.info.max_separation_rad - self.tolerance
+        for i2 in range(2, n):
+            for i1 in range(1, i2):
+                for i0 in range(i1):
+                    triple = (i0, i1, i2)
+                    pairs = [(i0, i1), (i0, i2), (i1, i2)]
+                    if any(angles[a, b] >= largest or sides_px[a, b] < self.settings.min_side_px
+                           for a, b in pairs):
+                        continue
+                    if self._timed_out():
+                        self.status = "timeout"
+                        return None
+                    self.triangles += 1
+                    found = self._try_triangle(triple, angles)
+                    if found is not None:
+                        return found
+        return None
+
+    def _timed_out(self) -> bool:
+        limit = self.settings.timeout_s
+        return limit is not None and time.perf_counter() - self.started > limit
+
+    def _try_triangle(self, triple, angles):
+        start = time.perf_counter()
+        i0, i1, i2 = triple
+        pairs = self.catalog.pairs
+        w1 = pairs.window(angles[i0, i1] - self.tolerance, angles[i0, i1] + self.tolerance)
+        w2 = pairs.window(angles[i0, i2] - self.tolerance, angles[i0, i2] + self.tolerance)
+        d12 = angles[i1, i2]
+        cos_low = np.cos(min(d12 + self.tolerance, np.pi))
+        cos_high = np.cos(max(d12 - self.tolerance, 0.0))
+        first1, second1 = pairs.first[w1], pairs.second[w1]
+        chain = np.empty(2 * len(first1), dtype=np.int32)
+        d3 = self.kernels.candidate_triangles(first1, second1, pairs.first[w2],
+                                              pairs.second[w2], self.bright, cos_low,
+                                              cos_high, self.head, chain,
+                                              self.settings.max_candidates)
+        self.timing["triangles_ms"] += 1e3 * (time.perf_counter() - start)
+        start = time.perf_counter()
+        try:
+            return self._verify_all(triple, d3)
+        finally:
+            self.timing["verify_ms"] += 1e3 * (time.perf_counter() - start)
+
+    def _verify_all(self, triple, d3):
+        if len(d3) == 0:
+            return None
+        self.candidates += len(d3)
+        e = self.bright[d3]  # (n, 3, 3): E0, E1, E2 per candidate
+        f = self.vectors[list(triple)]
+        handed_f = np.dot(f[0], np.cross(f[1], f[2]))
+        handed_e = np.einsum("ij,ij->i", e[:, 0], np.cross(e[:, 1], e[:, 2]))
+        parity = np.where(np.sign(handed_e) == np.sign(handed_f), 1, -1)
+        keep = np.ones(len(d3), dtype=bool) if self.settings.parity is None else (
+            parity == self.settings.parity)
+        if not keep.any():
+            return None
+        pick, e, parity = np.flatnonzero(keep), e[keep], parity[keep]
+        focal = self._triangle_focal_length(triple, e)
+        n = min(self.settings.triangle_stars, len(self.x))
+        others = [k for k in range(n) if k not in triple]
+        g = self._camera_vectors(list(triple) + others, focal, parity)  # (k, 3 + o, 3)
+        R = rotation_from_two_pairs(e[:, 0], e[:, 1], g[:, 0], g[:, 1])
+        hits = self._quick_test(R, g[:, 3:], focal)
+        needed = min(2, len(others))
+        order = np.lexsort((pick, -hits))
+        for k in order[hits[order] >= needed]:
+            candidate = self._verify(triple, R[k], int(parity[k]), float(focal[k]))
+            if candidate is not None:
+                return candidate
+        return None
+
+    def _triangle_focal_length(self, triple, e):
+        """Φ that makes each candidate's triangle the size of its catalog triangle.
+
+        The given focal length is rarely exact (the openstartracker frames' 13,074 px
+        is 0.3 % short, 3 px at their corners); the triangle's sides, measured in
+        the frame against the catalog's, give Φ to within the windows (14)-(15),
+        which keeps the verification's predictions on the stars.
+        """
+        i0, i1, i2 = triple
+        sides = ((i0, i1), (i0, i2), (i1, i2))
+        sky = sum(angle_between(e[:, a], e[:, b]) for a, b in ((0, 1), (0, 2), (1, 2)))
+        measured = sum(angle_between(self.vectors[a], self.vectors[b]) for a, b in sides)
+        # Angles scale as 1/Φ to first order in the field's size.
+        return self.camera.focal_length_px * measured / sky
+
+    def _camera_vectors(self, stars, focal, parity):
+        """Unit vectors (7)-(9) of frame stars for each candidate's Φ and parity."""
+        cx, cy = self.camera.principal_point_px
+        shape = (len(focal), len(stars))
+        dx = np.broadcast_to(self.x[stars][None, :] - cx, shape) * parity[:, None]
+        dy = np.broadcast_to(self.y[stars][None, :] - cy, shape)
+        f = np.stack([dx, dy, np.broadcast_to(focal[:, None], shape)], axis=-1)
+        return f / np.linalg.norm(f, axis=-1, keepdims=True)
+
+    def _quick_test(self, R, g, focal):
+        """How many of the other bright stars find a deep-list star within ΔR, per candidate."""
+        if g.shape[1] == 0:
+            return np.zeros(len(R), dtype=int)
+        sky = np.einsum("nji,noj->noi", R, g)  # e = Rᵀ·f for every candidate and star
+        radius = self.radius_px / float(np.min(focal))
+        rows = self.catalog.nearest(sky.reshape(-1, 3), radius, self.mag_limit)
+        return (rows.reshape(g.shape[:2]) >= 0).sum(axis=1)
+
+    def _verify(self, triple, R, parity, focal):
+        """The paper's verification of one candidate, and the false-match probability.
+
+        The counts are made with the candidate's own R and Φ; if they fall short of
+        acceptance and at least four stars matched, R and Φ are refined on those
+        matches (Wahba and least squares) and the counts made again, so that a
+        right candidate whose two-star R is a little off is not lost.
+        """
+        if not is_rotation(R, 1e-9):
+            return None
+        f0 = self._camera_vectors([triple[0]], np.array([focal]), np.array([parity]))[0, 0]
+        if not np.allclose(R @ (R.T @ f0), f0, atol=1e-12):  # (16)-(17) both ways
+            return None
+        t_xy = np.column_stack([self.x, self.y])[:self.settings.verify_stars]
+        others = np.delete(t_xy, [i for i in triple if i < len(t_xy)], axis=0)
+        camera = replace(self.camera, focal_length_px=focal)
+        for attempt in range(2):
+            g_xy, rows = _predicted(self.catalog, camera, R, parity, self.mag_limit)
+            counts = match_counts(t_xy, g_xy, self.radius_px)
+            probability = false_match_probability(
+                others, g_xy, self.radius_px, float(camera.width * camera.height),
+                self.candidates)
+            accepted = (probability <= self.settings.false_match_threshold
+                        if self.settings.criterion == "probability" else counts.paper_criterion)
+            if accepted:
+                return _Candidate(R, parity, triple, probability, counts,
+                                  camera.focal_length_px)
+            t, g, _ = mutual_matches(t_xy, g_xy, self.radius_px)
+            if attempt or len(t) < 4:
+                return None
+            refined = refine_camera(R, camera.focal_length_px, camera.principal_point_px,
+                                    parity, self.catalog.stars.vectors[rows[g]], t_xy[t],
+                                    fit_focal_length=len(t) >= 6)
+            R = refined.camera_from_icrs
+            camera = replace(camera, focal_length_px=refined.focal_length_px)
+        return None
+
+
+def _predicted(catalog, camera, R, parity, mag_limit):
+    """Pixel positions of the deep-list stars G in the frame, and their rows (19)-(18).
+
+    G is the cone of diameter W (the frame's diagonal field) around the frame
+    centre's direction; stars beyond the frame's edges are left out.
+    """
+    cx, cy = camera.principal_point_px
+    centre_f = np.array([parity * ((camera.width - 1) / 2 - cx) / camera.focal_length_px,
+                         ((camera.height - 1) / 2 - cy) / camera.focal_length_px, 1.0])
+    centre = R.T @ (centre_f / np.linalg.norm(centre_f))  # (19)
+    radius = 0.5 * camera.fov_rad()[2] * 1.02
+    rows = catalog.cone(centre, min(radius, np.pi / 2), mag_limit=mag_limit)
+    xy = project(R, camera.focal_length_px, camera.principal_point_px, parity,
+                 catalog.stars.vectors[rows])
+    inside = ((xy[:, 0] >= -0.5) & (xy[:, 0] <= camera.width - 0.5)
+              & (xy[:, 1] >= -0.5) & (xy[:, 1] <= camera.height - 0.5))
+    return xy[inside], rows[inside]
+
+
+def _finish(search: _Search, candidate: _Candidate) -> Solution:
+    """Refine the accepted candidate on all matches and build the Solution."""
+    start = time.perf_counter()
+    settings, camera = search.settings, search.camera
+    camera = replace(camera, parity=candidate.parity)
+    if not settings.refine or not settings.fit_focal_length:
+        candidate.focal_length_px = camera.focal_length_px
+    camera = replace(camera, focal_length_px=candidate.focal_length_px)
+    R = candidate.R
+    xy = np.column_stack([search.x, search.y])
+    sigma = {}
+    radius = search.radius_px
+    for _ in range(3 if settings.refine else 1):
+        g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, search.mag_limit)
+        t, g, _ = mutual_matches(xy, g_xy, radius)
+        if not settings.refine or len(t) < 4:
+            break
+        e = search.catalog.stars.vectors[rows[g]]
+        keep = np.ones(len(t), dtype=bool)
+        for _ in range(2):  # fit, drop matches beyond 3 sigma, refit
+            refined = refine_camera(R, camera.focal_length_px, camera.principal_point_px,
+                                    camera.parity, e[keep], xy[t[keep]],
+                                    fit_focal_length=settings.fit_focal_length and keep.sum() >= 6,
+                                    fit_principal_point=settings.fit_principal_point
+                                    and keep.sum() >= 10,
+                                    max_principal_point_sigma_px=settings.max_principal_point_sigma_px)
+            predicted = project(refined.camera_from_icrs, refined.focal_length_px,
+                                refined.principal_point_px, camera.parity, e)
+            error = np.linalg.norm(predicted - xy[t], axis=1)
+            scale = 1.4826 * np.median(error[keep]) / np.sqrt(np.log(4.0))  # Rayleigh σ
+            keep = error <= max(3.0 * scale, 0.1 * radius)
+        R = refined.camera_from_icrs
+        camera = replace(camera, focal_length_px=refined.focal_length_px,
+                         principal_point_px=refined.principal_point_px)
+        sigma = refined.sigma
+    g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, search.mag_limit)
+    t, g, _ = mutual_matches(xy, g_xy, radius)
+    residual = xy[t] - g_xy[g]
+    counts = match_counts(xy[:settings.verify_stars], g_xy, radius)
+    rmse = float(np.sqrt(np.mean(np.sum(residual**2, axis=1)))) if len(t) else float("nan")
+    search.timing["refine_ms"] += 1e3 * (time.perf_counter() - start)
+    matches = {"star": t, "row": rows[g], "x": xy[t, 0], "y": xy[t, 1],
+               "predicted_x": g_xy[g, 0], "predicted_y": g_xy[g, 1],
+               "residual_px": np.linalg.norm(residual, axis=1)}
+    return Solution("solved", camera, R, counts, matches, rmse, rmse / np.sqrt(2.0),
+                    candidate.probability, sigma, search.triangles, search.candidates,
+                    _total(search.timing, search.started), candidate.counts.paper_criterion)
+
+
+def _checked_positions(x, y):
+    try:
+        x, y = np.asarray(x, dtype=np.float64).ravel(), np.asarray(y, dtype=np.float64).ravel()
+    except (TypeError, ValueError) as error:
+        raise InputError(f"star positions must be numbers: {error}") from None
+    if x.shape != y.shape:
+        raise InputError(f"x and y have different lengths ({len(x)} and {len(y)})")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise InputError("star positions must be finite (a NaN or inf was given)")
+    return x, y
+
+
+def _total(timing: dict, started: float) -> dict:
+    return {**{k: round(v, 3) for k, v in timing.items()},
+            "total_ms": round(1e3 * (time.perf_counter() - started), 3)}
+
+
+def sky_positions(solution: Solution, x, y) -> tuple[np.ndarray, np.ndarray]:
+    """RA and Dec (radians) of pixels (x, y) under a solution (17)."""
+    f = solution.camera.unproject(x, y)
+    return radec_from_vectors(f @ solution.camera_from_icrs)

@@ -1,0 +1,144 @@
+"""Least-squares refinement of attitude, focal length and principal point from matched stars.
+
+The model is the paper's pinhole projection (16)-(18) with the camera's parity:
+``X = parity·Φ·f_x/f_z + X_c``, ``Y = Φ·f_y/f_z + Y_c`` with ``f = R·e``.  The
+parameters are a small rotation δ applied to R (``R ← exp([δ]×)·R``), Φ and
+optionally (X_c, Y_c); Gauss–Newton on the pixel residuals with the analytic
+Jacobian converges in a few steps from the two-star attitude.
+
+The principal point and the attitude are nearly degenerate in a narrow field
+(moving the optical axis by δ pixels looks like a rotation by δ/Φ, except for
+terms of order (r/Φ)²), so the principal point is fitted only when asked, and
+kept only when the fit determines it to better than ``max_principal_point_sigma_px``.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """The refined camera and its statistics.
+
+    Attributes
+    ----------
+    camera_from_icrs : numpy.ndarray
+        ``(3, 3)`` R.
+    focal_length_px : float
+    principal_point_px : (float, float)
+    residual_px : numpy.ndarray
+        ``(N, 2)`` measured minus predicted positions.
+    sigma : dict
+        One-sigma uncertainties from the covariance (``attitude_rad`` (3,),
+        ``focal_length_px``, ``principal_point_px`` (2,) or None).
+    principal_point_fitted : bool
+    """
+
+    camera_from_icrs: np.ndarray
+    focal_length_px: float
+    principal_point_px: tuple[float, float]
+    residual_px: np.ndarray
+    sigma: dict
+    principal_point_fitted: bool
+
+
+def project(R, focal_length_px, principal_point_px, parity, e):
+    """Pixel positions ``(N, 2)`` of sky directions ``e`` (18); NaN behind the camera."""
+    f = np.asarray(e, float) @ np.asarray(R, float).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(f[:, 2] > 0, f[:, 2], np.nan)
+        x = parity * focal_length_px * f[:, 0] / z + principal_point_px[0]
+        y = focal_length_px * f[:, 1] / z + principal_point_px[1]
+    return np.column_stack([x, y])
+
+
+def refine_camera(R, focal_length_px: float, principal_point_px, parity: int, e, xy, *,
+                  fit_focal_length: bool = True, fit_principal_point: bool = False,
+                  max_principal_point_sigma_px: float = 1.0, iterations: int = 10
+                  ) -> Refinement:
+    """Refine R, Φ and (optionally) the principal point on matched stars (e, xy)."""
+    e, xy = np.asarray(e, float), np.asarray(xy, float)
+    result = _gauss_newton(R, focal_length_px, principal_point_px, parity, e, xy,
+                           fit_focal_length, fit_principal_point, iterations)
+    if fit_principal_point:
+        sigma_pp = result.sigma["principal_point_px"]
+        if sigma_pp is None or not np.all(sigma_pp <= max_principal_point_sigma_px):
+            result = _gauss_newton(R, focal_length_px, principal_point_px, parity, e, xy,
+                                   fit_focal_length, False, iterations)
+    return result
+
+
+def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterations):
+    R = np.asarray(R, float).copy()
+    focal = float(focal)
+    centre = np.asarray(centre, float).copy()
+    n_params = 3 + fit_focal + 2 * fit_centre
+    for _ in range(iterations):
+        jacobian, residual = _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre)
+        step, *_ = np.linalg.lstsq(jacobian, residual, rcond=None)
+        R = _rotation(step[:3]) @ R
+        k = 3
+        if fit_focal:
+            focal += step[k]
+            k += 1
+        if fit_centre:
+            centre += step[k:k + 2]
+        if np.max(np.abs(step[:3])) * focal < 1e-7 and np.max(np.abs(step[3:]), initial=0) < 1e-7:
+            break
+    jacobian, residual = _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre)
+    dof = max(len(residual) - n_params, 1)
+    variance = float(residual @ residual) / dof
+    try:
+        covariance = np.linalg.inv(jacobian.T @ jacobian) * variance
+        errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
+    except np.linalg.LinAlgError:
+        errors = np.full(n_params, np.inf)
+    sigma = {"attitude_rad": errors[:3],
+             "focal_length_px": float(errors[3]) if fit_focal else None,
+             "principal_point_px": errors[3 + fit_focal:] if fit_centre else None}
+    u, _, vt = np.linalg.svd(R)  # keep R exactly orthonormal
+    R = u @ vt
+    return Refinement(R, focal, (float(centre[0]), float(centre[1])),
+                      residual.reshape(-1, 2), sigma, bool(fit_centre))
+
+
+def _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre):
+    """Jacobian of the predicted positions and the residual (measured − predicted)."""
+    f = e @ R.T
+    fx, fy, fz = f[:, 0], f[:, 1], f[:, 2]
+    u, v = fx / fz, fy / fz
+    zero = np.zeros_like(fx)
+    # d f / d δ for f ← f + δ × f
+    dfx = np.stack([zero, fz, -fy], axis=1)
+    dfy = np.stack([-fz, zero, fx], axis=1)
+    dfz = np.stack([fy, -fx, zero], axis=1)
+    du = (dfx - u[:, None] * dfz) / fz[:, None]
+    dv = (dfy - v[:, None] * dfz) / fz[:, None]
+    columns_x = [parity * focal * du]
+    columns_y = [focal * dv]
+    if fit_focal:
+        columns_x.append((parity * u)[:, None])
+        columns_y.append(v[:, None])
+    if fit_centre:
+        columns_x.append(np.column_stack([np.ones_like(u), zero]))
+        columns_y.append(np.column_stack([zero, np.ones_like(u)]))
+    jx, jy = np.hstack(columns_x), np.hstack(columns_y)
+    jacobian = np.empty((2 * len(e), jx.shape[1]))
+    jacobian[0::2], jacobian[1::2] = jx, jy
+    predicted_x = parity * focal * u + centre[0]
+    predicted_y = focal * v + centre[1]
+    residual = np.empty(2 * len(e))
+    residual[0::2] = xy[:, 0] - predicted_x
+    residual[1::2] = xy[:, 1] - predicted_y
+    return jacobian, residual
+
+
+def _rotation(delta: np.ndarray) -> np.ndarray:
+    """exp([δ]×): the rotation by |δ| about δ (Rodrigues)."""
+    angle = float(np.linalg.norm(delta))
+    if angle < 1e-15:
+        return np.eye(3)
+    k = delta / angle
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)

@@ -1,0 +1,123 @@
+"""Verification of a candidate attitude: the paper's counts (20) and a false-match probability.
+
+The paper (§4) predicts where the deep-list stars G fall for a candidate R, matches
+them with the frame's stars T within ΔR = N_δ·Δx (20), and counts T0/T1/T2,
+G0/G1/G2 and GT; the identification is taken as correct when more than half of
+the shorter list is matched.  That rule has no notion of chance: on a frame with
+hundreds of noise detections, or a dense field, many matches arise at random.
+Boresight also computes how likely the matches are by chance
+(:func:`false_match_probability`) and by default accepts only a candidate that
+chance explains with probability below a threshold.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.stats import binom
+
+
+@dataclass(frozen=True)
+class MatchCounts:
+    """The paper's identification counts of a candidate (§4, after formula (20))."""
+
+    T0: int
+    T1: int
+    T2: int
+    G0: int
+    G1: int
+    G2: int
+    GT: int
+
+    @property
+    def paper_criterion(self) -> bool:
+        """More than half of the shorter list identified (the paper's criterion)."""
+        n_t, n_g = self.T0 + self.T1 + self.T2, self.G0 + self.G1 + self.G2
+        if n_t == 0 or n_g == 0:
+            return False
+        if n_t <= n_g:
+            return self.T1 + self.T2 > 0.5 * n_t
+        return self.G1 + self.G2 > 0.5 * n_g
+
+    def as_dict(self) -> dict[str, int]:
+        return {name: int(getattr(self, name)) for name in ("T0", "T1", "T2", "G0", "G1",
+                                                           "G2", "GT")}
+
+
+def match_counts(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float) -> MatchCounts:
+    """Count the paper's T0/T1/T2, G0/G1/G2 and GT between two lists of positions."""
+    if len(t_xy) == 0 or len(g_xy) == 0:
+        return MatchCounts(len(t_xy), 0, 0, len(g_xy), 0, 0, 0)
+    t_tree, g_tree = cKDTree(t_xy), cKDTree(g_xy)
+    near = t_tree.sparse_distance_matrix(g_tree, radius_px, output_type="coo_matrix")
+    inside = near.data < radius_px
+    rows, cols = near.row[inside], near.col[inside]
+    per_t = np.bincount(rows, minlength=len(t_xy))
+    per_g = np.bincount(cols, minlength=len(g_xy))
+    return MatchCounts(int(np.sum(per_t == 0)), int(np.sum(per_t == 1)), int(np.sum(per_t > 1)),
+                       int(np.sum(per_g == 0)), int(np.sum(per_g == 1)), int(np.sum(per_g > 1)),
+                       int(len(rows)))
+
+
+def mutual_matches(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float):
+    """Pairs (t, g) that are each other's nearest neighbour within ``radius_px``.
+
+    Returns index arrays into ``t_xy`` and ``g_xy`` and the distances.
+    """
+    empty = np.zeros(0, dtype=np.intp)
+    if len(t_xy) == 0 or len(g_xy) == 0:
+        return empty, empty, np.zeros(0)
+    distance, g_of_t = cKDTree(g_xy).query(t_xy, distance_upper_bound=radius_px)
+    _, t_of_g = cKDTree(t_xy).query(g_xy, distance_upper_bound=radius_px)
+    t = np.flatnonzero(np.isfinite(distance))
+    keep = t_of_g[g_of_t[t]] == t
+    t = t[keep]
+    return t, g_of_t[t], distance[t]
+
+
+BRIGHTEST_CUTS = (8, 16, 32, 64, 128, 256, 512, 1024, 2048)
+"""How many of the brightest predicted catalog stars each test looks at."""
+
+
+def false_match_probability(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float,
+                            area_px2: float, trials: int) -> float:
+    """How likely a wrong attitude would match at least as well, by chance.
+
+    Under the null hypothesis (the candidate is wrong) the predicted catalog
+    positions are unrelated to the frame's stars, and each of the frame's stars
+    falls within ``radius_px`` of one of the first m predicted stars with
+    probability ``p = min(1, m·π·radius²/area)``.  The number that do is then at
+    most binomial(n, p), and the tail ``P(K ≥ k)`` bounds the chance of the
+    observed k.  The stars that made the candidate (its triangle) match by
+    construction: leave them out of ``t_xy``.
+
+    Real stars are the bright ones, so the test is run with the first m of the
+    predicted stars (``g_xy`` sorted brightest first) for each m in
+    :data:`BRIGHTEST_CUTS`, and with the first n of the frame's stars (sorted by
+    brightness) for n in the same cuts; the smallest tail times the number of
+    tests made, times ``trials`` (the candidates tried before this one, each a
+    chance to find a coincidence), is returned, capped at 1 (a Bonferroni bound).
+    """
+    t_xy, g_xy = np.asarray(t_xy, float), np.asarray(g_xy, float)
+    n_t = len(t_xy)
+    if n_t == 0 or len(g_xy) == 0:
+        return 1.0
+    others = t_xy
+    k = min(len(g_xy), 8)
+    distance, rank = cKDTree(g_xy).query(others, k=k, distance_upper_bound=radius_px)
+    distance, rank = distance.reshape(len(others), k), rank.reshape(len(others), k)
+    # The rank of the brightest predicted star within reach of each frame star.
+    nearest_rank = np.where(np.isfinite(distance), rank, np.inf).min(axis=1)
+    g_cuts = [m for m in BRIGHTEST_CUTS if m < len(g_xy)] + [len(g_xy)]
+    t_cuts = [n for n in BRIGHTEST_CUTS if n < n_t] + [n_t]
+    best = 1.0
+    for m in g_cuts:
+        p = min(1.0, m * np.pi * radius_px**2 / area_px2)
+        matched = nearest_rank < m
+        counts = np.cumsum(matched)
+        for n in t_cuts:
+            k = int(counts[n - 1])
+            if k:
+                best = min(best, float(binom.sf(k - 1, n, p)))
+    tests = len(g_cuts) * len(t_cuts)
+    return float(min(1.0, best * tests * max(trials, 1)))
