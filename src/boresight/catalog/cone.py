@@ -39,7 +39,8 @@ class ConeIndex:
         if np.any(np.diff(magnitudes) < 0):
             raise InputError("ConeIndex needs its rows sorted by increasing magnitude")
         self._tree = cKDTree(vectors)
-        self._magnitudes = magnitudes
+        self._magnitudes = np.asarray(magnitudes, dtype=np.float64)
+        self._trees = {}
 
     def query(self, center, radius_rad: float, mag_limit: float | None = None) -> np.ndarray:
         """Return the rows within ``radius_rad`` of ``center``, ascending.
@@ -59,7 +60,7 @@ class ConeIndex:
         rows = self._tree.query_ball_point(center, float(chord_from_angle(radius_rad)))
         rows = np.asarray(rows, dtype=np.intp)
         if mag_limit is not None:
-            rows = rows[rows < np.searchsorted(self._magnitudes, mag_limit, side="left")]
+            rows = rows[rows < self.count_brighter(mag_limit)]
         rows.sort()
         return rows
 
@@ -67,20 +68,30 @@ class ConeIndex:
         """Return, for each direction ``(N, 3)``, the nearest row within ``radius_rad``
         (among the stars brighter than ``mag_limit``), or −1 where there is none.
 
-        With a magnitude limit the nearest star of any magnitude is looked up
-        first; where it is too faint the search is repeated among the bright ones.
+        A magnitude limit is served by a KD-tree of the stars brighter than it
+        (the first rows), built on first use and kept.
         """
         directions = np.atleast_2d(np.asarray(directions, dtype=np.float64))
+        tree = self._tree if mag_limit is None else self._brighter_tree(mag_limit)
+        if tree is None:
+            return np.full(len(directions), -1, dtype=np.intp)
         chord = float(chord_from_angle(radius_rad))
-        distance, rows = self._tree.query(directions, distance_upper_bound=chord)
-        rows = np.where(np.isfinite(distance), rows, -1).astype(np.intp)
-        if mag_limit is not None:
-            limit = np.searchsorted(self._magnitudes, mag_limit, side="left")
-            for k in np.flatnonzero(rows >= limit):
-                near = [r for r in self._tree.query_ball_point(directions[k], chord) if r < limit]
-                rows[k] = min(near, key=lambda r: np.linalg.norm(
-                    self._tree.data[r] - directions[k])) if near else -1
-        return rows
+        distance, rows = tree.query(directions, distance_upper_bound=chord)
+        return np.where(np.isfinite(distance), rows, -1).astype(np.intp)
+
+    def count_brighter(self, mag_limit: float) -> int:
+        """How many rows are brighter than ``mag_limit`` (they are the first ones)."""
+        return int(np.searchsorted(self._magnitudes, float(mag_limit), side="left"))
+
+    def _brighter_tree(self, mag_limit: float):
+        count = self.count_brighter(mag_limit)
+        if count == len(self._magnitudes):
+            return self._tree
+        if count not in self._trees:
+            if len(self._trees) > 16:
+                self._trees.clear()
+            self._trees[count] = cKDTree(self._tree.data[:count]) if count else None
+        return self._trees[count]
 
 
 def _unit(center) -> np.ndarray:

@@ -27,9 +27,10 @@ Beyond the paper:
   the sign of F0·(F1×F2) against E0·(E1×E2) gives each candidate's parity for
   free; the frame's x is mirrored accordingly before R is built;
 - a quick test before the full verification: the brightest frame stars outside
-  the triangle, turned to the sky by R, must find deep-list stars within ΔR
-  (at least two of them), and the candidates are verified in order of how many
-  do; the right one almost always comes first;
+  the triangle, turned to the sky by R, must find catalog stars within ΔR, as
+  many as chance rarely gives (at least two; :meth:`_Search._quick_needed`),
+  and the candidates are verified in order of how many do; the right one almost
+  always comes first;
 - the false-match probability (:func:`~boresight.solve.verify.false_match_probability`),
   by default the acceptance rule: a candidate is reported only when chance
   explains its matches with a probability below ``false_match_threshold``, so
@@ -290,6 +291,7 @@ class _Search:
         self.radius_px = settings.n_delta * settings.pixel_error_px
         self.bright = catalog.bright.vectors
         self.head = np.full(len(self.bright), -1, dtype=np.int32)
+        self.quick_mag, self.quick_expected = self._quick_test_plan()
         self.triangles = self.candidates = 0
         self.status = "no_match"
 
@@ -364,13 +366,37 @@ class _Search:
         g = self._camera_vectors(list(triple) + others, focal, parity)  # (k, 3 + o, 3)
         R = rotation_from_two_pairs(e[:, 0], e[:, 1], g[:, 0], g[:, 1])
         hits = self._quick_test(R, g[:, 3:], focal)
-        needed = min(2, len(others))
         order = np.lexsort((pick, -hits))
-        for k in order[hits[order] >= needed]:
+        for k in order[hits[order] >= self._quick_needed(len(d3), len(others))]:
             candidate = self._verify(triple, R[k], int(parity[k]), float(focal[k]))
             if candidate is not None:
                 return candidate
         return None
+
+    def _quick_test_plan(self) -> tuple[float, float]:
+        """The magnitude limit of the quick test and the hits expected by chance.
+
+        A hit by chance happens with probability p = (sky density of the stars
+        looked at)·π·ΔR²; the test looks only at stars bright enough that p ≤ 5 %
+        (the sky's average density, from the catalog's own counts).
+        """
+        others = max(min(self.settings.triangle_stars, len(self.x)) - 3, 0)
+        spot_sr = np.pi * (self.radius_px / self.camera.focal_length_px) ** 2
+        magnitudes = self.catalog.stars.g_mag
+        brighter = np.searchsorted(magnitudes, self.mag_limit, side="left")
+        allowed = int(min(brighter, 0.05 * 4 * np.pi / spot_sr))
+        quick_mag = float(magnitudes[allowed - 1]) + 1e-6 if allowed > 0 else 0.0
+        expected = others * allowed / (4 * np.pi) * spot_sr
+        return min(quick_mag, self.mag_limit), expected
+
+    def _quick_needed(self, candidates: int, others: int) -> int:
+        """Hits a candidate needs: the fewest (at least 2) that chance reaches in fewer
+        than one of twenty triangles' worth of candidates (Poisson), at most ``others``."""
+        from scipy.stats import poisson
+
+        tails = poisson.sf(np.arange(1, others + 1), self.quick_expected) * candidates
+        enough = np.flatnonzero(tails <= 0.05)
+        return int(min(max(2, enough[0] + 2 if len(enough) else others), others))
 
     def _triangle_focal_length(self, triple, e):
         """Φ that makes each candidate's triangle the size of its catalog triangle.
@@ -402,7 +428,7 @@ class _Search:
             return np.zeros(len(R), dtype=int)
         sky = np.einsum("nji,noj->noi", R, g)  # e = Rᵀ·f for every candidate and star
         radius = self.radius_px / float(np.min(focal))
-        rows = self.catalog.nearest(sky.reshape(-1, 3), radius, self.mag_limit)
+        rows = self.catalog.nearest(sky.reshape(-1, 3), radius, self.quick_mag)
         return (rows.reshape(g.shape[:2]) >= 0).sum(axis=1)
 
     def _verify(self, triple, R, parity, focal):

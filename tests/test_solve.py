@@ -1,0 +1,189 @@
+"""Lost-in-space identification (paper 000 §4): the lists, the rotation, simulated frames,
+random dots and mirrored images.  The real frames are in ``test_solve_real.py``."""
+
+import numpy as np
+import pytest
+
+from boresight.api import CameraModel, angle_between, camera_from_pointing
+from boresight.frames.detect import detect_stars
+from boresight.frames.simulate import SimulationSettings, simulate_frame
+from boresight.solve import kernels
+from boresight.solve.attitude import is_rotation, rotation_from_two_pairs, wahba_rotation
+from boresight.solve.lost_in_space import SolveSettings, solve_lost_in_space
+from boresight.solve.verify import match_counts
+
+
+def _random_rotation(rng):
+    return camera_from_pointing(rng.uniform(0, 2 * np.pi), np.arcsin(rng.uniform(-1, 1)),
+                                rng.uniform(0, 2 * np.pi))
+
+
+def test_rotation_from_two_pairs_maps_the_sky_to_the_camera():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        R = _random_rotation(rng)
+        e = rng.normal(size=(2, 3))
+        e /= np.linalg.norm(e, axis=1, keepdims=True)
+        f = e @ R.T
+        built = rotation_from_two_pairs(e[0], e[1], f[0], f[1])
+        assert is_rotation(built)
+        np.testing.assert_allclose(built, R, atol=1e-12)  # f = R·e (16)
+
+
+def test_wahba_rotation_is_the_least_squares_rotation():
+    rng = np.random.default_rng(1)
+    R = _random_rotation(rng)
+    e = rng.normal(size=(30, 3))
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    f = e @ R.T + rng.normal(0, 1e-5, e.shape)
+    estimate = wahba_rotation(e, f)
+    assert is_rotation(estimate)
+    # 30 vectors with 1e-5 rad of noise: about 2e-6 rad of attitude error.
+    assert np.degrees(np.arccos((np.trace(estimate.T @ R) - 1) / 2)) * 3600 < 2.0  # arcsec
+
+
+def test_candidate_triangles_are_the_papers_d3(catalog):
+    """The compiled join against the lists D1, D2, D01, D12, D3 built as the paper says."""
+    bright = catalog.bright.vectors
+    pairs = catalog.pairs
+    # A real triangle: Sirius and the next two stars brighter than G 6.5 within 4.5° of it
+    # (deep-list rows below info.bright_stars are the same stars in the bright list).
+    a, b, c = catalog.cone(bright[0], np.radians(4.5), mag_limit=6.5)[:3]
+    sides = [angle_between(bright[a], bright[b]), angle_between(bright[a], bright[c]),
+             angle_between(bright[b], bright[c])]
+    tolerance = np.radians(0.02)
+
+    def listed(d):
+        rows = pairs.window(d - tolerance, d + tolerance)
+        both = np.concatenate([np.column_stack([pairs.first[rows], pairs.second[rows]]),
+                               np.column_stack([pairs.second[rows], pairs.first[rows]])])
+        return both
+
+    d1, d2, d12 = listed(sides[0]), listed(sides[1]), listed(sides[2])
+    by_first = {}
+    for n0, n2 in d2:
+        by_first.setdefault(n0, []).append(n2)
+    d01 = [(n0, n1, n2) for n0, n1 in d1 for n2 in by_first.get(n0, ()) if n1 != n2]
+    d12_set = {(int(n1), int(n2)) for n1, n2 in d12}
+    d3 = {(int(n0), int(n1), int(n2)) for n0, n1, n2 in d01 if (n1, n2) in d12_set}
+    head = np.full(len(bright), -1, dtype=np.int32)
+    w1 = pairs.window(sides[0] - tolerance, sides[0] + tolerance)
+    w2 = pairs.window(sides[1] - tolerance, sides[1] + tolerance)
+    got = kernels.candidate_triangles(
+        pairs.first[w1], pairs.second[w1], pairs.first[w2], pairs.second[w2], bright,
+        np.cos(sides[2] + tolerance), np.cos(sides[2] - tolerance), head,
+        np.empty(2 * (w1.stop - w1.start), np.int32), 10**7)
+    assert (int(a), int(b), int(c)) in d3
+    assert {tuple(int(v) for v in row) for row in got} == d3
+    assert np.all(head == -1)  # the scratch is left clean for the next triangle
+
+
+def test_match_counts_are_the_papers():
+    t = np.array([[0.0, 0.0], [10.0, 0.0], [50.0, 50.0]])
+    g = np.array([[0.5, 0.0], [10.0, 1.0], [10.0, -1.0], [90.0, 90.0]])
+    counts = match_counts(t, g, 2.0)
+    assert counts.as_dict() == {"T0": 1, "T1": 1, "T2": 1, "G0": 1, "G1": 3, "G2": 0, "GT": 3}
+    assert counts.paper_criterion  # N(T) < N(G) and 2 of 3 matched
+
+
+def _pointings(count, seed):
+    """Random pointings over the whole sky, with both poles and RA 0/360 among them."""
+    rng = np.random.default_rng(seed)
+    ra = rng.uniform(0, 2 * np.pi, count)
+    dec = np.arcsin(rng.uniform(-1, 1, count))
+    ra[:6] = [0.0, 2 * np.pi - 1e-7, 1e-7, 0.0, np.pi, 2 * np.pi - 1e-3]
+    dec[:6] = [np.pi / 2, -np.pi / 2, np.radians(89.9), np.radians(-89.95), 0.0, 0.1]
+    return ra, dec, rng.uniform(0, 2 * np.pi, count), rng.uniform(5, 20, count)
+
+
+@pytest.fixture(scope="module")
+def simulated_solves(catalog):
+    """200 simulated frames (5-20° fields, noise, 5 % false objects), detected and solved."""
+    ra, dec, roll, fov = _pointings(200, seed=11)
+    out = []
+    for k in range(200):
+        width, height = 1024, 768
+        focal = 0.5 * width / np.tan(np.radians(fov[k]) / 2)
+        camera = CameraModel(focal, width, height)
+        R = camera_from_pointing(ra[k], dec[k], roll[k])
+        simulated = simulate_frame(catalog, camera, R, SimulationSettings(false_objects=0.05),
+                                   seed=k, sensor_seed=k)
+        stars = detect_stars(simulated.to_frame())
+        solution = solve_lost_in_space(stars.x, stars.y, width, height, focal, catalog)
+        out.append((camera, R, solution))
+    return out
+
+
+def test_simulated_frames_are_solved_accurately(simulated_solves, report):
+    solved = [(c, R, s) for c, R, s in simulated_solves if s.solved]
+    axis_px, roll_px, focal_ppm, wrong = [], [], [], 0
+    for camera, R, s in solved:
+        axis = angle_between(s.camera_from_icrs[2], R[2]) * camera.focal_length_px
+        if axis > 10:
+            wrong += 1
+            continue
+        # Roll: the error of the image x axis about the optical axis, at the frame's edge.
+        x_err = angle_between(s.camera_from_icrs[0], R[0])
+        roll_px.append(x_err * 0.5 * camera.width)
+        axis_px.append(axis)
+        focal_ppm.append(1e6 * abs(s.camera.focal_length_px / camera.focal_length_px - 1))
+    rate = len(solved) / len(simulated_solves)
+    report(f"simulated solves: {len(solved)}/{len(simulated_solves)} solved ({100 * rate:.1f} %; "
+           f"target 99.5 %), {wrong} wrong; optical axis median {np.median(axis_px):.4f} px "
+           f"(target 0.05), roll at the edge median {np.median(roll_px):.4f} px (target 0.1), "
+           f"focal length median {np.median(focal_ppm):.0f} ppm, max {np.max(focal_ppm):.0f} ppm "
+           f"(target 500); solve time median "
+           f"{np.median([s.timing_ms['total_ms'] for _, _, s in solved]):.1f} ms")
+    assert wrong == 0
+    assert rate >= 0.995
+    assert np.median(axis_px) <= 0.05
+    assert np.median(roll_px) <= 0.1
+    assert np.max(focal_ppm) <= 500
+
+
+def test_random_dots_are_never_solved(catalog, report):
+    """Frames of random dots come back "no_match" (200 here; 1,000 in bench/bench_solve.py)."""
+    rng = np.random.default_rng(5)
+    solved = 0
+    for _ in range(200):
+        fov = rng.uniform(5, 8)
+        focal = 512 / np.tan(np.radians(fov) / 2)
+        n = int(rng.integers(10, 40))
+        solution = solve_lost_in_space(rng.uniform(-0.5, 1023.5, n), rng.uniform(-0.5, 767.5, n),
+                                       1024, 768, focal, catalog)
+        solved += solution.solved
+    report(f"random-dot frames: {solved} of 200 reported solved (target 0)")
+    assert solved == 0
+
+
+def test_another_focal_length_is_no_match(catalog):
+    camera = CameraModel(5117.0, 1024, 768)
+    R = camera_from_pointing(np.radians(230.7), np.radians(11.0), np.radians(332.3))
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=3).to_frame())
+    right = solve_lost_in_space(stars.x, stars.y, 1024, 768, 5117.0, catalog)
+    wrong = solve_lost_in_space(stars.x, stars.y, 1024, 768, 5117.0 * 1.25, catalog)
+    assert right.solved and angle_between(right.camera_from_icrs[2], R[2]) * 5117 < 0.2
+    assert wrong.status == "no_match"
+
+
+def test_a_mirrored_image_is_identified_with_parity_minus_one(catalog):
+    camera = CameraModel(4000.0, 1024, 768, parity=-1)
+    R = camera_from_pointing(np.radians(83.0), np.radians(-5.0), np.radians(40.0))
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=4).to_frame())
+    solution = solve_lost_in_space(stars.x, stars.y, 1024, 768, 4000.0, catalog)
+    assert solution.solved and solution.camera.parity == -1
+    assert angle_between(solution.camera_from_icrs[2], R[2]) * 4000 < 0.2
+    only_plus = solve_lost_in_space(stars.x, stars.y, 1024, 768, 4000.0, catalog,
+                                    settings=SolveSettings(parity=1))
+    assert only_plus.status == "no_match"
+
+
+def test_bad_settings_and_input_are_refused(catalog):
+    from boresight.errors import InputError
+
+    with pytest.raises(InputError, match="criterion"):
+        SolveSettings(criterion="votes")
+    with pytest.raises(InputError, match="finite"):
+        solve_lost_in_space([1.0, np.nan, 3.0], [1.0, 2.0, 3.0], 100, 100, 500.0, catalog)
+    assert solve_lost_in_space([1.0, 2.0], [1.0, 2.0], 100, 100, 500.0, catalog).status == (
+        "too_few_stars")
