@@ -49,6 +49,7 @@ $(BENCH_STAMP): pyproject.toml
 bench: $(BENCH_STAMP)
 	$(BENCH_VENV)/bin/python bench/bench_catalog.py
 	$(BENCH_VENV)/bin/python bench/bench_detect.py
+	$(BENCH_VENV)/bin/python bench/bench_solve.py
 
 clean:
 	rm -rf $(VENV) $(BENCH_VENV) build .pytest_cache .ruff_cache

@@ -423,11 +423,25 @@ class _Search:
         return f / np.linalg.norm(f, axis=-1, keepdims=True)
 
     def _quick_test(self, R, g, focal):
-        """How many of the other bright stars find a deep-list star within ΔR, per candidate."""
+        """How many of the other bright stars find a catalog star within ΔR, per candidate.
+
+        In two stages: the first three stars for every candidate, then the rest for
+        the candidates that had a hit among them (a wrong candidate rarely has one,
+        so this looks up about a fifth of the stars).
+        """
+        hits = np.zeros(len(R), dtype=int)
         if g.shape[1] == 0:
-            return np.zeros(len(R), dtype=int)
-        sky = np.einsum("nji,noj->noi", R, g)  # e = Rᵀ·f for every candidate and star
+            return hits
         radius = self.radius_px / float(np.min(focal))
+        first = min(3, g.shape[1])
+        hits += self._hits(R, g[:, :first], radius)
+        rest = np.flatnonzero(hits > 0)
+        if len(rest) and g.shape[1] > first:
+            hits[rest] += self._hits(R[rest], g[rest, first:], radius)
+        return hits
+
+    def _hits(self, R, g, radius):
+        sky = np.einsum("nji,noj->noi", R, g)  # e = Rᵀ·f for every candidate and star
         rows = self.catalog.nearest(sky.reshape(-1, 3), radius, self.quick_mag)
         return (rows.reshape(g.shape[:2]) >= 0).sum(axis=1)
 

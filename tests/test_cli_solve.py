@@ -1,0 +1,79 @@
+"""``boresight solve`` end to end, through main(): frames, star lists, JSON, exit codes."""
+
+import json
+
+import numpy as np
+
+from boresight.cli import main
+from boresight.frames.simulate import read_truth
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_solve_a_simulated_frame_prints_the_json_of_the_mission(tmp_path, capsys):
+    image = tmp_path / "frame.fits"
+    run(capsys, "simulate", "-o", image, "--ra-deg", 84.0, "--dec-deg", -3.0, "--roll-deg", 20,
+        "--focal-length-px", 5100, "--seed", 2)
+    truth = read_truth(tmp_path / "frame.truth.json")
+    code, out, _ = run(capsys, "solve", image, "--focal-length-px", 5100, "--json",
+                       "--plot", tmp_path / "solve.png")
+    result = json.loads(out)
+    assert code == 0 and result["status"] == "solved"
+    for key in ("ra_deg", "dec_deg", "roll_deg", "camera_from_icrs", "focal_length_px",
+                "principal_point_px", "parity", "fov_deg", "matched", "stats", "rmse_px",
+                "delta_x_px", "false_match_probability", "matches", "timing_ms"):
+        assert key in result
+    ra, dec, roll = np.degrees(truth.pointing_rad())
+    assert abs(result["ra_deg"] - ra) * 3600 * np.cos(np.radians(dec)) < 1.0  # arcsec
+    assert abs(result["dec_deg"] - dec) * 3600 < 1.0
+    assert abs((result["roll_deg"] - roll + 180) % 360 - 180) * 3600 < 60.0
+    assert set(result["matches"][0]) == {"star", "x", "y", "source_id", "ra_deg", "dec_deg",
+                                         "mag", "residual_px"}
+    assert (tmp_path / "solve.png").stat().st_size > 10_000
+
+
+def test_solve_a_star_list_and_several_frames(tmp_path, capsys):
+    paths = []
+    for seed, ra in ((1, 10.0), (2, 200.0)):
+        image = tmp_path / f"f{seed}.fits"
+        run(capsys, "simulate", "-o", image, "--ra-deg", ra, "--dec-deg", 40, "--seed", seed,
+            "--focal-length-px", 4000)
+        paths.append(image)
+    code, out, err = run(capsys, "solve", *paths, "--focal-length-px", 4000)
+    lines = [json.loads(line) for line in out.splitlines()]
+    assert code == 0 and [line["status"] for line in lines] == ["solved", "solved"]
+    assert "2/2 frames" in err
+    truth = read_truth(tmp_path / "f1.truth.json")
+    star_list = tmp_path / "stars.csv"
+    inside = truth.stars.is_inside & (truth.stars.g_mag < 8.5)
+    rows = ["x,y,brightness"] + [f"{x},{y},{-m}" for x, y, m in zip(
+        truth.stars.x[inside], truth.stars.y[inside], truth.stars.g_mag[inside], strict=True)]
+    star_list.write_text("\n".join(rows) + "\n")
+    code, out, _ = run(capsys, "solve", "--stars", star_list, "--width", 1024, "--height", 768,
+                       "--focal-length-px", 4000, "--json")
+    assert code == 0 and json.loads(out)["status"] == "solved"
+
+
+def test_solve_exit_codes_for_no_match_and_bad_input(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    dots = tmp_path / "dots.csv"
+    dots.write_text("x,y\n" + "\n".join(f"{x},{y}" for x, y in rng.uniform(0, 700, (25, 2))))
+    code, out, _ = run(capsys, "solve", "--stars", dots, "--width", 1024, "--height", 768,
+                       "--focal-length-px", 11000, "--json")
+    assert code == 1 and json.loads(out)["status"] == "no_match"
+    code, _, err = run(capsys, "solve", "--stars", dots, "--focal-length-px", 5000)
+    assert code == 2 and "--width" in err
+    code, _, err = run(capsys, "solve", "--focal-length-px", 5000)
+    assert code == 2 and "FRAME" in err
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    code, _, err = run(capsys, "solve", "--stars", bad, "--width", 10, "--height", 10,
+                       "--focal-length-px", 5000)
+    assert code == 2 and "columns x and y" in err
+    code, _, err = run(capsys, "solve", "--stars", dots, "--width", 10, "--height", 10,
+                       "--focal-length-px", -5)
+    assert code == 2 and "positive" in err
