@@ -26,7 +26,7 @@ Beyond the paper:
 - parity: a mirrored image (parity −1) turns the triangle's handedness over, so
   the sign of F0·(F1×F2) against E0·(E1×E2) gives each candidate's parity for
   free; the frame's x is mirrored accordingly before R is built;
-- a quick test before the full verification: the brightest frame stars outside
+- a quick test before the full verification: the brightest 20 frame stars outside
   the triangle, turned to the sky by R, must find catalog stars within ΔR, as
   many as chance rarely gives (at least two; :meth:`_Search._quick_needed`),
   and the candidates are verified in order of how many do; the right one almost
@@ -58,6 +58,9 @@ from boresight.solve.verify import (
 )
 
 CRITERIA = ("probability", "paper")
+
+QUICK_TEST_STARS = 20
+"""The quick test looks at the brightest this many frame stars (less the triangle's)."""
 
 
 @dataclass(frozen=True)
@@ -361,7 +364,7 @@ class _Search:
             return None
         pick, e, parity = np.flatnonzero(keep), e[keep], parity[keep]
         focal = self._triangle_focal_length(triple, e)
-        n = min(self.settings.triangle_stars, len(self.x))
+        n = min(max(self.settings.triangle_stars, QUICK_TEST_STARS), len(self.x))
         others = [k for k in range(n) if k not in triple]
         g = self._camera_vectors(list(triple) + others, focal, parity)  # (k, 3 + o, 3)
         R = rotation_from_two_pairs(e[:, 0], e[:, 1], g[:, 0], g[:, 1])
@@ -380,7 +383,7 @@ class _Search:
         looked at)·π·ΔR²; the test looks only at stars bright enough that p ≤ 5 %
         (the sky's average density, from the catalog's own counts).
         """
-        others = max(min(self.settings.triangle_stars, len(self.x)) - 3, 0)
+        others = max(min(max(self.settings.triangle_stars, QUICK_TEST_STARS), len(self.x)) - 3, 0)
         spot_sr = np.pi * (self.radius_px / self.camera.focal_length_px) ** 2
         magnitudes = self.catalog.stars.g_mag
         brighter = np.searchsorted(magnitudes, self.mag_limit, side="left")
@@ -390,12 +393,12 @@ class _Search:
         return min(quick_mag, self.mag_limit), expected
 
     def _quick_needed(self, candidates: int, others: int) -> int:
-        """Hits a candidate needs: the fewest (at least 2) that chance reaches in fewer
-        than one of twenty triangles' worth of candidates (Poisson), at most ``others``."""
+        """Hits a candidate needs: the fewest (at least 2) that chance gives fewer than
+        half a wrong candidate per triangle (Poisson), at most ``others``."""
         from scipy.stats import poisson
 
         tails = poisson.sf(np.arange(1, others + 1), self.quick_expected) * candidates
-        enough = np.flatnonzero(tails <= 0.05)
+        enough = np.flatnonzero(tails <= 0.5)
         return int(min(max(2, enough[0] + 2 if len(enough) else others), others))
 
     def _triangle_focal_length(self, triple, e):
