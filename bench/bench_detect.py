@@ -45,13 +45,13 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
+from benchcommon import data_dir, version
+
 FRAME_SETS = {"tetra3": "tetra3/*.tiff", "openstartracker": "openstartracker/img*.png"}
 SEP_THRESH = 5.0
 TOP_N = 20
@@ -77,22 +77,6 @@ class Method:
     name: str
     run: Callable[[Item], Any]
     xy: Callable[[Any, Item], np.ndarray]
-
-
-def data_dir() -> Path:
-    """BORESIGHT_DATA, or ../shared/data beside the repository; exit if it is missing."""
-    path = Path(os.environ.get("BORESIGHT_DATA", REPO.parent / "shared" / "data")).resolve()
-    if not (path / "frames").is_dir():
-        sys.exit(f"bench_detect: no frames/ under {path}; set BORESIGHT_DATA to the data dir "
-                 "that holds frames/tetra3 and frames/openstartracker")
-    return path
-
-
-def version(package: str) -> str:
-    try:
-        return metadata.version(package)
-    except metadata.PackageNotFoundError:
-        return "not installed"
 
 
 def boresight_api() -> tuple[Any, Any]:
@@ -330,7 +314,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=15, help="timed calls per method per frame")
     parser.add_argument("--per-frame", action="store_true", help="also print each frame")
     args = parser.parse_args()
-    data = data_dir()
+    data = data_dir("bench_detect")
     command = f"BORESIGHT_DATA={data} {sys.executable} bench/bench_detect.py --repeat {args.repeat}"
     versions = {p: version(p) for p in PACKAGES}
     print(command)

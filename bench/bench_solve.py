@@ -67,13 +67,13 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
+from benchcommon import data_dir, version
+
 TOP_N = 30
 FOV_ERROR = 0.05  # fov_max_error given to the peers, as a fraction of the FOV hint
 SEED = 20240613
@@ -121,22 +121,6 @@ class Method:
     name: str
     run: Callable[[Item], Any]
     axis: Callable[[Any], np.ndarray | None]
-
-
-def data_dir() -> Path:
-    """BORESIGHT_DATA, or ../shared/data beside the repository; exit if it is missing."""
-    path = Path(os.environ.get("BORESIGHT_DATA", REPO.parent / "shared" / "data")).resolve()
-    if not (path / "frames").is_dir():
-        sys.exit(f"bench_solve: no frames/ under {path}; set BORESIGHT_DATA to the data dir "
-                 "that holds frames/tetra3 and frames/openstartracker")
-    return path
-
-
-def version(package: str) -> str:
-    try:
-        return metadata.version(package)
-    except metadata.PackageNotFoundError:
-        return "not installed"
 
 
 def fov_deg(width: int, focal_px: float) -> float:
@@ -472,7 +456,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=7, help="timed calls per method per frame")
     parser.add_argument("--random", type=int, default=1000, help="random-dot frames (0: none)")
     args = parser.parse_args()
-    data = data_dir()
+    data = data_dir("bench_solve")
     command = (f"BORESIGHT_DATA={data} {sys.executable} bench/bench_solve.py "
                f"--repeat {args.repeat} --random {args.random}")
     versions = {p: version(p) for p in PACKAGES}
