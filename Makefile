@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 
 DEMO := build/demo
 
-## demo: build the catalogs, search a cone, simulate a star-tracker frame and find its stars
+## demo: build the catalogs, search a cone, simulate a star-tracker frame, find and identify its stars
 demo: $(STAMP)
 	$(BIN)/boresight catalog build
 	@echo
@@ -27,6 +27,9 @@ demo: $(STAMP)
 	@echo
 	@echo '$$ boresight detect $(DEMO)/orion.fits --max-stars 10 --plot $(DEMO)/orion.png'
 	@$(BIN)/boresight detect $(DEMO)/orion.fits --max-stars 10 --plot $(DEMO)/orion.png
+	@echo
+	@echo '$$ boresight solve $(DEMO)/orion.fits --focal-length-px 5100 --plot $(DEMO)/orion-solved.png'
+	@$(BIN)/boresight solve $(DEMO)/orion.fits --focal-length-px 5100 --plot $(DEMO)/orion-solved.png
 
 ## test: lint, layering contract and the whole test suite
 test: $(STAMP)

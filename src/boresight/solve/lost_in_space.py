@@ -150,7 +150,7 @@ class Solution:
     camera_from_icrs : numpy.ndarray or None
         R, ``f = R·e``.
     stats : MatchCounts or None
-        The paper's counts at the final attitude.
+        The paper's counts at the final attitude, T being every star given.
     matches : dict
         Per matched star: ``star`` (index into the input list), ``row`` (deep-list
         row), ``x``, ``y``, ``predicted_x``, ``predicted_y``, ``residual_px``.
@@ -543,7 +543,7 @@ def _finish(search: _Search, candidate: _Candidate) -> Solution:
     g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, search.mag_limit)
     t, g, _ = mutual_matches(xy, g_xy, radius)
     residual = xy[t] - g_xy[g]
-    counts = match_counts(xy[:settings.verify_stars], g_xy, radius)
+    counts = match_counts(xy, g_xy, radius)  # T: every star of the frame
     rmse = float(np.sqrt(np.mean(np.sum(residual**2, axis=1)))) if len(t) else float("nan")
     search.timing["refine_ms"] += 1e3 * (time.perf_counter() - start)
     matches = {"star": t, "row": rows[g], "x": xy[t, 0], "y": xy[t, 1],
