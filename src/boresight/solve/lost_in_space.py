@@ -47,8 +47,8 @@ import numpy as np
 
 from boresight.camera import CameraModel
 from boresight.errors import InputError
-from boresight.geometry import angle_between, pointing_from_camera, radec_from_vectors
-from boresight.solve.attitude import is_rotation, rotation_from_two_pairs
+from boresight.geometry import angle_between, pointing_from_camera
+from boresight.solve.attitude import is_rotation, rotation_from_two_pairs, wahba_rotation
 from boresight.solve.refine import project, refine_camera
 from boresight.solve.verify import (
     MatchCounts,
@@ -523,6 +523,8 @@ def _finish(search: _Search, candidate: _Candidate) -> Solution:
         if not settings.refine or len(t) < 4:
             break
         e = search.catalog.stars.vectors[rows[g]]
+        # The optimal attitude from every match (Wahba, by SVD), then least squares.
+        R = wahba_rotation(e, camera.unproject(xy[t, 0], xy[t, 1]))
         keep = np.ones(len(t), dtype=bool)
         for _ in range(2):  # fit, drop matches beyond 3 sigma, refit
             refined = refine_camera(R, camera.focal_length_px, camera.principal_point_px,
@@ -569,9 +571,3 @@ def _checked_positions(x, y):
 def _total(timing: dict, started: float) -> dict:
     return {**{k: round(v, 3) for k, v in timing.items()},
             "total_ms": round(1e3 * (time.perf_counter() - started), 3)}
-
-
-def sky_positions(solution: Solution, x, y) -> tuple[np.ndarray, np.ndarray]:
-    """RA and Dec (radians) of pixels (x, y) under a solution (17)."""
-    f = solution.camera.unproject(x, y)
-    return radec_from_vectors(f @ solution.camera_from_icrs)
