@@ -294,6 +294,8 @@ class _Search:
         self.radius_px = settings.n_delta * settings.pixel_error_px
         self.bright = catalog.bright.vectors
         self.head = np.full(len(self.bright), -1, dtype=np.int32)
+        # The stars the quick test looks at: the brightest, less each triangle's three.
+        self.quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), len(x))
         self.quick_mag, self.quick_expected = self._quick_test_plan()
         self.triangles = self.candidates = 0
         self.status = "no_match"
@@ -301,8 +303,7 @@ class _Search:
     def run(self):
         n = min(self.settings.triangle_stars, len(self.x))
         f = self.vectors[:n]
-        cosines = np.clip(f @ f.T, -1.0, 1.0)
-        angles = np.arccos(cosines)
+        angles = np.arccos(np.clip(f @ f.T, -1.0, 1.0))  # (13)
         sides_px = np.hypot(self.x[:n, None] - self.x[None, :n],
                             self.y[:n, None] - self.y[None, :n])
         largest = self.catalog.info.max_separation_rad - self.tolerance
@@ -345,11 +346,11 @@ class _Search:
         self.timing["triangles_ms"] += 1e3 * (time.perf_counter() - start)
         start = time.perf_counter()
         try:
-            return self._verify_all(triple, d3)
+            return self._verify_all(triple, angles, d3)
         finally:
             self.timing["verify_ms"] += 1e3 * (time.perf_counter() - start)
 
-    def _verify_all(self, triple, d3):
+    def _verify_all(self, triple, angles, d3):
         if len(d3) == 0:
             return None
         self.candidates += len(d3)
@@ -363,9 +364,8 @@ class _Search:
         if not keep.any():
             return None
         pick, e, parity = np.flatnonzero(keep), e[keep], parity[keep]
-        focal = self._triangle_focal_length(triple, e)
-        n = min(max(self.settings.triangle_stars, QUICK_TEST_STARS), len(self.x))
-        others = [k for k in range(n) if k not in triple]
+        focal = self._triangle_focal_length(triple, angles, e)
+        others = [k for k in range(self.quick_stars) if k not in triple]
         g = self._camera_vectors(list(triple) + others, focal, parity)  # (k, 3 + o, 3)
         R = rotation_from_two_pairs(e[:, 0], e[:, 1], g[:, 0], g[:, 1])
         hits = self._quick_test(R, g[:, 3:], focal)
@@ -383,7 +383,7 @@ class _Search:
         looked at)·π·ΔR²; the test looks only at stars bright enough that p ≤ 5 %
         (the sky's average density, from the catalog's own counts).
         """
-        others = max(min(max(self.settings.triangle_stars, QUICK_TEST_STARS), len(self.x)) - 3, 0)
+        others = max(self.quick_stars - 3, 0)
         spot_sr = np.pi * (self.radius_px / self.camera.focal_length_px) ** 2
         magnitudes = self.catalog.stars.g_mag
         brighter = np.searchsorted(magnitudes, self.mag_limit, side="left")
@@ -401,7 +401,7 @@ class _Search:
         enough = np.flatnonzero(tails <= 0.5)
         return int(min(max(2, enough[0] + 2 if len(enough) else others), others))
 
-    def _triangle_focal_length(self, triple, e):
+    def _triangle_focal_length(self, triple, angles, e):
         """Φ that makes each candidate's triangle the size of its catalog triangle.
 
         The given focal length is rarely exact (the openstartracker frames' 13,074 px
@@ -410,9 +410,8 @@ class _Search:
         which keeps the verification's predictions on the stars.
         """
         i0, i1, i2 = triple
-        sides = ((i0, i1), (i0, i2), (i1, i2))
         sky = sum(angle_between(e[:, a], e[:, b]) for a, b in ((0, 1), (0, 2), (1, 2)))
-        measured = sum(angle_between(self.vectors[a], self.vectors[b]) for a, b in sides)
+        measured = angles[i0, i1] + angles[i0, i2] + angles[i1, i2]
         # Angles scale as 1/Φ to first order in the field's size.
         return self.camera.focal_length_px * measured / sky
 
