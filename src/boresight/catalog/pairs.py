@@ -53,6 +53,15 @@ class PairCatalog:
         rows = self.window(low_rad, high_rad)
         return PairCatalog(self.separation_rad[rows], self.first[rows], self.second[rows])
 
+    def among_first(self, count: int) -> "PairCatalog":
+        """Return the pairs of the first ``count`` rows only (a copy, still sorted).
+
+        The rows are in order of magnitude and ``first < second``, so these are
+        the pairs whose fainter star is among the ``count`` brightest.
+        """
+        keep = self.second < count
+        return PairCatalog(self.separation_rad[keep], self.first[keep], self.second[keep])
+
 
 def build_pairs(vectors: np.ndarray, max_separation_rad: float) -> PairCatalog:
     """Return every pair of ``vectors`` closer than ``max_separation_rad``.

@@ -99,6 +99,19 @@ class StarCatalog:
         self.bright = stars.take(slice(0, info.bright_stars))
         self.pairs = pairs
         self.info = info
+        self._pairs_among = {}
+
+    def pairs_among(self, count: int) -> PairCatalog:
+        """The pairs of the ``count`` brightest stars of the bright list (kept once made).
+
+        ``count`` at or beyond the bright list's length gives :attr:`pairs` itself.
+        """
+        count = int(count)
+        if count >= self.info.bright_stars:
+            return self.pairs
+        if count not in self._pairs_among:
+            self._pairs_among[count] = self.pairs.among_first(count)
+        return self._pairs_among[count]
 
     @cached_property
     def _cone_index(self) -> ConeIndex:

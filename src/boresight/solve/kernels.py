@@ -65,3 +65,58 @@ def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_
         head[first1[k]] = -1
         head[second1[k]] = -1
     return out[:count]
+
+
+@numba.njit(cache=True, nogil=True)
+def neighbours_within(t_xy, g_xy, g_by_x, radius):
+    """Every pair of a frame star t and a predicted star g closer than ``radius``.
+
+    ``g_by_x`` is ``argsort(g_xy[:, 0])``: each t looks only at the g whose x lies
+    within ``radius`` of its own (two binary searches), so the cost is
+    O((n_t + n_g)·log n_g + pairs) rather than n_t·n_g.  The distance test is
+    strict (``d < radius``), as the paper's ΔR window (20).
+
+    Returns
+    -------
+    per_t, per_g : int64 arrays
+        How many partners each t and each g has.
+    nearest_g, nearest_t : int64 arrays
+        The nearest partner's index, −1 where there is none.
+    distance_t : float64 array
+        The distance of each t to its nearest g (inf where none).
+    brightest_g : int64 array
+        The smallest g index among each t's partners (g sorted brightest first:
+        the brightest), −1 where none.
+    """
+    n_t, n_g = t_xy.shape[0], g_xy.shape[0]
+    per_t = np.zeros(n_t, dtype=np.int64)
+    per_g = np.zeros(n_g, dtype=np.int64)
+    nearest_g = np.full(n_t, -1, dtype=np.int64)
+    nearest_t = np.full(n_g, -1, dtype=np.int64)
+    distance_t = np.full(n_t, np.inf)
+    distance_g = np.full(n_g, np.inf)
+    brightest_g = np.full(n_t, -1, dtype=np.int64)
+    sorted_x = np.empty(n_g)
+    for j in range(n_g):
+        sorted_x[j] = g_xy[g_by_x[j], 0]
+    for i in range(n_t):
+        tx, ty = t_xy[i, 0], t_xy[i, 1]
+        start = np.searchsorted(sorted_x, tx - radius)
+        for j in range(start, n_g):
+            if sorted_x[j] > tx + radius:
+                break
+            g = g_by_x[j]
+            dx, dy = g_xy[g, 0] - tx, g_xy[g, 1] - ty
+            d = np.sqrt(dx * dx + dy * dy)
+            if d < radius:
+                per_t[i] += 1
+                per_g[g] += 1
+                if d < distance_t[i]:
+                    distance_t[i] = d
+                    nearest_g[i] = g
+                if d < distance_g[g]:
+                    distance_g[g] = d
+                    nearest_t[g] = i
+                if brightest_g[i] < 0 or g < brightest_g[i]:
+                    brightest_g[i] = g
+    return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g

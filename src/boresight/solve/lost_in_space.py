@@ -26,6 +26,12 @@ Beyond the paper:
 - parity: a mirrored image (parity −1) turns the triangle's handedness over, so
   the sign of F0·(F1×F2) against E0·(E1×E2) gives each candidate's parity for
   free; the frame's x is mirrored accordingly before R is built;
+- magnitude tiers: the frame's brightest stars are mostly among the catalog's
+  brightest in the field, so each triple is looked for first in the pairs of the
+  catalog's brightest few thousand stars (tens of times fewer pairs, hundreds of
+  times fewer D01 combinations), then in larger tiers up to the whole D7.5; a
+  triangle already examined in a smaller tier is not examined again, so the
+  candidates are the paper's, only in a faster order (:meth:`_Search.tiers`);
 - a quick test before the full verification: the brightest 20 frame stars outside
   the triangle, turned to the sky by R, must find catalog stars within ΔR, as
   many as chance rarely gives (at least two; :meth:`_Search._quick_needed`),
@@ -61,6 +67,17 @@ CRITERIA = ("probability", "paper")
 
 QUICK_TEST_STARS = 20
 """The quick test looks at the brightest this many frame stars (less the triangle's)."""
+
+FINISH_ROUNDS = 4
+"""At most this many rounds of matching and refitting refine an accepted candidate."""
+
+TIER_STARS = 3.0
+"""A triple whose faintest star is the frame's k-th brightest is looked for first among
+as many of the catalog's brightest stars as put TIER_STARS·k of them in a frame of this
+size on the sky's average (see :meth:`_Search.tiers`)."""
+
+TIER_STEP = 3.0
+"""Each following tier holds this many times more catalog stars, up to the whole list."""
 
 
 @dataclass(frozen=True)
@@ -99,6 +116,11 @@ class SolveSettings:
         error is large and they match many catalog pairs).
     max_candidates : int
         At most this many D3 triangles are examined per triple.
+    magnitude_tiers : bool
+        Look for each triple first among the catalog's brightest stars, then among
+        more and more of them up to the whole bright list (True, the default; the
+        same triangles in a faster order), or at once in the whole list, as the
+        paper does (False).
     timeout_s : float, optional
         Give up ("timeout") after this long.
     """
@@ -118,6 +140,7 @@ class SolveSettings:
     max_principal_point_sigma_px: float = 0.1
     min_side_px: float = 10.0
     max_candidates: int = 100_000
+    magnitude_tiers: bool = True
     timeout_s: float | None = None
 
     def __post_init__(self):
@@ -294,6 +317,8 @@ class _Search:
         self.radius_px = settings.n_delta * settings.pixel_error_px
         self.bright = catalog.bright.vectors
         self.head = np.full(len(self.bright), -1, dtype=np.int32)
+        self.frames_on_sky = 4 * np.pi * camera.focal_length_px**2 / (camera.width
+                                                                       * camera.height)
         # The stars the quick test looks at: the brightest, less each triangle's three.
         self.quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), len(x))
         self.quick_mag, self.quick_expected = self._quick_test_plan()
@@ -319,19 +344,41 @@ class _Search:
                         self.status = "timeout"
                         return None
                     self.triangles += 1
-                    found = self._try_triangle(triple, angles)
-                    if found is not None:
-                        return found
+                    examined = 0
+                    for count in self.tiers(i2 + 1):
+                        found = self._try_triangle(triple, angles, count, examined)
+                        if found is not None:
+                            return found
+                        examined = count
         return None
+
+    def tiers(self, rank: int) -> list[int]:
+        """How many of the catalog's brightest stars to look among, in turn, for a
+        triple whose faintest star is the frame's ``rank``-th brightest.
+
+        The first tier puts TIER_STARS·rank catalog stars in a frame of this size on
+        the sky's average; each next one is TIER_STEP times larger; the last is the
+        whole bright list.
+        """
+        whole = len(self.bright)
+        if not self.settings.magnitude_tiers:
+            return [whole]
+        needed = TIER_STARS * rank * self.frames_on_sky
+        counts = [whole]
+        while counts[-1] / TIER_STEP >= needed and counts[-1] / TIER_STEP >= 3:
+            counts.append(int(np.ceil(counts[-1] / TIER_STEP)))
+        return counts[::-1]
 
     def _timed_out(self) -> bool:
         limit = self.settings.timeout_s
         return limit is not None and time.perf_counter() - self.started > limit
 
-    def _try_triangle(self, triple, angles):
+    def _try_triangle(self, triple, angles, count, examined):
+        """Candidates among the ``count`` brightest catalog stars, less those of the
+        ``examined`` brightest (a smaller tier already had them)."""
         start = time.perf_counter()
         i0, i1, i2 = triple
-        pairs = self.catalog.pairs
+        pairs = self.catalog.pairs_among(count)
         w1 = pairs.window(angles[i0, i1] - self.tolerance, angles[i0, i1] + self.tolerance)
         w2 = pairs.window(angles[i0, i2] - self.tolerance, angles[i0, i2] + self.tolerance)
         d12 = angles[i1, i2]
@@ -343,6 +390,8 @@ class _Search:
                                               pairs.second[w2], self.bright, cos_low,
                                               cos_high, self.head, chain,
                                               self.settings.max_candidates)
+        if examined:
+            d3 = d3[d3.max(axis=1) >= examined]
         self.timing["triangles_ms"] += 1e3 * (time.perf_counter() - start)
         start = time.perf_counter()
         try:
@@ -463,8 +512,9 @@ class _Search:
         t_xy = np.column_stack([self.x, self.y])[:self.settings.verify_stars]
         others = np.delete(t_xy, [i for i in triple if i < len(t_xy)], axis=0)
         camera = replace(self.camera, focal_length_px=focal)
+        deep = _deep_rows(self.catalog, camera, R, parity, self.mag_limit, margin=1.05)
         for attempt in range(2):
-            g_xy, rows = _predicted(self.catalog, camera, R, parity, self.mag_limit)
+            g_xy, rows = _predicted(self.catalog, camera, R, parity, deep)
             counts = match_counts(t_xy, g_xy, self.radius_px)
             probability = false_match_probability(
                 others, g_xy, self.radius_px, float(camera.width * camera.height),
@@ -485,18 +535,20 @@ class _Search:
         return None
 
 
-def _predicted(catalog, camera, R, parity, mag_limit):
-    """Pixel positions of the deep-list stars G in the frame, and their rows (19)-(18).
-
-    G is the cone of diameter W (the frame's diagonal field) around the frame
-    centre's direction; stars beyond the frame's edges are left out.
-    """
+def _deep_rows(catalog, camera, R, parity, mag_limit, margin=1.02):
+    """Rows of the deep list G: the cone of diameter W (the frame's diagonal field,
+    times ``margin``) around the direction of the frame's centre (19)."""
     cx, cy = camera.principal_point_px
     centre_f = np.array([parity * ((camera.width - 1) / 2 - cx) / camera.focal_length_px,
                          ((camera.height - 1) / 2 - cy) / camera.focal_length_px, 1.0])
     centre = R.T @ (centre_f / np.linalg.norm(centre_f))  # (19)
-    radius = 0.5 * camera.fov_rad()[2] * 1.02
-    rows = catalog.cone(centre, min(radius, np.pi / 2), mag_limit=mag_limit)
+    radius = 0.5 * camera.fov_rad()[2] * margin
+    return catalog.cone(centre, min(radius, np.pi / 2), mag_limit=mag_limit)
+
+
+def _predicted(catalog, camera, R, parity, rows):
+    """Pixel positions (18) of the deep-list ``rows`` that fall in the frame, and
+    those rows; stars beyond the frame's edges are left out."""
     xy = project(R, camera.focal_length_px, camera.principal_point_px, parity,
                  catalog.stars.vectors[rows])
     inside = ((xy[:, 0] >= -0.5) & (xy[:, 0] <= camera.width - 0.5)
@@ -505,7 +557,13 @@ def _predicted(catalog, camera, R, parity, mag_limit):
 
 
 def _finish(search: _Search, candidate: _Candidate) -> Solution:
-    """Refine the accepted candidate on all matches and build the Solution."""
+    """Refine the accepted candidate on all matches and build the Solution.
+
+    Each round matches the frame's stars with the deep list G (mutual nearest
+    within ΔR) and refits on those matches: Wahba's attitude in the first round,
+    then Gauss-Newton on attitude and focal length, refitted once without the
+    matches beyond 3σ; the rounds stop when the matches no longer change.
+    """
     start = time.perf_counter()
     settings, camera = search.settings, search.camera
     camera = replace(camera, parity=candidate.parity)
@@ -516,16 +574,21 @@ def _finish(search: _Search, candidate: _Candidate) -> Solution:
     xy = np.column_stack([search.x, search.y])
     sigma = {}
     radius = search.radius_px
-    for _ in range(3 if settings.refine else 1):
-        g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, search.mag_limit)
+    # The refined centre moves by a fraction of a pixel: one cone serves every round.
+    deep = _deep_rows(search.catalog, camera, R, camera.parity, search.mag_limit, margin=1.05)
+    previous = None
+    for round_ in range(FINISH_ROUNDS if settings.refine else 0):
+        g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep)
         t, g, _ = mutual_matches(xy, g_xy, radius)
-        if not settings.refine or len(t) < 4:
+        matched = (t.tobytes(), rows[g].tobytes())
+        if len(t) < 4 or matched == previous:
             break
+        previous = matched
         e = search.catalog.stars.vectors[rows[g]]
-        # The optimal attitude from every match (Wahba, by SVD), then least squares.
-        R = wahba_rotation(e, camera.unproject(xy[t, 0], xy[t, 1]))
+        if round_ == 0:  # the optimal attitude from every match (Wahba, by SVD)
+            R = wahba_rotation(e, camera.unproject(xy[t, 0], xy[t, 1]))
         keep = np.ones(len(t), dtype=bool)
-        for _ in range(2):  # fit, drop matches beyond 3 sigma, refit
+        for _ in range(2):  # fit; drop the matches beyond 3 sigma and refit, if any
             refined = refine_camera(R, camera.focal_length_px, camera.principal_point_px,
                                     camera.parity, e[keep], xy[t[keep]],
                                     fit_focal_length=settings.fit_focal_length and keep.sum() >= 6,
@@ -536,12 +599,15 @@ def _finish(search: _Search, candidate: _Candidate) -> Solution:
                                 refined.principal_point_px, camera.parity, e)
             error = np.linalg.norm(predicted - xy[t], axis=1)
             scale = 1.4826 * np.median(error[keep]) / np.sqrt(np.log(4.0))  # Rayleigh σ
-            keep = error <= max(3.0 * scale, 0.1 * radius)
+            clipped = error <= max(3.0 * scale, 0.1 * radius)
+            if np.array_equal(clipped, keep):
+                break
+            keep = clipped
         R = refined.camera_from_icrs
         camera = replace(camera, focal_length_px=refined.focal_length_px,
                          principal_point_px=refined.principal_point_px)
         sigma = refined.sigma
-    g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, search.mag_limit)
+    g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep)
     t, g, _ = mutual_matches(xy, g_xy, radius)
     residual = xy[t] - g_xy[g]
     counts = match_counts(xy, g_xy, radius)  # T: every star of the frame

@@ -13,8 +13,7 @@ chance explains with probability below a threshold.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
-from scipy.stats import binom
+from scipy.special import bdtrc
 
 
 @dataclass(frozen=True)
@@ -44,19 +43,25 @@ class MatchCounts:
                                                            "G2", "GT")}
 
 
+def neighbours(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float):
+    """The pairs of frame and predicted stars closer than ``radius_px``
+    (:func:`~boresight.solve.kernels.neighbours_within`)."""
+    from boresight.solve.kernels import neighbours_within  # numba, imported when needed
+
+    t_xy = np.ascontiguousarray(t_xy, dtype=np.float64).reshape(-1, 2)
+    g_xy = np.ascontiguousarray(g_xy, dtype=np.float64).reshape(-1, 2)
+    return neighbours_within(t_xy, g_xy, np.argsort(g_xy[:, 0], kind="stable"),
+                             float(radius_px))
+
+
 def match_counts(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float) -> MatchCounts:
     """Count the paper's T0/T1/T2, G0/G1/G2 and GT between two lists of positions."""
     if len(t_xy) == 0 or len(g_xy) == 0:
         return MatchCounts(len(t_xy), 0, 0, len(g_xy), 0, 0, 0)
-    t_tree, g_tree = cKDTree(t_xy), cKDTree(g_xy)
-    near = t_tree.sparse_distance_matrix(g_tree, radius_px, output_type="coo_matrix")
-    inside = near.data < radius_px
-    rows, cols = near.row[inside], near.col[inside]
-    per_t = np.bincount(rows, minlength=len(t_xy))
-    per_g = np.bincount(cols, minlength=len(g_xy))
+    per_t, per_g, *_ = neighbours(t_xy, g_xy, radius_px)
     return MatchCounts(int(np.sum(per_t == 0)), int(np.sum(per_t == 1)), int(np.sum(per_t > 1)),
                        int(np.sum(per_g == 0)), int(np.sum(per_g == 1)), int(np.sum(per_g > 1)),
-                       int(len(rows)))
+                       int(per_t.sum()))
 
 
 def mutual_matches(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float):
@@ -67,12 +72,10 @@ def mutual_matches(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float):
     empty = np.zeros(0, dtype=np.intp)
     if len(t_xy) == 0 or len(g_xy) == 0:
         return empty, empty, np.zeros(0)
-    distance, g_of_t = cKDTree(g_xy).query(t_xy, distance_upper_bound=radius_px)
-    _, t_of_g = cKDTree(t_xy).query(g_xy, distance_upper_bound=radius_px)
-    t = np.flatnonzero(np.isfinite(distance))
-    keep = t_of_g[g_of_t[t]] == t
-    t = t[keep]
-    return t, g_of_t[t], distance[t]
+    _, _, g_of_t, t_of_g, distance, _ = neighbours(t_xy, g_xy, radius_px)
+    t = np.flatnonzero(g_of_t >= 0)
+    t = t[t_of_g[g_of_t[t]] == t]
+    return t, g_of_t[t].astype(np.intp), distance[t]
 
 
 BRIGHTEST_CUTS = (8, 16, 32, 64, 128, 256, 512, 1024, 2048)
@@ -102,22 +105,15 @@ def false_match_probability(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float
     n_t = len(t_xy)
     if n_t == 0 or len(g_xy) == 0:
         return 1.0
-    others = t_xy
-    k = min(len(g_xy), 8)
-    distance, rank = cKDTree(g_xy).query(others, k=k, distance_upper_bound=radius_px)
-    distance, rank = distance.reshape(len(others), k), rank.reshape(len(others), k)
     # The rank of the brightest predicted star within reach of each frame star.
-    nearest_rank = np.where(np.isfinite(distance), rank, np.inf).min(axis=1)
-    g_cuts = [m for m in BRIGHTEST_CUTS if m < len(g_xy)] + [len(g_xy)]
-    t_cuts = [n for n in BRIGHTEST_CUTS if n < n_t] + [n_t]
-    best = 1.0
-    for m in g_cuts:
-        p = min(1.0, m * np.pi * radius_px**2 / area_px2)
-        matched = nearest_rank < m
-        counts = np.cumsum(matched)
-        for n in t_cuts:
-            k = int(counts[n - 1])
-            if k:
-                best = min(best, float(binom.sf(k - 1, n, p)))
+    brightest = neighbours(t_xy, g_xy, radius_px)[5]
+    nearest_rank = np.where(brightest >= 0, brightest, len(g_xy))
+    g_cuts = np.array([m for m in BRIGHTEST_CUTS if m < len(g_xy)] + [len(g_xy)])
+    t_cuts = np.array([n for n in BRIGHTEST_CUTS if n < n_t] + [n_t])
+    # k[a, b]: frame stars among the first t_cuts[b] within reach of the first g_cuts[a].
+    matched = np.cumsum(nearest_rank[None, :] < g_cuts[:, None], axis=1)[:, t_cuts - 1]
+    p = np.minimum(1.0, g_cuts * np.pi * radius_px**2 / area_px2)[:, None]
+    tails = bdtrc(np.maximum(matched - 1, 0), t_cuts[None, :], p)  # P(K >= k), K ~ binomial(n, p)
+    best = float(np.min(np.where(matched > 0, tails, 1.0)))
     tests = len(g_cuts) * len(t_cuts)
     return float(min(1.0, best * tests * max(trials, 1)))
