@@ -10,6 +10,7 @@ from boresight.frames.simulate import SimulationSettings, simulate_frame
 from boresight.solve import kernels
 from boresight.solve.attitude import is_rotation, rotation_from_two_pairs, wahba_rotation
 from boresight.solve.lost_in_space import SolveSettings, solve_lost_in_space
+from boresight.solve.refine import project
 from boresight.solve.verify import match_counts
 
 
@@ -66,16 +67,62 @@ def test_candidate_triangles_are_the_papers_d3(catalog):
     d01 = [(n0, n1, n2) for n0, n1 in d1 for n2 in by_first.get(n0, ()) if n1 != n2]
     d12_set = {(int(n1), int(n2)) for n1, n2 in d12}
     d3 = {(int(n0), int(n1), int(n2)) for n0, n1, n2 in d01 if (n1, n2) in d12_set}
-    head = np.full(len(bright), -1, dtype=np.int32)
     w1 = pairs.window(sides[0] - tolerance, sides[0] + tolerance)
     w2 = pairs.window(sides[1] - tolerance, sides[1] + tolerance)
     got = kernels.candidate_triangles(
         pairs.first[w1], pairs.second[w1], pairs.first[w2], pairs.second[w2], bright,
-        np.cos(sides[2] + tolerance), np.cos(sides[2] - tolerance), head,
-        np.empty(2 * (w1.stop - w1.start), np.int32), 10**7)
+        np.cos(sides[2] + tolerance), np.cos(sides[2] - tolerance), 10**7)
     assert (int(a), int(b), int(c)) in d3
     assert {tuple(int(v) for v in row) for row in got} == d3
-    assert np.all(head == -1)  # the scratch is left clean for the next triangle
+
+
+def test_candidate_screening_is_the_numpy_computation(catalog):
+    """The compiled screening (parity, Φ, R from two pairs, quick-test hits) against the
+    same steps in numpy and the KD-tree, on the candidates of a real triangle."""
+    rng = np.random.default_rng(3)
+    camera = CameraModel(5117.0, 1024, 768)
+    R_true = camera_from_pointing(np.radians(84.0), np.radians(-2.0), 0.7)
+    rows = catalog.cone(R_true[2], np.radians(5.0), mag_limit=6.0)
+    xy = project(R_true, camera.focal_length_px, camera.principal_point_px, 1,
+                 catalog.stars.vectors[rows])
+    inside = (np.abs(xy[:, 0] - 511.5) < 500) & (np.abs(xy[:, 1] - 383.5) < 370)
+    xy = np.vstack([xy[inside][:12], rng.uniform(0, 1000, (5, 2))])  # 5 false stars
+    f = camera.unproject(xy[:, 0], xy[:, 1])
+    side = [angle_between(f[a], f[b]) for a, b in ((0, 1), (0, 2), (1, 2))]
+    tolerance = 3.0 / camera.focal_length_px
+    pairs = catalog.pairs
+    w1 = pairs.window(side[0] - tolerance, side[0] + tolerance)
+    w2 = pairs.window(side[1] - tolerance, side[1] + tolerance)
+    bright = catalog.bright.vectors
+    d3 = kernels.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
+                                     pairs.second[w2], bright, np.cos(side[2] + tolerance),
+                                     np.cos(side[2] - tolerance), 10**6)
+    assert 50 < len(d3) < 10**6
+    radius_px = 3.0
+    grid = catalog.grid(1.5 * radius_px / camera.focal_length_px)
+    handed_f = np.dot(f[0], np.cross(f[1], f[2]))
+    hits, parity, focal, R = kernels.screen_candidates(
+        d3, bright, xy[:, 0] - 511.5, xy[:, 1] - 383.5, camera.focal_length_px, sum(side),
+        handed_f, 0, radius_px, 3, *grid.arrays())
+    e = bright[d3]
+    expected_parity = np.where(np.sign(np.einsum("ij,ij->i", e[:, 0], np.cross(e[:, 1], e[:, 2])))
+                               == np.sign(handed_f), 1, -1)
+    assert np.array_equal(parity, expected_parity)
+    sky = sum(angle_between(e[:, a], e[:, b]) for a, b in ((0, 1), (0, 2), (1, 2)))
+    np.testing.assert_allclose(focal, camera.focal_length_px * sum(side) / sky, rtol=1e-12)
+    for k in range(len(d3)):
+        g = np.column_stack([parity[k] * (xy[:, 0] - 511.5), xy[:, 1] - 383.5,
+                             np.full(len(xy), focal[k])])
+        g /= np.linalg.norm(g, axis=1, keepdims=True)
+        np.testing.assert_allclose(R[k], rotation_from_two_pairs(e[k, 0], e[k, 1], g[0], g[1]),
+                                   atol=1e-12)
+        found = catalog.nearest(g[3:] @ R[k], radius_px / focal[k]) >= 0
+        assert hits[k] == (found.sum() if found[:3].any() else 0)
+    right = np.flatnonzero(np.all(d3 == rows[inside][:3][None, :], axis=1))
+    assert len(right) == 1 and parity[right[0]] == 1
+    assert hits[right[0]] >= 9  # its 9 other real stars hit
+    # R depends on (n0, n1) only: the most hits are the right pair's (n2 may be a neighbour).
+    assert np.array_equal(d3[np.argmax(hits), :2], d3[right[0], :2])
 
 
 def test_match_counts_are_the_papers():

@@ -100,6 +100,7 @@ class StarCatalog:
         self.pairs = pairs
         self.info = info
         self._pairs_among = {}
+        self._grids = {}
 
     def pairs_among(self, count: int) -> PairCatalog:
         """The pairs of the ``count`` brightest stars of the bright list (kept once made).
@@ -135,6 +136,21 @@ class StarCatalog:
             Row numbers into :attr:`stars`, ascending (so by increasing G).
         """
         return self._cone_index.query(center, radius_rad, mag_limit)
+
+    def grid(self, radius_rad: float, mag_limit: float | None = None):
+        """A :class:`~boresight.catalog.skygrid.SkyGrid` of the deep-list stars brighter
+        than ``mag_limit``, serving lookups within ``radius_rad`` (kept once made, and
+        shared by every radius its cells serve); its rows are deep-list rows."""
+        from boresight.catalog.skygrid import SkyGrid, cell_size  # numba, when needed
+
+        count = len(self.stars.g_mag) if mag_limit is None else int(
+            np.searchsorted(self.stars.g_mag, float(mag_limit), side="left"))
+        key = (count, cell_size(count, radius_rad))
+        if key not in self._grids:
+            if len(self._grids) > 8:
+                self._grids.clear()
+            self._grids[key] = SkyGrid(self.stars.vectors[:count], key[1])
+        return self._grids[key]
 
     def nearest(self, directions, radius_rad: float, mag_limit: float | None = None):
         """Return the deep-list row nearest each direction within ``radius_rad``, or −1.

@@ -1,16 +1,49 @@
-"""Compiled loop of identification (numba): the join of the paper's lists D1, D2 and D12.
+"""Compiled loops of identification (numba): the join of the paper's lists D1, D2 and
+D12, the screening of its candidates, and the matching of two star lists.
 
-``tests/test_solve_kernels.py`` checks it against the lists built literally, as the
-paper describes them, in numpy.
+``tests/test_solve.py`` checks each against the same computation made in numpy
+(the join against the lists built literally, as the paper describes them).
 """
 
 import numba
 import numpy as np
 
+from boresight.catalog.skygrid import grid_nearest
+
 
 @numba.njit(cache=True, nogil=True)
-def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_high,
-                        head, chain, limit):
+def _by_first_star(first, second, vectors):
+    """A list of pairs in both orders, grouped by their first star (CSR).
+
+    Returns ``start`` (one more than there are stars: star n's partners are rows
+    ``start[n]:start[n + 1]``), ``partner`` and ``near`` (the partners' vectors,
+    stored with them so that the join reads them in order).
+    """
+    n_stars, size = vectors.shape[0], first.shape[0]
+    start = np.zeros(n_stars + 1, dtype=np.int32)
+    for k in range(size):
+        start[first[k] + 1] += 1
+        start[second[k] + 1] += 1
+    for n in range(n_stars):
+        start[n + 1] += start[n]
+    fill = start[:-1].copy()
+    partner = np.empty(2 * size, dtype=np.int32)
+    near = np.empty((2 * size, 3))
+    for k in range(size):
+        a, b = first[k], second[k]
+        j = fill[a]
+        fill[a] += 1
+        partner[j] = b
+        near[j, 0], near[j, 1], near[j, 2] = vectors[b, 0], vectors[b, 1], vectors[b, 2]
+        j = fill[b]
+        fill[b] += 1
+        partner[j] = a
+        near[j, 0], near[j, 1], near[j, 2] = vectors[a, 0], vectors[a, 1], vectors[a, 2]
+    return start, partner, near
+
+
+@numba.njit(cache=True, nogil=True)
+def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_high, limit):
     """The paper's D3: catalog triangles (n0, n1, n2) whose three sides match.
 
     ``first1, second1`` are the catalog pairs whose separation matches d01
@@ -22,48 +55,32 @@ def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_
     catalog holds every pair closer than its maximum, so looking the
     separation up and computing it are the same test).
 
-    ``head`` (int32, one per catalog star, all −1) and ``chain`` (int32, at least
-    2·len(first1)) are scratch; ``head`` is left all −1 again.  At most ``limit``
-    triangles are returned, as an ``(n, 3)`` int32 array.
+    Both lists are grouped by first star first, so that the join reads memory
+    in order.  At most ``limit`` triangles are returned, as an ``(n, 3)`` int32
+    array, in order of n0.
     """
-    size1 = first1.shape[0]
-    for k in range(size1):  # D1 in both orders, chained by its first star
-        a = first1[k]
-        chain[2 * k] = head[a]
-        head[a] = 2 * k
-        b = second1[k]
-        chain[2 * k + 1] = head[b]
-        head[b] = 2 * k + 1
+    start1, partner1, near1 = _by_first_star(first1, second1, vectors)
+    start2, partner2, near2 = _by_first_star(first2, second2, vectors)
     out = np.empty((min(limit, 1024), 3), dtype=np.int32)
     count = 0
-    for k in range(2 * first2.shape[0]):  # D2 in both orders
-        if k % 2 == 0:
-            n0, n2 = first2[k // 2], second2[k // 2]
-        else:
-            n0, n2 = second2[k // 2], first2[k // 2]
-        entry = head[n0]
-        while entry >= 0:
-            pair = entry // 2
-            n1 = second1[pair] if entry % 2 == 0 else first1[pair]
-            entry = chain[entry]
-            if n1 == n2:
-                continue
-            dot = (vectors[n1, 0] * vectors[n2, 0] + vectors[n1, 1] * vectors[n2, 1]
-                   + vectors[n1, 2] * vectors[n2, 2])
-            if cos_low <= dot <= cos_high:
+    for n0 in range(vectors.shape[0]):
+        lo1, hi1, lo2, hi2 = start1[n0], start1[n0 + 1], start2[n0], start2[n0 + 1]
+        if lo1 == hi1 or lo2 == hi2:
+            continue
+        for i in range(lo2, hi2):
+            x, y, z = near2[i, 0], near2[i, 1], near2[i, 2]
+            for j in range(lo1, hi1):
+                dot = near1[j, 0] * x + near1[j, 1] * y + near1[j, 2] * z
+                if dot < cos_low or dot > cos_high or partner1[j] == partner2[i]:
+                    continue
                 if count == out.shape[0]:
                     if count >= limit:
-                        break
+                        return out[:count]
                     grown = np.empty((min(2 * count, limit), 3), dtype=np.int32)
                     grown[:count] = out
                     out = grown
-                out[count, 0], out[count, 1], out[count, 2] = n0, n1, n2
+                out[count, 0], out[count, 1], out[count, 2] = n0, partner1[j], partner2[i]
                 count += 1
-        if count >= limit:
-            break
-    for k in range(size1):
-        head[first1[k]] = -1
-        head[second1[k]] = -1
     return out[:count]
 
 
@@ -120,3 +137,91 @@ def neighbours_within(t_xy, g_xy, g_by_x, radius):
                 if brightest_g[i] < 0 or g < brightest_g[i]:
                     brightest_g[i] = g
     return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
+
+
+@numba.njit(cache=True, nogil=True)
+def _angle(a, b):
+    """atan2(|a × b|, a · b) of two 3-vectors (see :func:`boresight.geometry.angle_between`)."""
+    cx = a[1] * b[2] - a[2] * b[1]
+    cy = a[2] * b[0] - a[0] * b[2]
+    cz = a[0] * b[1] - a[1] * b[0]
+    return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+
+
+@numba.njit(cache=True, nogil=True)
+def _triad(v0, v1, out):
+    """The paper's basis of two directions as the columns of ``out`` (see
+    :func:`boresight.solve.attitude.triad_basis`)."""
+    n0 = np.sqrt(v0[0] ** 2 + v0[1] ** 2 + v0[2] ** 2)
+    b0 = v0 / n0
+    b2 = np.array([b0[1] * v1[2] - b0[2] * v1[1], b0[2] * v1[0] - b0[0] * v1[2],
+                   b0[0] * v1[1] - b0[1] * v1[0]])
+    b2 /= np.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2)
+    b1 = np.array([b2[1] * b0[2] - b2[2] * b0[1], b2[2] * b0[0] - b2[0] * b0[2],
+                   b2[0] * b0[1] - b2[1] * b0[0]])
+    for i in range(3):
+        out[i, 0], out[i, 1], out[i, 2] = b0[i], b1[i], b2[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, parity_only,
+                      radius_px, first, vectors, cell_start, band_offset, n_ra, band_height):
+    """Each D3 candidate's parity, focal length, two-star attitude and quick-test hits.
+
+    For candidate (n0, n1, n2) with catalog vectors E0, E1, E2:
+
+    - parity +1 when E0·(E1×E2) has the sign ``handed_f`` of F0·(F1×F2), else −1
+      (a mirrored image turns the triangle over); a candidate of the other parity
+      than ``parity_only`` (when non-zero) gets −1 hits and nothing else;
+    - Φ = ``focal_px`` · (the frame triangle's three sides at ``focal_px``,
+      ``measured_px_sum``, radians) / (the catalog triangle's);
+    - the frame stars' camera vectors (7)-(9) at that Φ and parity, from ``dx, dy``
+      (offsets from the principal point; the triangle's three stars first);
+    - R from the pairs (E0, F0), (E1, F1) (the paper's R, ``f = R·e``);
+    - the quick test: the other stars turned to the sky (``e = Rᵀ·f``) and looked
+      up in the sky grid within ΔR = ``radius_px``/Φ; when none of the first
+      ``first`` hits, the rest are not looked up.
+
+    Returns hits (int64), parity (int64), Φ (float64) and R ``(n, 3, 3)``.
+    """
+    n, k = d3.shape[0], dx.shape[0]
+    hits = np.zeros(n, dtype=np.int64)
+    parity = np.ones(n, dtype=np.int64)
+    focal = np.empty(n)
+    R = np.empty((n, 3, 3))
+    be, bf = np.empty((3, 3)), np.empty((3, 3))
+    f = np.empty((k, 3))
+    for c in range(n):
+        e0, e1, e2 = bright[d3[c, 0]], bright[d3[c, 1]], bright[d3[c, 2]]
+        handed_e = (e0[0] * (e1[1] * e2[2] - e1[2] * e2[1])
+                    + e0[1] * (e1[2] * e2[0] - e1[0] * e2[2])
+                    + e0[2] * (e1[0] * e2[1] - e1[1] * e2[0]))
+        p = 1 if np.sign(handed_e) == np.sign(handed_f) else -1
+        parity[c] = p
+        if parity_only != 0 and p != parity_only:
+            hits[c] = -1
+            continue
+        sky = _angle(e0, e1) + _angle(e0, e2) + _angle(e1, e2)
+        phi = focal_px * measured_px_sum / sky
+        focal[c] = phi
+        for s in range(k):
+            norm = np.sqrt(dx[s] * dx[s] + dy[s] * dy[s] + phi * phi)
+            f[s, 0], f[s, 1], f[s, 2] = p * dx[s] / norm, dy[s] / norm, phi / norm
+        _triad(e0, e1, be)
+        _triad(f[0], f[1], bf)
+        for i in range(3):
+            for j in range(3):
+                R[c, i, j] = bf[i, 0] * be[j, 0] + bf[i, 1] * be[j, 1] + bf[i, 2] * be[j, 2]
+        cos_radius = np.cos(min(radius_px / phi, band_height))  # the grid serves up to h
+        count = 0
+        for s in range(3, k):
+            if s == 3 + first and count == 0:
+                break
+            ex = R[c, 0, 0] * f[s, 0] + R[c, 1, 0] * f[s, 1] + R[c, 2, 0] * f[s, 2]
+            ey = R[c, 0, 1] * f[s, 0] + R[c, 1, 1] * f[s, 1] + R[c, 2, 1] * f[s, 2]
+            ez = R[c, 0, 2] * f[s, 0] + R[c, 1, 2] * f[s, 1] + R[c, 2, 2] * f[s, 2]
+            if grid_nearest(ex, ey, ez, cos_radius, vectors, cell_start, band_offset, n_ra,
+                            band_height) >= 0:
+                count += 1
+        hits[c] = count
+    return hits, parity, focal, R

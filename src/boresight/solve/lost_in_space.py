@@ -13,7 +13,9 @@ The paper's algorithm, step by step (the names are the paper's):
    Δx is in pixels: the window on the angle is N_σ·Δx/Φ radians.
 3. For each triangle of D3, R is built from the two pairs (E0, F0), (E1, F1)
    (:func:`~boresight.solve.attitude.rotation_from_two_pairs`; the paper's R =
-   BE·BFᵀ is read as the matrix with f = R·e, see there), checked to be a proper
+   BE·BFᵀ is read as the matrix with f = R·e, see there; for the thousands of
+   candidates of a triple the same formula runs compiled in
+   :func:`~boresight.solve.kernels.screen_candidates`), checked to be a proper
    rotation, and checked by (16)-(17).  The centre of the frame on the sky (19),
    the deep list G within the circle of diameter W around it (G < G_max), the
    predicted positions (18) inside the frame, matching within ΔR = N_δ·Δx (20),
@@ -32,6 +34,10 @@ Beyond the paper:
   times fewer D01 combinations), then in larger tiers up to the whole D7.5; a
   triangle already examined in a smaller tier is not examined again, so the
   candidates are the paper's, only in a faster order (:meth:`_Search.tiers`);
+- each candidate's own focal length: Φ that makes the frame triangle the size of
+  the catalog triangle (the given focal length is rarely exact: the
+  openstartracker frames' 13,074 px is 0.3 % short, 3 px at their corners), which
+  keeps the verification's predictions on the stars;
 - a quick test before the full verification: the brightest 20 frame stars outside
   the triangle, turned to the sky by R, must find catalog stars within ΔR, as
   many as chance rarely gives (at least two; :meth:`_Search._quick_needed`),
@@ -53,8 +59,8 @@ import numpy as np
 
 from boresight.camera import CameraModel
 from boresight.errors import InputError
-from boresight.geometry import angle_between, pointing_from_camera
-from boresight.solve.attitude import is_rotation, rotation_from_two_pairs, wahba_rotation
+from boresight.geometry import pointing_from_camera
+from boresight.solve.attitude import is_rotation, wahba_rotation
 from boresight.solve.refine import project, refine_camera
 from boresight.solve.verify import (
     MatchCounts,
@@ -67,6 +73,13 @@ CRITERIA = ("probability", "paper")
 
 QUICK_TEST_STARS = 20
 """The quick test looks at the brightest this many frame stars (less the triangle's)."""
+
+QUICK_DEPTH = 5.0
+"""The quick test's catalog stars: as many as put this many times its frame stars in a
+frame of this size, on the sky's average (:meth:`_Search._quick_test_plan`)."""
+
+QUICK_FIRST = 3
+"""The quick test looks at the rest of its stars only when one of the first this many hits."""
 
 FINISH_ROUNDS = 4
 """At most this many rounds of matching and refitting refine an accepted candidate."""
@@ -316,12 +329,13 @@ class _Search:
         self.tolerance = settings.n_sigma * settings.pixel_error_px / camera.focal_length_px
         self.radius_px = settings.n_delta * settings.pixel_error_px
         self.bright = catalog.bright.vectors
-        self.head = np.full(len(self.bright), -1, dtype=np.int32)
         self.frames_on_sky = 4 * np.pi * camera.focal_length_px**2 / (camera.width
                                                                        * camera.height)
         # The stars the quick test looks at: the brightest, less each triangle's three.
         self.quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), len(x))
         self.quick_mag, self.quick_expected = self._quick_test_plan()
+        # The grid's cells serve every candidate's ΔR (kernels.screen_candidates).
+        self.grid = catalog.grid(1.5 * self.radius_px / camera.focal_length_px, self.quick_mag)
         self.triangles = self.candidates = 0
         self.status = "no_match"
 
@@ -384,11 +398,9 @@ class _Search:
         d12 = angles[i1, i2]
         cos_low = np.cos(min(d12 + self.tolerance, np.pi))
         cos_high = np.cos(max(d12 - self.tolerance, 0.0))
-        first1, second1 = pairs.first[w1], pairs.second[w1]
-        chain = np.empty(2 * len(first1), dtype=np.int32)
-        d3 = self.kernels.candidate_triangles(first1, second1, pairs.first[w2],
-                                              pairs.second[w2], self.bright, cos_low,
-                                              cos_high, self.head, chain,
+        d3 = self.kernels.candidate_triangles(pairs.first[w1], pairs.second[w1],
+                                              pairs.first[w2], pairs.second[w2],
+                                              self.bright[:count], cos_low, cos_high,
                                               self.settings.max_candidates)
         if examined:
             d3 = d3[d3.max(axis=1) >= examined]
@@ -403,23 +415,19 @@ class _Search:
         if len(d3) == 0:
             return None
         self.candidates += len(d3)
-        e = self.bright[d3]  # (n, 3, 3): E0, E1, E2 per candidate
+        stars = list(triple) + [k for k in range(self.quick_stars) if k not in triple]
+        cx, cy = self.camera.principal_point_px
         f = self.vectors[list(triple)]
-        handed_f = np.dot(f[0], np.cross(f[1], f[2]))
-        handed_e = np.einsum("ij,ij->i", e[:, 0], np.cross(e[:, 1], e[:, 2]))
-        parity = np.where(np.sign(handed_e) == np.sign(handed_f), 1, -1)
-        keep = np.ones(len(d3), dtype=bool) if self.settings.parity is None else (
-            parity == self.settings.parity)
-        if not keep.any():
-            return None
-        pick, e, parity = np.flatnonzero(keep), e[keep], parity[keep]
-        focal = self._triangle_focal_length(triple, angles, e)
-        others = [k for k in range(self.quick_stars) if k not in triple]
-        g = self._camera_vectors(list(triple) + others, focal, parity)  # (k, 3 + o, 3)
-        R = rotation_from_two_pairs(e[:, 0], e[:, 1], g[:, 0], g[:, 1])
-        hits = self._quick_test(R, g[:, 3:], focal)
-        order = np.lexsort((pick, -hits))
-        for k in order[hits[order] >= self._quick_needed(len(d3), len(others))]:
+        hits, parity, focal, R = self.kernels.screen_candidates(
+            np.ascontiguousarray(d3), self.bright, self.x[stars] - cx, self.y[stars] - cy,
+            self.camera.focal_length_px, float(angles[triple[0], triple[1]]
+                                               + angles[triple[0], triple[2]]
+                                               + angles[triple[1], triple[2]]),
+            float(np.dot(f[0], np.cross(f[1], f[2]))), self.settings.parity or 0,
+            self.radius_px, QUICK_FIRST, *self.grid.arrays())
+        order = np.lexsort((np.arange(len(d3)), -hits))
+        needed = self._quick_needed(len(d3), len(stars) - 3)
+        for k in order[hits[order] >= needed]:
             candidate = self._verify(triple, R[k], int(parity[k]), float(focal[k]))
             if candidate is not None:
                 return candidate
@@ -430,13 +438,17 @@ class _Search:
 
         A hit by chance happens with probability p = (sky density of the stars
         looked at)·π·ΔR²; the test looks only at stars bright enough that p ≤ 5 %
-        (the sky's average density, from the catalog's own counts).
+        (the sky's average density, from the catalog's own counts), and no fainter
+        than puts QUICK_DEPTH times its frame stars in a frame of this size on
+        the sky's average: the frame's brightest stars are among those, and the
+        fewer stars looked at, the fewer chance hits.
         """
         others = max(self.quick_stars - 3, 0)
         spot_sr = np.pi * (self.radius_px / self.camera.focal_length_px) ** 2
         magnitudes = self.catalog.stars.g_mag
         brighter = np.searchsorted(magnitudes, self.mag_limit, side="left")
-        allowed = int(min(brighter, 0.05 * 4 * np.pi / spot_sr))
+        allowed = int(min(brighter, 0.05 * 4 * np.pi / spot_sr,
+                          QUICK_DEPTH * self.quick_stars * self.frames_on_sky))
         quick_mag = float(magnitudes[allowed - 1]) + 1e-6 if allowed > 0 else 0.0
         expected = others * allowed / (4 * np.pi) * spot_sr
         return min(quick_mag, self.mag_limit), expected
@@ -444,25 +456,11 @@ class _Search:
     def _quick_needed(self, candidates: int, others: int) -> int:
         """Hits a candidate needs: the fewest (at least 2) that chance gives fewer than
         half a wrong candidate per triangle (Poisson), at most ``others``."""
-        from scipy.stats import poisson
+        from scipy.special import pdtrc  # pdtrc(k, m) = P(X > k), X ~ Poisson(m)
 
-        tails = poisson.sf(np.arange(1, others + 1), self.quick_expected) * candidates
+        tails = pdtrc(np.arange(1, others + 1), self.quick_expected) * candidates
         enough = np.flatnonzero(tails <= 0.5)
         return int(min(max(2, enough[0] + 2 if len(enough) else others), others))
-
-    def _triangle_focal_length(self, triple, angles, e):
-        """Φ that makes each candidate's triangle the size of its catalog triangle.
-
-        The given focal length is rarely exact (the openstartracker frames' 13,074 px
-        is 0.3 % short, 3 px at their corners); the triangle's sides, measured in
-        the frame against the catalog's, give Φ to within the windows (14)-(15),
-        which keeps the verification's predictions on the stars.
-        """
-        i0, i1, i2 = triple
-        sky = sum(angle_between(e[:, a], e[:, b]) for a, b in ((0, 1), (0, 2), (1, 2)))
-        measured = angles[i0, i1] + angles[i0, i2] + angles[i1, i2]
-        # Angles scale as 1/Φ to first order in the field's size.
-        return self.camera.focal_length_px * measured / sky
 
     def _camera_vectors(self, stars, focal, parity):
         """Unit vectors (7)-(9) of frame stars for each candidate's Φ and parity."""
@@ -472,29 +470,6 @@ class _Search:
         dy = np.broadcast_to(self.y[stars][None, :] - cy, shape)
         f = np.stack([dx, dy, np.broadcast_to(focal[:, None], shape)], axis=-1)
         return f / np.linalg.norm(f, axis=-1, keepdims=True)
-
-    def _quick_test(self, R, g, focal):
-        """How many of the other bright stars find a catalog star within ΔR, per candidate.
-
-        In two stages: the first three stars for every candidate, then the rest for
-        the candidates that had a hit among them (a wrong candidate rarely has one,
-        so this looks up about a fifth of the stars).
-        """
-        hits = np.zeros(len(R), dtype=int)
-        if g.shape[1] == 0:
-            return hits
-        radius = self.radius_px / float(np.min(focal))
-        first = min(3, g.shape[1])
-        hits += self._hits(R, g[:, :first], radius)
-        rest = np.flatnonzero(hits > 0)
-        if len(rest) and g.shape[1] > first:
-            hits[rest] += self._hits(R[rest], g[rest, first:], radius)
-        return hits
-
-    def _hits(self, R, g, radius):
-        sky = np.einsum("nji,noj->noi", R, g)  # e = Rᵀ·f for every candidate and star
-        rows = self.catalog.nearest(sky.reshape(-1, 3), radius, self.quick_mag)
-        return (rows.reshape(g.shape[:2]) >= 0).sum(axis=1)
 
     def _verify(self, triple, R, parity, focal):
         """The paper's verification of one candidate, and the false-match probability.

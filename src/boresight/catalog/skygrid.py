@@ -1,0 +1,134 @@
+"""A grid on the sky for many small nearest-star lookups in compiled loops.
+
+The screening of identification candidates asks, for tens of thousands of
+candidate attitudes, whether a catalog star lies within ΔR of a few predicted
+directions.  A KD-tree answers one lookup in microseconds from Python; this grid
+answers it in a fraction of that inside a numba loop.
+
+The sphere is cut into declination bands of equal height h, and each band into
+right-ascension cells no narrower than h at the band's edge farthest from the
+equator, extended by one band; so a star within h of a direction is always in
+the direction's cell or one of its eight neighbours.  Bands near a pole are a
+single cell.  h is the larger of the lookup radius and the stars' average
+spacing (a cell holds about :data:`STARS_PER_CELL` stars on average), so one
+grid serves every radius up to h.
+"""
+
+import numba
+import numpy as np
+
+from boresight.errors import InputError
+
+STARS_PER_CELL = 1.5
+"""The cells are made no smaller than to hold about this many stars on average."""
+
+
+def cell_size(count: int, radius_rad: float) -> float:
+    """The band height h of a grid of ``count`` stars serving ``radius_rad``."""
+    average = np.sqrt(4 * np.pi * STARS_PER_CELL / max(count, 1))
+    return float(min(max(radius_rad, average), np.pi / 8))
+
+
+class SkyGrid:
+    """Unit vectors binned by (declination band, right-ascension cell).
+
+    Parameters
+    ----------
+    vectors : numpy.ndarray
+        ``(N, 3)`` unit vectors; their row numbers are what lookups return.
+    cell_rad : float
+        The band height h: lookups may use any radius up to it
+        (see :func:`cell_size`).
+
+    Examples
+    --------
+    >>> from boresight.geometry import unit_vectors
+    >>> v = unit_vectors(np.radians([0.5, 359.99, 180.0]), np.radians([0.0, 0.0, 89.999]))
+    >>> grid = SkyGrid(v, np.radians(0.1))
+    >>> grid.nearest(unit_vectors(np.radians([0.002, 200.0]), np.radians([0.0, 90.0])),
+    ...              np.radians(0.05)).tolist()
+    [1, 2]
+    """
+
+    def __init__(self, vectors: np.ndarray, cell_rad: float):
+        vectors = np.ascontiguousarray(vectors, dtype=np.float64).reshape(-1, 3)
+        if not (np.isfinite(cell_rad) and 0 < cell_rad <= np.pi / 8):
+            raise InputError(f"sky grid cell {cell_rad!r} rad must lie in (0, π/8]")
+        n_bands = max(int(np.pi / cell_rad), 1)
+        height = np.pi / n_bands
+        low = -np.pi / 2 + height * np.arange(n_bands)
+        far = np.maximum(np.abs(low), np.abs(low + height)) + height
+        cos_far = np.cos(np.minimum(far, np.pi / 2))
+        ratio = np.sin(height / 2) / np.maximum(cos_far, 1e-300)
+        width = 2 * np.arcsin(np.minimum(1.0, ratio))
+        n_ra = np.where((far >= np.pi / 2) | (ratio >= 1), 1,
+                        np.maximum(1, np.floor(2 * np.pi / (1.01 * width)))).astype(np.int64)
+        self.radius_rad = float(height)
+        self.band_height = float(height)
+        self.n_ra = n_ra
+        self.band_offset = np.concatenate([[0], np.cumsum(n_ra)]).astype(np.int64)
+        cells = _cells(vectors, self.band_height, self.n_ra, self.band_offset)
+        order = np.argsort(cells, kind="stable")
+        self.rows = order.astype(np.int64)
+        self.vectors = np.ascontiguousarray(vectors[order])
+        self.cell_start = np.searchsorted(cells[order], np.arange(self.band_offset[-1] + 1)
+                                          ).astype(np.int64)
+
+    def nearest(self, directions, radius_rad: float) -> np.ndarray:
+        """The row of the nearest vector within ``radius_rad`` of each direction, or −1."""
+        if not 0 < radius_rad <= self.radius_rad:
+            raise InputError(f"lookup radius {radius_rad!r} rad must lie in (0, "
+                             f"{self.radius_rad!r}], the grid's cell")
+        directions = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 3)
+        out = _nearest_many(directions, np.cos(radius_rad), *self.arrays())
+        return np.where(out >= 0, self.rows[np.maximum(out, 0)], -1)
+
+    def arrays(self) -> tuple:
+        """The arrays :func:`grid_nearest` takes after the direction and cos(radius)."""
+        return (self.vectors, self.cell_start, self.band_offset, self.n_ra, self.band_height)
+
+
+def _cells(vectors, height, n_ra, band_offset):
+    dec = np.arcsin(np.clip(vectors[:, 2], -1.0, 1.0))
+    ra = np.mod(np.arctan2(vectors[:, 1], vectors[:, 0]), 2 * np.pi)
+    band = np.clip(((dec + np.pi / 2) / height).astype(np.int64), 0, len(n_ra) - 1)
+    cell = np.minimum((ra / (2 * np.pi) * n_ra[band]).astype(np.int64), n_ra[band] - 1)
+    return band_offset[band] + cell
+
+
+@numba.njit(cache=True, nogil=True)
+def grid_nearest(x, y, z, cos_radius, vectors, cell_start, band_offset, n_ra, band_height):
+    """Index (into the grid's sorted ``vectors``) of the vector nearest (x, y, z) with
+    ``v·d >= cos_radius``, or −1.  (x, y, z) is normalised here."""
+    norm = np.sqrt(x * x + y * y + z * z)
+    x, y, z = x / norm, y / norm, z / norm
+    dec = np.arcsin(min(1.0, max(-1.0, z)))
+    ra = np.arctan2(y, x)
+    if ra < 0:
+        ra += 2 * np.pi
+    n_bands = n_ra.shape[0]
+    band = min(max(int((dec + np.pi / 2) / band_height), 0), n_bands - 1)
+    best, best_dot = -1, cos_radius
+    for b in range(max(band - 1, 0), min(band + 2, n_bands)):
+        cells = n_ra[b]
+        if cells <= 3:
+            first, last = 0, cells - 1
+        else:
+            centre = min(int(ra / (2 * np.pi) * cells), cells - 1)
+            first, last = centre - 1, centre + 1
+        for c in range(first, last + 1):
+            cell = band_offset[b] + (c % cells)
+            for k in range(cell_start[cell], cell_start[cell + 1]):
+                dot = vectors[k, 0] * x + vectors[k, 1] * y + vectors[k, 2] * z
+                if dot >= best_dot:
+                    best, best_dot = k, dot
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_many(directions, cos_radius, vectors, cell_start, band_offset, n_ra, band_height):
+    out = np.empty(directions.shape[0], dtype=np.int64)
+    for k in range(directions.shape[0]):
+        out[k] = grid_nearest(directions[k, 0], directions[k, 1], directions[k, 2], cos_radius,
+                              vectors, cell_start, band_offset, n_ra, band_height)
+    return out

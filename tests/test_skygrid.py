@@ -1,0 +1,53 @@
+"""The sky grid of the candidate screening against the KD-tree, over the whole sky."""
+
+import numpy as np
+import pytest
+
+from boresight.catalog.skygrid import SkyGrid, cell_size
+from boresight.errors import InputError
+from boresight.geometry import angle_between, unit_vectors
+
+
+def _directions(catalog, rng, count, radius):
+    """Directions near catalog stars (hits and near misses), at both poles, on RA 0/360
+    and at random."""
+    stars = catalog.stars.vectors[rng.integers(0, len(catalog.stars.vectors), count)]
+    near = stars + rng.normal(scale=radius, size=stars.shape)
+    ra = np.concatenate([rng.uniform(0, 2 * np.pi, count), rng.choice([0.0, 2 * np.pi - 1e-9],
+                                                                      count)])
+    dec = np.concatenate([np.arcsin(rng.uniform(-1, 1, count)), rng.uniform(-1.5707, 1.5707,
+                                                                            count)])
+    poles = unit_vectors(rng.uniform(0, 2 * np.pi, count),
+                         rng.choice([-1, 1], count) * rng.uniform(np.pi / 2 - 0.01, np.pi / 2,
+                                                                  count))
+    d = np.vstack([near, unit_vectors(ra, dec), poles])
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("radius_arcsec, mag_limit", [(120.0, None), (40.0, 8.5), (1800.0, 6.0)])
+def test_the_grid_finds_what_the_kd_tree_finds(catalog, radius_arcsec, mag_limit):
+    radius = np.radians(radius_arcsec / 3600)
+    rng = np.random.default_rng(int(radius_arcsec))
+    directions = _directions(catalog, rng, 20_000, radius)
+    grid = catalog.grid(radius, mag_limit)
+    got = grid.nearest(directions, radius)
+    expected = catalog.nearest(directions, radius, mag_limit)
+    assert np.sum(expected >= 0) > 1000  # the test looks at many hits, not only misses
+    differ = np.flatnonzero(got != expected)
+    # Only exact ties or stars on the boundary itself (within 1e-12 rad) may differ.
+    v = catalog.stars.vectors
+    for k in differ:
+        assert got[k] >= 0 and expected[k] >= 0
+        assert abs(angle_between(directions[k], v[got[k]])
+                   - angle_between(directions[k], v[expected[k]])) < 1e-12
+
+
+def test_one_grid_serves_every_radius_up_to_its_cell(catalog):
+    count = len(catalog.stars.vectors)
+    assert cell_size(count, 1e-5) == cell_size(count, 1e-4)  # the stars' spacing decides
+    small, large = catalog.grid(1e-5), catalog.grid(1e-4)
+    assert small is large
+    with pytest.raises(InputError, match="must lie in"):
+        small.nearest([[1.0, 0.0, 0.0]], 2 * small.radius_rad)
+    with pytest.raises(InputError, match="must lie in"):
+        SkyGrid(np.eye(3), 1.0)
