@@ -277,3 +277,29 @@ def test_hot_pixel_shifts_on_noisy_frames(hot_pixel_frames, sensor_map, report):
     assert np.percentile(shift, 99) <= 0.025
     if shift.max() > 0.02:
         pytest.xfail(f"target 0.02 px for every star; reached {shift.max():.3f} px at SNR >= 10")
+
+
+@pytest.mark.parametrize("psf_sigma_px", PSF_SIGMAS_PX)
+def test_position_sigma_predicts_the_photocentre_scatter(catalog, psf_sigma_px, report):
+    """StarList.position_sigma_px (what weights the solve) against the real errors: the
+    errors divided by it have an RMS of about 1 per axis, for faint and bright stars."""
+    normalised, snrs = [], []
+    for k in range(len(POINTINGS)):
+        sim = simulated(catalog, psf_sigma_px, k)
+        stars = detect_stars(sim.to_frame())
+        truth = sim.truth
+        good = clean_truth(truth, 3 * psf_sigma_px + 2)
+        nearest, distance = match(stars, truth.stars.x[good], truth.stars.y[good])
+        found = distance < MATCH_PX
+        i = nearest[found]
+        sigma = stars.position_sigma_px()[i]
+        normalised.append(np.r_[(stars.x[i] - truth.stars.x[good][found]) / sigma,
+                                (stars.y[i] - truth.stars.y[good][found]) / sigma])
+        snrs.append(np.r_[stars.snr[i], stars.snr[i]])
+    z, snr = np.concatenate(normalised), np.concatenate(snrs)
+    for name, band in (("SNR 5-20", (snr >= 5) & (snr < 20)), ("SNR 20-100", (snr >= 20)
+                                                                  & (snr < 100))):
+        value = rms(z[band])
+        report(f"PSF sigma {psf_sigma_px} px, {name}: photocentre error / position_sigma_px "
+               f"RMS {value:.2f} per axis (target 0.7-1.4, {band.sum() // 2} stars)")
+        assert 0.7 <= value <= 1.4

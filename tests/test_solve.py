@@ -10,7 +10,7 @@ from boresight.frames.simulate import SimulationSettings, simulate_frame
 from boresight.solve import kernels
 from boresight.solve.attitude import is_rotation, rotation_from_two_pairs, wahba_rotation
 from boresight.solve.lost_in_space import SolveSettings, solve_lost_in_space
-from boresight.solve.refine import project
+from boresight.solve.refine import project, refine_camera
 from boresight.solve.verify import match_counts
 
 
@@ -156,7 +156,8 @@ def simulated_solves(catalog):
         simulated = simulate_frame(catalog, camera, R, SimulationSettings(false_objects=0.05),
                                    seed=k, sensor_seed=k)
         stars = detect_stars(simulated.to_frame())
-        solution = solve_lost_in_space(stars.x, stars.y, width, height, focal, catalog)
+        solution = solve_lost_in_space(stars.x, stars.y, width, height, focal, catalog,
+                                       position_sigma_px=stars.position_sigma_px())
         out.append((camera, R, solution))
     return out
 
@@ -234,3 +235,32 @@ def test_bad_settings_and_input_are_refused(catalog):
         solve_lost_in_space([1.0, np.nan, 3.0], [1.0, 2.0, 3.0], 100, 100, 500.0, catalog)
     assert solve_lost_in_space([1.0, 2.0], [1.0, 2.0], 100, 100, 500.0, catalog).status == (
         "too_few_stars")
+    with pytest.raises(InputError, match="position_sigma_px has 2 values for 3 stars"):
+        solve_lost_in_space([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], 100, 100, 500.0, catalog,
+                            position_sigma_px=[0.1, 0.1])
+    with pytest.raises(InputError, match="positive"):
+        solve_lost_in_space([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], 100, 100, 500.0, catalog,
+                            position_sigma_px=[0.1, 0.0, 0.1])
+
+
+def test_the_weighted_refinement_gives_a_noisy_star_its_weight():
+    """refine_camera with sigma_px: a star displaced by 3 px but given σ = 30 px moves the
+    attitude by almost nothing; unweighted it moves it by a tenth of a pixel or more."""
+    rng = np.random.default_rng(8)
+    R = _random_rotation(rng)
+    focal, centre = 5000.0, (511.5, 383.5)
+    camera_f = np.column_stack([rng.uniform(-0.09, 0.09, (30, 2)), np.ones(30)])
+    e = (camera_f / np.linalg.norm(camera_f, axis=1, keepdims=True)) @ R  # e = Rᵀ·f
+    xy = project(R, focal, centre, 1, e)
+    xy[0] += [3.0, 0.0]
+    sigma = np.full(30, 0.1)
+    sigma[0] = 30.0
+    weighted = refine_camera(R, focal, centre, 1, e, xy, sigma_px=sigma)
+    plain = refine_camera(R, focal, centre, 1, e, xy)
+
+    def axis_px(fit):
+        return angle_between(fit.camera_from_icrs[2], R[2]) * focal
+
+    assert axis_px(weighted) < 0.002
+    assert axis_px(plain) > 0.05
+    assert abs(weighted.focal_length_px - focal) < 0.05

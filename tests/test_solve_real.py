@@ -1,11 +1,16 @@
 """The real frames solved with the focal length their MANIFEST implies (paper §4 mode)."""
 
 import json
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
+from astropy.io import fits
+from astropy.wcs import WCS
 
 from boresight.api import angle_between, build_defect_map, detect_stars, read_frame
+from boresight.geometry import unit_vectors
 from boresight.solve.lost_in_space import solve_lost_in_space
 
 TETRA3_FOCAL_PX = 206264.806 / 40.3065  # from the MANIFEST's 40.31″/px (median of the 8)
@@ -27,16 +32,34 @@ def openstartracker_defects(data_dir):
     return build_defect_map([read_frame(path) for path in sorted(folder.glob("img*.png"))])
 
 
-def _check(solution, reference, name, report):
+def _check(solution, reference, name, report, data_dir):
     R = np.array(reference["camera_from_icrs"])
     axis_px = angle_between(solution.camera_from_icrs[2], R[2]) * reference["focal_length_px"]
     report(f"solve {name}: {solution.status}, {len(solution.matches['star'])} stars identified "
            f"(reference {reference['matched_stars']}), axis vs reference {axis_px:.3f} px "
-           f"(target 1), focal length {solution.camera.focal_length_px:.1f} px (reference "
+           f"(target 1; {_wcs_centre_px(solution, name, data_dir):.3f} px from astrometry.net's "
+           f"TAN-SIP centre), focal length {solution.camera.focal_length_px:.1f} px (reference "
            f"{reference['focal_length_px']:.1f}), RMS {solution.rmse_px:.2f} px, false-match "
            f"probability {solution.false_match_probability:.1e}, "
            f"{solution.timing_ms['total_ms']:.1f} ms")
     return axis_px
+
+
+def _wcs_centre_px(solution, name, data_dir):
+    """Pixels between the solved frame centre and the sky position astrometry.net's own
+    WCS (TAN-SIP, with its distortion terms) gives the frame centre (not asserted)."""
+    folder, frame = name.split("/")
+    stem = Path(frame).stem
+    header = fits.getheader(data_dir / "frames" / "reference" / f"{folder}__{stem}.wcs")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # astrometry.net's headers draw FITS-standard notes
+        wcs = WCS(header)
+    camera = solution.camera
+    centre = ((camera.width - 1) / 2 + 1, (camera.height - 1) / 2 + 1)  # FITS pixels: 1-based
+    ra, dec = wcs.all_pix2world([centre], 1)[0]
+    direction = solution.camera_from_icrs.T @ camera.unproject([centre[0] - 1], [centre[1] - 1])[0]
+    return angle_between(direction, unit_vectors(np.radians(ra), np.radians(dec))) * (
+        camera.focal_length_px)
 
 
 @pytest.mark.parametrize("name", TETRA3)
@@ -44,10 +67,11 @@ def test_tetra3_frames_are_solved(data_dir, references, catalog, name, report):
     frame = read_frame(data_dir / "frames" / "tetra3" / name)
     stars = detect_stars(frame)
     solution = solve_lost_in_space(stars.x, stars.y, frame.width, frame.height,
-                                   TETRA3_FOCAL_PX, catalog)
+                                   TETRA3_FOCAL_PX, catalog,
+                                   position_sigma_px=stars.position_sigma_px())
     assert solution.solved, solution.status
     reference = references[f"tetra3/{name}"]
-    assert _check(solution, reference, f"tetra3/{name}", report) <= 1.0
+    assert _check(solution, reference, f"tetra3/{name}", report, data_dir) <= 1.0
     assert solution.camera.parity == reference["parity"]
     assert len(solution.matches["star"]) >= reference["matched_stars"]
 
@@ -58,10 +82,11 @@ def test_openstartracker_frames_are_solved(data_dir, references, openstartracker
     frame = read_frame(data_dir / "frames" / "openstartracker" / name)
     stars = detect_stars(frame, defects=openstartracker_defects, threshold_sigma=4.0)
     solution = solve_lost_in_space(stars.x, stars.y, frame.width, frame.height,
-                                   OPENSTARTRACKER_FOCAL_PX, catalog)
+                                   OPENSTARTRACKER_FOCAL_PX, catalog,
+                                   position_sigma_px=stars.position_sigma_px())
     assert solution.solved, solution.status
     reference = references[f"openstartracker/{name}"]
-    axis_px = _check(solution, reference, f"openstartracker/{name}", report)
+    axis_px = _check(solution, reference, f"openstartracker/{name}", report, data_dir)
     if axis_px > 1.0:
         pytest.xfail(f"target 1 px from the reference, reached {axis_px:.2f} px; the "
                      f"reference's own pinhole fit leaves {reference['rms_px']} px RMS on "
@@ -75,7 +100,8 @@ def test_openstartracker_frame_without_a_reference(data_dir, openstartracker_def
     frame = read_frame(data_dir / "frames" / "openstartracker" / "img1.png")
     stars = detect_stars(frame, defects=openstartracker_defects, threshold_sigma=4.0)
     solution = solve_lost_in_space(stars.x, stars.y, frame.width, frame.height,
-                                   OPENSTARTRACKER_FOCAL_PX, catalog)
+                                   OPENSTARTRACKER_FOCAL_PX, catalog,
+                                   position_sigma_px=stars.position_sigma_px())
     if solution.solved:
         ra, dec, roll = np.degrees(solution.pointing_rad())
         report(f"solve openstartracker/img1.png: solved at RA {ra:.4f} Dec {dec:+.4f}, "

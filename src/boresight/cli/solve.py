@@ -28,7 +28,9 @@ def register(commands) -> None:
     solve.add_argument("frames", nargs="*", metavar="FRAME", help="image files")
     solve.add_argument("--stars", metavar="STARS.csv",
                        help="a star list instead of a frame: columns x, y (pixels, (0, 0) the "
-                       "centre of the first pixel) and optionally brightness")
+                       "centre of the first pixel), optionally brightness (to sort them) and "
+                       "sigma_px (each position's one-sigma error, to weight the refinement; "
+                       "from a frame it comes from the stars' SNR)")
     solve.add_argument("--width", type=int, help="frame width in pixels (with --stars)")
     solve.add_argument("--height", type=int, help="frame height in pixels (with --stars)")
     solve.add_argument("--focal-length-px", type=float, required=True,
@@ -86,14 +88,15 @@ def run_solve(args) -> int:
         if kind == "stars":
             if not (args.width and args.height and args.width > 0 and args.height > 0):
                 raise InputError("--stars needs --width and --height (positive pixels)")
-            x, y = read_star_list(path)
+            x, y, sigma = read_star_list(path)
             width, height, stars = args.width, args.height, None
         else:
             frame = read_frame(path)
             stars = detect_stars(frame, threshold_sigma=args.threshold_sigma, defects=defects)
             x, y, width, height = stars.x, stars.y, frame.width, frame.height
+            sigma = stars.position_sigma_px()
         solution = solve_lost_in_space(x, y, width, height, args.focal_length_px, catalog,
-                                       settings=settings)
+                                       settings=settings, position_sigma_px=sigma)
         all_solved &= solution.solved
         result = {"input": str(path), **solution.as_dict(catalog)}
         if many:
@@ -112,8 +115,9 @@ def run_solve(args) -> int:
     return 0 if all_solved else 1
 
 
-def read_star_list(path) -> tuple[np.ndarray, np.ndarray]:
-    """x, y of a CSV star list, sorted by decreasing brightness when it has that column."""
+def read_star_list(path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """x, y and (when it has the column ``sigma_px``) the position errors of a CSV star
+    list, sorted by decreasing brightness when it has that column."""
     path = Path(path)
     try:
         with path.open(newline="") as file:
@@ -127,12 +131,15 @@ def read_star_list(path) -> tuple[np.ndarray, np.ndarray]:
     try:
         x = np.array([float(r["x"]) for r in rows])
         y = np.array([float(r["y"]) for r in rows])
+        sigma = (np.array([float(r["sigma_px"]) for r in rows]) if "sigma_px" in rows[0]
+                 else None)
         if "brightness" in rows[0]:
             order = np.argsort(-np.array([float(r["brightness"]) for r in rows]), kind="stable")
             x, y = x[order], y[order]
+            sigma = None if sigma is None else sigma[order]
     except (TypeError, ValueError) as error:
         raise InputError(f"{path}: star positions must be numbers ({error})") from None
-    return x, y
+    return x, y, sigma
 
 
 class _xy:

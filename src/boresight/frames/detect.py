@@ -95,6 +95,20 @@ class StarList:
     def __len__(self) -> int:
         return len(self.x)
 
+    def position_sigma_px(self, floor_px: float = 0.03) -> np.ndarray:
+        """One-sigma error of each photocentre per axis, pixels.
+
+        ``√2·σ_PSF/snr``, the Cramér–Rao bound of a Gaussian star in background
+        noise, with ``floor_px`` added in quadrature for what the background
+        noise does not explain (the star's own shot noise when no gain was
+        given, pixel phase, PSF shape).  On simulated frames the errors divided
+        by it have an RMS of 0.7-1.4 per axis from SNR 5 to 100
+        (``tests/test_detect_simulated.py``).  It weights the stars in
+        :func:`~boresight.solve.lost_in_space.solve_lost_in_space`.
+        """
+        snr = np.maximum(np.asarray(self.snr, dtype=np.float64), 1e-3)
+        return np.hypot(floor_px, np.sqrt(2.0) * self.psf_sigma_px / snr)
+
     def columns(self) -> dict[str, np.ndarray]:
         """Return the per-star columns by name (for tables, CSV and JSON)."""
         skip = {"defect_x", "defect_y", "noise", "psf_sigma_px"}

@@ -267,7 +267,7 @@ class Solution:
 
 def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, catalog, *,
                         settings: SolveSettings | None = None,
-                        principal_point_px=None) -> Solution:
+                        principal_point_px=None, position_sigma_px=None) -> Solution:
     """Identify a frame's stars and find the attitude, knowing the focal length.
 
     Parameters
@@ -284,6 +284,12 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
     settings : SolveSettings, optional
     principal_point_px : (float, float), optional
         Default the frame centre (4).
+    position_sigma_px : array_like, optional
+        One-sigma error of each position per axis, pixels
+        (:meth:`~boresight.frames.detect.StarList.position_sigma_px`): the final
+        refinement weights each star by 1/σ², so that faint stars, and noise
+        peaks that fall near a catalog star by chance, count for little.  All
+        stars weigh the same when not given.  The identification does not use it.
 
     Returns
     -------
@@ -292,6 +298,7 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
     started = time.perf_counter()
     settings = settings or SolveSettings()
     x, y = _checked_positions(x, y)
+    sigma_px = _checked_sigma(position_sigma_px, len(x))
     camera = CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
     timing = {"triangles_ms": 0.0, "verify_ms": 0.0, "refine_ms": 0.0}
     if len(x) < 3:
@@ -301,7 +308,7 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
     if found is None:
         return Solution(search.status, triangles=search.triangles, candidates=search.candidates,
                         timing_ms=_total(timing, started))
-    return _finish(search, found)
+    return _finish(search, found, sigma_px)
 
 
 @dataclass
@@ -531,13 +538,15 @@ def _predicted(catalog, camera, R, parity, rows):
     return xy[inside], rows[inside]
 
 
-def _finish(search: _Search, candidate: _Candidate) -> Solution:
+def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     """Refine the accepted candidate on all matches and build the Solution.
 
     Each round matches the frame's stars with the deep list G (mutual nearest
     within ΔR) and refits on those matches: Wahba's attitude in the first round,
     then Gauss-Newton on attitude and focal length, refitted once without the
-    matches beyond 3σ; the rounds stop when the matches no longer change.
+    matches beyond 3σ; the rounds stop when the matches no longer change.  With
+    ``sigma_px`` both are weighted by 1/σ² and the 3σ are in units of each
+    star's own σ.
     """
     start = time.perf_counter()
     settings, camera = search.settings, search.camera
@@ -560,8 +569,9 @@ def _finish(search: _Search, candidate: _Candidate) -> Solution:
             break
         previous = matched
         e = search.catalog.stars.vectors[rows[g]]
+        sigma_t = np.ones(len(t)) if sigma_px is None else sigma_px[t]
         if round_ == 0:  # the optimal attitude from every match (Wahba, by SVD)
-            R = wahba_rotation(e, camera.unproject(xy[t, 0], xy[t, 1]))
+            R = wahba_rotation(e, camera.unproject(xy[t, 0], xy[t, 1]), 1.0 / sigma_t**2)
         keep = np.ones(len(t), dtype=bool)
         for _ in range(2):  # fit; drop the matches beyond 3 sigma and refit, if any
             refined = refine_camera(R, camera.focal_length_px, camera.principal_point_px,
@@ -569,12 +579,13 @@ def _finish(search: _Search, candidate: _Candidate) -> Solution:
                                     fit_focal_length=settings.fit_focal_length and keep.sum() >= 6,
                                     fit_principal_point=settings.fit_principal_point
                                     and keep.sum() >= 10,
-                                    max_principal_point_sigma_px=settings.max_principal_point_sigma_px)
+                                    max_principal_point_sigma_px=settings.max_principal_point_sigma_px,
+                                    sigma_px=None if sigma_px is None else sigma_t[keep])
             predicted = project(refined.camera_from_icrs, refined.focal_length_px,
                                 refined.principal_point_px, camera.parity, e)
-            error = np.linalg.norm(predicted - xy[t], axis=1)
+            error = np.linalg.norm(predicted - xy[t], axis=1) / sigma_t
             scale = 1.4826 * np.median(error[keep]) / np.sqrt(np.log(4.0))  # Rayleigh σ
-            clipped = error <= max(3.0 * scale, 0.1 * radius)
+            clipped = error * sigma_t <= np.maximum(3.0 * scale * sigma_t, 0.1 * radius)
             if np.array_equal(clipped, keep):
                 break
             keep = clipped
@@ -606,6 +617,20 @@ def _checked_positions(x, y):
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
         raise InputError("star positions must be finite (a NaN or inf was given)")
     return x, y
+
+
+def _checked_sigma(sigma_px, count: int):
+    if sigma_px is None:
+        return None
+    try:
+        sigma_px = np.asarray(sigma_px, dtype=np.float64).ravel()
+    except (TypeError, ValueError) as error:
+        raise InputError(f"position_sigma_px must be numbers: {error}") from None
+    if len(sigma_px) != count:
+        raise InputError(f"position_sigma_px has {len(sigma_px)} values for {count} stars")
+    if not np.all(np.isfinite(sigma_px) & (sigma_px > 0)):
+        raise InputError("position_sigma_px must be positive and finite")
+    return sigma_px
 
 
 def _total(timing: dict, started: float) -> dict:

@@ -55,28 +55,35 @@ def project(R, focal_length_px, principal_point_px, parity, e):
 
 def refine_camera(R, focal_length_px: float, principal_point_px, parity: int, e, xy, *,
                   fit_focal_length: bool = True, fit_principal_point: bool = False,
-                  max_principal_point_sigma_px: float = 1.0, iterations: int = 10
-                  ) -> Refinement:
-    """Refine R, Φ and (optionally) the principal point on matched stars (e, xy)."""
+                  max_principal_point_sigma_px: float = 1.0, iterations: int = 10,
+                  sigma_px=None) -> Refinement:
+    """Refine R, Φ and (optionally) the principal point on matched stars (e, xy).
+
+    ``sigma_px`` (one per star, per axis) weights each star by 1/σ²; all equal by
+    default.  The uncertainties in ``sigma`` are scaled by the fit's own χ²/dof.
+    """
     e, xy = np.asarray(e, float), np.asarray(xy, float)
+    scale = (np.ones(len(e)) if sigma_px is None
+             else 1.0 / np.asarray(sigma_px, float).reshape(len(e)))
     result = _gauss_newton(R, focal_length_px, principal_point_px, parity, e, xy,
-                           fit_focal_length, fit_principal_point, iterations)
+                           fit_focal_length, fit_principal_point, iterations, scale)
     if fit_principal_point:
         sigma_pp = result.sigma["principal_point_px"]
         if sigma_pp is None or not np.all(sigma_pp <= max_principal_point_sigma_px):
             result = _gauss_newton(R, focal_length_px, principal_point_px, parity, e, xy,
-                                   fit_focal_length, False, iterations)
+                                   fit_focal_length, False, iterations, scale)
     return result
 
 
-def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterations):
+def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterations, scale):
     R = np.asarray(R, float).copy()
     focal = float(focal)
     centre = np.asarray(centre, float).copy()
     n_params = 3 + fit_focal + 2 * fit_centre
+    rows = np.repeat(scale, 2)  # x and y of each star: the square roots of the weights
     for _ in range(iterations):
         jacobian, residual = _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre)
-        step, *_ = np.linalg.lstsq(jacobian, residual, rcond=None)
+        step, *_ = np.linalg.lstsq(jacobian * rows[:, None], residual * rows, rcond=None)
         R = _rotation(step[:3]) @ R
         k = 3
         if fit_focal:
@@ -87,10 +94,11 @@ def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterat
         if np.max(np.abs(step[:3])) * focal < 1e-7 and np.max(np.abs(step[3:]), initial=0) < 1e-7:
             break
     jacobian, residual = _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre)
+    weighted_j, weighted_r = jacobian * rows[:, None], residual * rows
     dof = max(len(residual) - n_params, 1)
-    variance = float(residual @ residual) / dof
+    variance = float(weighted_r @ weighted_r) / dof
     try:
-        covariance = np.linalg.inv(jacobian.T @ jacobian) * variance
+        covariance = np.linalg.inv(weighted_j.T @ weighted_j) * variance
         errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
     except np.linalg.LinAlgError:
         errors = np.full(n_params, np.inf)
