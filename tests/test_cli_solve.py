@@ -64,7 +64,13 @@ def test_solve_exit_codes_for_no_match_and_bad_input(tmp_path, capsys):
     dots.write_text("x,y\n" + "\n".join(f"{x},{y}" for x, y in rng.uniform(0, 700, (25, 2))))
     code, out, _ = run(capsys, "solve", "--stars", dots, "--width", 1024, "--height", 768,
                        "--focal-length-px", 11000, "--json")
-    assert code == 1 and json.loads(out)["status"] == "no_match"
+    result = json.loads(out)
+    assert code == 1 and result["status"] == "no_match"
+    if "best_candidate" in result:  # what the dots looked most like, and how unlike a match
+        assert result["best_candidate"]["false_match_probability"] > 1e-6
+    code, out, _ = run(capsys, "solve", "--stars", dots, "--width", 1024, "--height", 768,
+                       "--focal-length-px", 11000)
+    assert code == 1 and "not solved (no_match)" in out
     code, _, err = run(capsys, "solve", "--stars", dots, "--focal-length-px", 5000)
     assert code == 2 and "--width" in err
     code, _, err = run(capsys, "solve", "--focal-length-px", 5000)

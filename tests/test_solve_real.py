@@ -109,7 +109,10 @@ def test_openstartracker_frame_without_a_reference(data_dir, openstartracker_def
                f"{solution.false_match_probability:.1e}")
         assert solution.false_match_probability <= 1e-6
     else:
+        best = solution.best_candidate.get("false_match_probability", 1.0)
         report(f"solve openstartracker/img1.png: {solution.status} after "
                f"{solution.triangles} triangles ({solution.candidates} candidates), "
-               f"{solution.timing_ms['total_ms']:.0f} ms")
+               f"{solution.timing_ms['total_ms']:.0f} ms; the best candidate verified has a "
+               f"false-match probability of {best:.2g} (chance explains it)")
+        assert best > 1e-6  # consistent: a candidate below the threshold would be solved
         pytest.xfail("img1 (no reference, astrometry.net failed too): not solved")

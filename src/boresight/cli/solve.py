@@ -169,6 +169,11 @@ def _print_summary(result: dict) -> None:
     if result["status"] != "solved":
         print(f"{result['input']}: not solved ({result['status']}) after "
               f"{result['triangles']} triangles, {result['timing_ms']['total_ms']:.0f} ms")
+        best = result.get("best_candidate")
+        if best:
+            print(f"  the best candidate (RA {best['ra_deg']:.3f}° Dec {best['dec_deg']:+.3f}°) "
+                  f"has a false-match probability of {best['false_match_probability']:.2g}: "
+                  "chance explains it")
         return
     print(f"{result['input']}: solved, RA {result['ra_deg']:.5f}° Dec {result['dec_deg']:+.5f}° "
           f"roll {result['roll_deg']:.4f}°, focal length {result['focal_length_px']:.2f} px, "

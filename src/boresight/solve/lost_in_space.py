@@ -205,6 +205,11 @@ class Solution:
         Time per stage and in all.
     paper_criterion : bool
         Whether the paper's > 50 % rule holds at the accepted candidate.
+    best_candidate : dict
+        When not solved: the verified candidate that chance explained best
+        (``false_match_probability``, ``camera_from_icrs``, ``parity``), empty when
+        no candidate reached the verification; what a frame that fails "looked
+        like" and how far it was from being accepted.
     """
 
     status: str
@@ -220,6 +225,7 @@ class Solution:
     candidates: int = 0
     timing_ms: dict = field(default_factory=dict)
     paper_criterion: bool = False
+    best_candidate: dict = field(default_factory=dict)
 
     @property
     def solved(self) -> bool:
@@ -260,6 +266,13 @@ class Solution:
                         self.matches["star"], self.matches["x"], self.matches["y"], rows,
                         sky_ra, sky_dec, self.matches["residual_px"], strict=True)],
             })
+        elif self.best_candidate:
+            best_R = self.best_candidate["camera_from_icrs"]
+            ra, dec, roll = np.degrees(pointing_from_camera(best_R))
+            out["best_candidate"] = {
+                "false_match_probability": float(self.best_candidate["false_match_probability"]),
+                "ra_deg": float(ra), "dec_deg": float(dec), "roll_deg": float(roll),
+                "parity": int(self.best_candidate["parity"])}
         out.update({"triangles": int(self.triangles), "candidates": int(self.candidates),
                     "timing_ms": dict(self.timing_ms)})
         return out
@@ -306,8 +319,11 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
     search = _Search(x, y, camera, catalog, settings, started, timing)
     found = search.run()
     if found is None:
+        best = {} if search.best is None else {
+            "false_match_probability": search.best[0],
+            "camera_from_icrs": search.best[1], "parity": search.best[2]}
         return Solution(search.status, triangles=search.triangles, candidates=search.candidates,
-                        timing_ms=_total(timing, started))
+                        timing_ms=_total(timing, started), best_candidate=best)
     return _finish(search, found, sigma_px)
 
 
@@ -345,6 +361,7 @@ class _Search:
         self.grid = catalog.grid(1.5 * self.radius_px / camera.focal_length_px, self.quick_mag)
         self.triangles = self.candidates = 0
         self.status = "no_match"
+        self.best = None  # (false-match probability, R, parity) of the best candidate verified
 
     def run(self):
         n = min(self.settings.triangle_stars, len(self.x))
@@ -503,6 +520,8 @@ class _Search:
                 self.candidates)
             accepted = (probability <= self.settings.false_match_threshold
                         if self.settings.criterion == "probability" else counts.paper_criterion)
+            if self.best is None or probability < self.best[0]:
+                self.best = (probability, R, parity)
             if accepted:
                 return _Candidate(R, parity, triple, probability, counts,
                                   camera.focal_length_px)
