@@ -17,7 +17,8 @@ Decoding and detection are excluded for every method: each frame is decoded with
 every method gets the brightest 30 of them (cedar-solve and tetra3rs document that they
 use the brightest few tens), converted once, outside the timing, to its own convention:
 
-- boresight: `solve_lost_in_space(x, y, width, height, focal_px, catalog)`, default
+- boresight: `solve_lost_in_space(x, y, width, height, focal_px, catalog,
+  position_sigma_px=stars.position_sigma_px())` (what `boresight solve` does), default
   SolveSettings, the focal length known (the paper's §4 mode); also with all the stars
   ("boresight all");
 - cedar-solve: `Tetra3().solve_from_centroids(yx, (height, width), fov_estimate=FOV,
@@ -100,6 +101,7 @@ class Item:
     x: np.ndarray
     y: np.ndarray
     brightness: np.ndarray
+    sigma_px: np.ndarray
     reference: dict | None
     cedar_yx: np.ndarray = field(init=False)
     tetra3rs_xyb: np.ndarray = field(init=False)
@@ -162,7 +164,8 @@ def load_items(data: Path, api) -> dict[str, list[Item]]:
             items[set_name].append(Item(
                 key, frame.width, frame.height, focal_px, fov_deg(frame.width, focal_px),
                 np.asarray(stars.x, dtype=float), np.asarray(stars.y, dtype=float),
-                np.asarray(stars.brightness, dtype=float), references.get(key)))
+                np.asarray(stars.brightness, dtype=float), stars.position_sigma_px(),
+                references.get(key)))
     return items
 
 
@@ -173,7 +176,8 @@ def boresight_methods(solve, catalog) -> list[Method]:
         return np.asarray(solution.camera_from_icrs)[2] if solution.solved else None
 
     def run(item: Item, n: int | None):
-        return solve(item.x[:n], item.y[:n], item.width, item.height, item.focal_px, catalog)
+        return solve(item.x[:n], item.y[:n], item.width, item.height, item.focal_px, catalog,
+                     position_sigma_px=item.sigma_px[:n])
 
     return [Method("boresight", lambda item: run(item, TOP_N), axis),
             Method("boresight all", lambda item: run(item, None), axis)]
