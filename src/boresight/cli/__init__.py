@@ -10,14 +10,14 @@ import logging
 import sys
 
 from boresight import __version__
-from boresight.cli import catalog, frames, info, simulate, solve
+from boresight.cli import catalog, frames, info, simulate, solve, telemetry
 from boresight.errors import BoresightError
 
 EXIT_OK = 0
 EXIT_NOT_FOUND = 1
 EXIT_BAD_INPUT = 2
 
-_SUBCOMMANDS = (info, catalog, frames, simulate, solve)
+_SUBCOMMANDS = (info, catalog, frames, simulate, solve, telemetry)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,109 @@
+"""``boresight telemetry screen``: telemetry in, flags, clean and restored values out."""
+
+import csv
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from boresight.errors import InputError
+from boresight.fileio import atomic_path
+from boresight.telemetry.checks import read_checks
+from boresight.telemetry.readers import read_table, write_table
+from boresight.telemetry.screen import screen_columns
+
+
+def register(commands) -> None:
+    """Add the ``telemetry`` subcommand and its ``screen`` action."""
+    telemetry = commands.add_parser("telemetry", help="screen telemetry by characteristic "
+                                    "functions (paper 001)")
+    sub = telemetry.add_subparsers(dest="telemetry_command", metavar="ACTION", required=True)
+    screen = sub.add_parser(
+        "screen", help="flag, invalidate and restore corrupted telemetry samples",
+        description="Compute each check's characteristic function over its columns, flag the "
+        "times its rule rejects, invalidate the arguments there (only the corrupted one where "
+        "the invariants say which) and optionally restore them. Writes OUTDIR/flags.csv, "
+        "clean.csv, clean.parquet, restored.csv and summary.json; the input is not modified. "
+        "Exit 0 when nothing was rejected, 1 when samples were, 2 on bad input.")
+    screen.add_argument("input", metavar="INPUT",
+                        help="CSV, Parquet, PX4 ULog (.ulg) or CCSDS packets (.tlm/.bin/.dat)")
+    screen.add_argument("--checks", required=True, metavar="CHECKS.toml",
+                        help="the [[check]] tables: name, function, arguments, ...")
+    screen.add_argument("--out", required=True, metavar="OUTDIR", help="folder for the results")
+    screen.add_argument("--restore", action="store_true",
+                        help="restore the invalidated values of every check")
+    screen.add_argument("--time-column", metavar="NAME", help="the time column (default: "
+                        "the first column when it holds times)")
+    screen.add_argument("--packet-definition", metavar="DEFS.csv",
+                        help="ccsdspy packet definition, for CCSDS input")
+    screen.add_argument("--topic", action="append", metavar="TOPIC",
+                        help="ULog topic to read (repeat for several)")
+    screen.add_argument("--plot", action="store_true",
+                        help="also write OUTDIR/<check>.png: the arguments, y(t) and the result")
+    screen.set_defaults(run=run_screen)
+
+
+def run_screen(args) -> int:
+    """Screen one telemetry file and write the results."""
+    checks = read_checks(args.checks)
+    if args.restore:
+        checks = [replace(c, restore=True) for c in checks]
+    table = read_table(args.input, time_column=args.time_column,
+                       packet_definition=args.packet_definition, topics=args.topic)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder; give a folder path")
+    input_path = Path(args.input).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    time = table.columns[table.time_column] if table.time_column else None
+    result = screen_columns(table.columns, checks, time=time)
+    for name in ("flags.csv", "clean.csv", "clean.parquet", "restored.csv", "summary.json"):
+        if (out / name).resolve() == input_path:
+            raise InputError(f"--out {out}: would overwrite the input {args.input}; choose "
+                             "another folder")
+    _write_flags(out / "flags.csv", table, result)
+    write_table({**result.clean}, out / "clean.csv")
+    write_table({**result.clean}, out / "clean.parquet")
+    _write_restored(out / "restored.csv", result.restored)
+    summary = {"input": str(args.input), "checks_file": str(args.checks), **result.summary()}
+    with atomic_path(out / "summary.json") as temporary:
+        Path(temporary).write_text(json.dumps(summary, indent=2) + "\n")
+    if args.plot:
+        from boresight.report.telemetry import plot_check
+
+        for check_result in result.results:
+            plot_check(check_result, time, out / f"{check_result.check.name}.png")
+    for name, check in summary["checks"].items():
+        print(f"{name}: {check['function']}, {check['flagged']} of {check['samples']} samples "
+              f"flagged, tolerance {check['tolerance']}", file=sys.stderr)
+    print(f"boresight: {summary['rejected']} of {summary['samples']} samples rejected, "
+          f"{len(result.restored)} values restored; wrote {out}/", file=sys.stderr)
+    return 1 if summary["rejected"] else 0
+
+
+def _write_flags(path, table, result) -> None:
+    n = len(result.rejected)
+    if table.time_column:
+        text = getattr(table, "time_text", None)
+        time = list(text) if text is not None else table.columns[table.time_column].tolist()
+        header = [table.time_column]
+    else:
+        time, header = list(range(n)), ["row"]
+    header += [r.check.name for r in result.results] + ["rejected"]
+    columns = [time] + [r.flags.astype(int).tolist() for r in result.results]
+    columns.append(result.rejected.astype(int).tolist())
+    with atomic_path(path) as temporary, open(temporary, "w", newline="") as stream:
+        writer = csv.writer(stream, lineterminator="\n")
+        writer.writerow(header)
+        writer.writerows(zip(*columns, strict=True))
+
+
+def _write_restored(path, restored) -> None:
+    with atomic_path(path) as temporary, open(temporary, "w", newline="") as stream:
+        writer = csv.writer(stream, lineterminator="\n")
+        writer.writerow(["row", "column", "old_value", "new_value", "method"])
+        for row, column, old, new, method in restored:
+            writer.writerow([row, column, "" if np.isnan(old) else repr(old), repr(new),
+                             method])

@@ -1,0 +1,1143 @@
+"""Reading telemetry into one simple in-memory form, the :class:`Table`.
+
+Telemetry comes in many containers; screening needs only named 1-D columns of
+equal length and, where there is one, a time column.  :func:`read_table` picks
+the reader by the file's extension:
+
+=====================  ==========================================================
+extension              reader
+=====================  ==========================================================
+``.csv``, ``.txt``     ``pyarrow.csv``; leading ``#`` comment lines are skipped
+``.parquet``           ``pyarrow.parquet``
+``.ulg``               PX4 ULog flight logs, through ``pyulog``: pass ``topics=``
+``.tlm .bin .dat``     CCSDS space packets, through ``ccsdspy``: pass
+                       ``packet_definition=``
+=====================  ==========================================================
+
+Column names are kept exactly as the file spells them, so that a checks file
+names them as the user sees them.  A time column given as ISO 8601 date-times
+(``2020-11-15 00:34:04.529``; UTC unless the text carries an offset) becomes
+float64 seconds since the Unix epoch, and its original text is kept in
+:attr:`Table.time_text` for outputs to echo.  :func:`write_table` writes a
+table back to CSV or Parquet atomically, so that values round-trip exactly.
+
+Everything a user can get wrong (a missing, empty or truncated file, a file of
+another type, ragged rows, an unknown column) raises
+:class:`~boresight.errors.InputError`, whose message names the file and the fix.
+Input files are only read, never changed; nothing here uses the network.
+
+Notes
+-----
+* CSV: a file whose first line starts with ``#`` has a preamble.  Everything up
+  to the last ``#`` line among the first 200 lines is skipped, including the
+  lines between comments (ESA WebMUST exports list their parameters there).  The
+  next line is the header, unless it already holds values (a number or an ISO
+  date): then the last ``#`` line, without the ``#``, is the header, as in the
+  OPS-SAT export ``# DATE TIME,CADC1002 - AVG - 1 Non [OPSSAT],...``.  The
+  delimiter is ``,``, or tab or ``;`` when the header has no comma.  Only the
+  time column is parsed as date-times; other date-time columns stay text.
+* ULog: several topics are put on the first topic's samples by zero-order hold.
+* CCSDS: only fixed-length packets of one APID per file (split mixed files with
+  ``python -m ccsdspy split``).
+* pyulog prints complaints to standard output, ccsdspy 1.x warns and 2.x logs to
+  standard error about every sequence-count gap (and as it is imported); all of
+  that is kept out of a command's output.  A damaged ULog gives one
+  :class:`~boresight.errors.BoresightWarning`; gaps are visible in the
+  ``CCSDS_SEQUENCE_COUNT`` column.
+
+Examples
+--------
+>>> import pathlib, tempfile
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "attitude.csv"
+>>> _ = path.write_text("# exported by a ground system\\n# time,q0\\n"
+...                     "2020-11-15 00:34:04.529,0.5\\n2020-11-15 00:34:14.517,0.25\\n")
+>>> table = read_table(path)
+>>> table.time_column, len(table), table.names
+('time', 2, ('time', 'q0'))
+>>> table.numeric("q0")
+array([0.5 , 0.25])
+>>> table.time_text[0], round(float(table.time[1] - table.time[0]), 6)
+('2020-11-15 00:34:04.529', 9.988)
+"""
+
+import contextlib
+import csv
+import difflib
+import io
+import logging
+import math
+import re
+import warnings
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from boresight.errors import BoresightWarning, InputError
+from boresight.fileio import atomic_path
+
+__all__ = ["Table", "read_table", "write_table", "CSV_SUFFIXES", "PARQUET_SUFFIXES",
+           "ULOG_SUFFIXES", "CCSDS_SUFFIXES"]
+
+CSV_SUFFIXES = (".csv", ".txt")
+PARQUET_SUFFIXES = (".parquet",)
+ULOG_SUFFIXES = (".ulg",)
+CCSDS_SUFFIXES = (".tlm", ".bin", ".dat")
+
+# A first column with one of these names (any case; a unit or suffix may follow, as in
+# "time [s]" or "ts_us") is the time column by default.
+_TIME_NAME = re.compile(r"\s*(t|ts|time|timestamp|date[ _-]?time|epoch|utc)\s*([\[(_ .].*)?",
+                        re.IGNORECASE)
+# The start of an ISO 8601 date: what tells a data row from a header row.
+_DATE_START = re.compile(r"\s*[+-]?\d{4}-\d{2}-\d{2}")
+# The head of a CSV file searched for the header: at most this many bytes and lines.
+_HEAD_BYTES = 1 << 20
+_PREAMBLE_LINES = 200
+_CCSDS_HEADER_BITS = 48
+_MAX_LISTED = 60
+
+
+@dataclass(frozen=True, eq=False)
+class Table:
+    """Named 1-D columns of equal length, in the input's order, and the time column.
+
+    Parameters
+    ----------
+    columns : dict of str to numpy.ndarray
+        Name to 1-D array; all of the same length.  The arrays are stored as
+        read-only views: copy one before changing it.  Numbers keep their
+        dtype (``float32`` from a ULog stays ``float32``); text is an object array
+        of ``str``, an empty field being ``""``.
+    time_column : str or None
+        The name of the time column, which holds float64 seconds, or None.
+    source : str
+        The path the table was read from (or ``"<memory>"``).
+    time_text : numpy.ndarray or None
+        The time column's original text (object array of ``str``) when the input
+        gave date-times, so that outputs can echo it; None otherwise.
+
+    Examples
+    --------
+    >>> table = Table({"t": np.array([0.0, 1.0]), "mode": np.array(["A", "B"], dtype=object)},
+    ...               time_column="t")
+    >>> len(table), table.time
+    (2, array([0., 1.]))
+    >>> table.numeric("mode")
+    Traceback (most recent call last):
+    ...
+    boresight.errors.InputError: <memory>: column 'mode' holds text (first value 'A'), \
+not numbers; name a numeric column
+    """
+
+    columns: dict[str, np.ndarray]
+    time_column: str | None = None
+    source: str = "<memory>"
+    time_text: np.ndarray | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.columns, Mapping):
+            raise InputError(f"{self.source}: columns must be a mapping of name to array, "
+                             f"not {type(self.columns).__name__}")
+        columns: dict[str, np.ndarray] = {}
+        length = None
+        for name, values in self.columns.items():
+            if not isinstance(name, str):
+                raise InputError(f"{self.source}: column names must be str, not {name!r}")
+            array = np.asarray(values)
+            if array.ndim != 1:
+                raise InputError(f"{self.source}: column {name!r} has shape {array.shape}; "
+                                 "every column must be 1-D (split arrays into name[0], ...)")
+            if length is None:
+                length = len(array)
+            elif len(array) != length:
+                raise InputError(f"{self.source}: column {name!r} has {len(array)} values but "
+                                 f"the columns before it have {length}; give equal lengths")
+            columns[name] = _read_only(array)
+        object.__setattr__(self, "columns", columns)
+        if self.time_column is not None:
+            if self.time_column not in columns:
+                raise InputError(_missing_column(self.time_column, columns, self.source,
+                                                 what="time column"))
+            if columns[self.time_column].dtype.kind not in "iuf":
+                raise InputError(f"{self.source}: time column {self.time_column!r} must hold "
+                                 "numbers (seconds)")
+        if self.time_text is not None:
+            if self.time_column is None:
+                raise InputError(f"{self.source}: time_text given without a time_column")
+            text = np.asarray(self.time_text, dtype=object)
+            if text.shape != (length or 0,):
+                raise InputError(f"{self.source}: time_text has shape {text.shape}; it needs "
+                                 f"one entry per row ({length or 0})")
+            object.__setattr__(self, "time_text", _read_only(text))
+
+    def __len__(self) -> int:
+        """The number of rows."""
+        for values in self.columns.values():
+            return len(values)
+        return 0
+
+    def __repr__(self) -> str:
+        return (f"Table({len(self)} rows, {len(self.columns)} columns, "
+                f"time_column={self.time_column!r}, source={self.source!r})")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The column names, in the input's order."""
+        return tuple(self.columns)
+
+    @property
+    def time(self) -> np.ndarray | None:
+        """The time column as float64 seconds, or None when there is none."""
+        return None if self.time_column is None else self.numeric(self.time_column)
+
+    def column(self, name: str) -> np.ndarray:
+        """The column ``name`` as stored (read-only).
+
+        Raises
+        ------
+        InputError
+            When there is no such column; the message lists the columns there are.
+        """
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise InputError(_missing_column(name, self.columns, self.source)) from None
+
+    def numeric(self, name: str) -> np.ndarray:
+        """The column ``name`` as float64 (read-only; a view when already float64).
+
+        Integers and booleans convert; NaN marks a missing value.
+
+        Raises
+        ------
+        InputError
+            When there is no such column, or it holds text or date-times.
+        """
+        values = self.column(name)
+        if values.dtype == np.float64:
+            return values
+        if values.dtype.kind in "iufb":
+            return _read_only(values.astype(np.float64))
+        if values.dtype.kind == "O":
+            first = next((v for v in values if v is not None and v != ""), None)
+            what = f"text (first value {first!r})" if first is not None else "only empty text"
+        else:
+            what = f"values of type {values.dtype}"
+        raise InputError(f"{self.source}: column {name!r} holds {what}, not numbers; "
+                         "name a numeric column")
+
+
+def read_table(path, *, time_column: str | None = None, packet_definition=None,
+               topics: str | Iterable[str] | None = None) -> Table:
+    """Read a telemetry file into a :class:`Table`, choosing the reader by extension.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file: ``.csv``/``.txt``, ``.parquet``, ``.ulg``, or CCSDS packets
+        (``.tlm``, ``.bin``, ``.dat``).
+    time_column : str, optional
+        The column holding time.  By default: in CSV and Parquet the first
+        column, when it holds ISO 8601 date-times or is named like
+        ``time``/``timestamp``/``ts``/``t`` (any case, a unit may follow, as in
+        ``time [s]``), in which case it must hold numbers or date-times in every
+        row; in a ULog ``timestamp``; in CCSDS packets whose definition has the
+        ``<PKT>_HDR_YEAR/DAY/HOUR/MIN/SEC/USEC`` header fields (day of year
+        from 1), a ``time`` column built from them; otherwise none.  Date-time
+        text becomes float64 seconds since 1970-01-01 UTC, numbers stay as given.
+    packet_definition : str or os.PathLike, optional
+        For CCSDS packets (required): a CSV packet definition, either in
+        ccsdspy's format (columns ``name, data_type, bit_length[, bit_offset]``,
+        without the primary header) or the ITOS/CYGNSS telemetry spreadsheet
+        export (columns ``Mnemonic, Type, Units, Start Byte, Start Bit, Data
+        Size, Conversion Formula``, bits numbered from the packet's first,
+        most significant bit).  From the spreadsheet, conversion formulas
+        (``"c0 c1 ..."`` polynomial coefficients, or ``"X*k"``) are applied, so
+        values are in the ``Units`` given.
+    topics : str or list of str, optional
+        For ULog logs: the topic(s) to read, ``name`` or ``name:instance``
+        (``vehicle_attitude``, ``sensor_accel:1``).  Required unless the log has
+        a single topic.  Columns are named ``<topic>.<field>``.  With several
+        topics the rows are the first topic's samples; each other topic is
+        aligned by zero-order hold (its latest sample at or before each row, NaN
+        before its first sample), converted to float64, and gets a
+        ``<topic>.timestamp`` column (seconds) telling which sample was held.
+
+    Returns
+    -------
+    Table
+
+    Raises
+    ------
+    InputError
+        For a missing, empty or unreadable file, a file of another type, ragged
+        CSV rows, an unknown extension, a time column that does not parse, or
+        arguments that do not fit the format.
+    """
+    path = Path(path)
+    _check_readable(path)
+    suffix = path.suffix.lower()
+    if topics is not None and suffix not in ULOG_SUFFIXES:
+        raise InputError(f"{path}: topics= applies to ULog (.ulg) logs only; drop it")
+    if packet_definition is not None and suffix not in CCSDS_SUFFIXES:
+        raise InputError(f"{path}: packet_definition= applies to CCSDS packet files "
+                         f"({', '.join(CCSDS_SUFFIXES)}) only; drop it")
+    if suffix in CSV_SUFFIXES:
+        return _read_csv(path, time_column)
+    if suffix in PARQUET_SUFFIXES:
+        return _read_parquet(path, time_column)
+    if suffix in ULOG_SUFFIXES:
+        return _read_ulog(path, topics, time_column)
+    if suffix in CCSDS_SUFFIXES:
+        return _read_ccsds(path, packet_definition, time_column)
+    known = ", ".join(CSV_SUFFIXES + PARQUET_SUFFIXES + ULOG_SUFFIXES + CCSDS_SUFFIXES)
+    raise InputError(f"{path}: unknown telemetry file type {path.suffix or '(no extension)'!r}; "
+                     f"Boresight reads {known}: convert the file or rename it to the right "
+                     "extension")
+
+
+def write_table(table_or_columns, path) -> Path:
+    """Write a table (or a mapping of name to 1-D array) to CSV or Parquet, atomically.
+
+    The format follows the extension (``.csv``/``.txt`` or ``.parquet``); the file
+    appears whole or not at all.  CSV gets a header row; floats are written in
+    Python's ``repr`` (shortest text that round-trips, at most 17 significant
+    digits), NaN as an empty field.  A time column read from date-times is
+    written as its original text (:attr:`Table.time_text`), in Parquet too, so
+    reading the file back gives the same table.  Parquet records the time
+    column's name in its metadata.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "out.csv"
+    >>> _ = write_table({"t": [0.0, 0.1], "x": [1.0, float("nan")]}, path)
+    >>> print(path.read_text(), end="")
+    t,x
+    0.0,1.0
+    0.1,
+    """
+    if isinstance(table_or_columns, Table):
+        table = table_or_columns
+    elif isinstance(table_or_columns, Mapping):
+        table = Table({name: np.asarray(values) for name, values in table_or_columns.items()})
+    else:
+        raise InputError("write_table needs a Table or a mapping of column name to array, "
+                         f"not {type(table_or_columns).__name__}")
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in CSV_SUFFIXES + PARQUET_SUFFIXES:
+        raise InputError(f"{path}: cannot write a table as {path.suffix or '(no extension)'!r}; "
+                         "use .csv or .parquet")
+    if not (path.parent if str(path.parent) else Path(".")).is_dir():
+        raise InputError(f"{path}: the folder {path.parent} does not exist; create it first")
+    with atomic_path(path) as temporary:
+        if suffix in CSV_SUFFIXES:
+            _write_csv(table, temporary)
+        else:
+            _write_parquet(table, temporary)
+    return path
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
+def _missing_column(name, columns, source, what="column") -> str:
+    names = list(columns)
+    close = difflib.get_close_matches(str(name), names, n=3)
+    hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
+    listed = ", ".join(map(repr, names[:_MAX_LISTED]))
+    if len(names) > _MAX_LISTED:
+        listed += f", ... and {len(names) - _MAX_LISTED} more"
+    return (f"{source}: no {what} {name!r}{hint}; the columns are: {listed or '(none)'}; "
+            "names must match the file exactly")
+
+
+def _check_readable(path: Path) -> None:
+    if not path.exists():
+        raise InputError(f"telemetry file {path} does not exist; check the path")
+    if not path.is_file():
+        raise InputError(f"telemetry file {path} is not a file; give the path of a file")
+    try:
+        size = path.stat().st_size
+        with open(path, "rb"):
+            pass
+    except OSError as error:
+        raise InputError(f"telemetry file {path} cannot be opened ({error.strerror}); "
+                         "check its permissions") from error
+    if size == 0:
+        raise InputError(f"telemetry file {path} is empty (0 bytes); give a file with data "
+                         "(was the export or copy interrupted?)")
+
+
+def _no_rows(path) -> InputError:
+    return InputError(f"{path}: the file has a header but no data rows; give a file with data")
+
+
+def _check_names(names, path) -> None:
+    seen = set()
+    for name in names:
+        if name in seen:
+            raise InputError(f"{path}: the column name {name!r} appears twice; give every "
+                             "column its own name")
+        seen.add(name)
+
+
+# ------------------------------------------------------------------ Arrow to numpy
+
+
+def _arrow_to_numpy(array) -> np.ndarray:
+    """A pyarrow Array as a 1-D numpy array: missing numbers NaN, missing text ``""``."""
+    import pyarrow as pa
+
+    kind = array.type
+    if pa.types.is_dictionary(kind):
+        array = array.dictionary_decode()
+        kind = array.type
+    n = len(array)
+    if pa.types.is_null(kind):
+        return np.full(n, np.nan)
+    if pa.types.is_boolean(kind):
+        if array.null_count:                        # 1.0, 0.0 and NaN for the missing
+            return array.cast(pa.float64()).to_numpy(zero_copy_only=False)
+        return array.to_numpy(zero_copy_only=False)
+    if pa.types.is_integer(kind) or pa.types.is_floating(kind):
+        return array.to_numpy(zero_copy_only=False)
+    if pa.types.is_decimal(kind):
+        return array.cast(pa.float64()).to_numpy(zero_copy_only=False)
+    if pa.types.is_string(kind) or pa.types.is_large_string(kind):
+        return array.fill_null("").to_numpy(zero_copy_only=False)
+    if pa.types.is_temporal(kind):
+        return array.cast(pa.string()).fill_null("").to_numpy(zero_copy_only=False)
+    values = np.empty(n, dtype=object)
+    for i, value in enumerate(array.to_pylist()):
+        values[i] = value
+    return values
+
+
+def _datetime_ns(values) -> np.ndarray | None:
+    """Nanoseconds since the epoch of ISO 8601 text (UTC unless offset), or None."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    for kind in (pa.timestamp("ns"), pa.timestamp("ns", tz="UTC")):
+        try:
+            stamps = pc.cast(values, kind)
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+            continue
+        if stamps.null_count:
+            return None
+        return stamps.cast(pa.int64()).to_numpy(zero_copy_only=False)
+    return None
+
+
+def _ns_to_seconds(ns: np.ndarray) -> np.ndarray:
+    """Float64 seconds of integer nanoseconds, correctly rounded for whole microseconds."""
+    ns = np.asarray(ns, dtype=np.int64)
+    if np.all(ns % 1000 == 0):
+        return (ns // 1000).astype(np.float64) / 1e6
+    whole = ns // 1_000_000_000
+    return whole.astype(np.float64) + (ns - whole * 1_000_000_000).astype(np.float64) / 1e9
+
+
+def _iso_text(ns: np.ndarray) -> np.ndarray:
+    """ISO 8601 text of nanoseconds since the epoch, at the coarsest exact unit."""
+    unit = next((unit for unit, size in (("s", 10**9), ("ms", 10**6), ("us", 10**3))
+                 if np.all(ns % size == 0)), "ns")
+    return np.datetime_as_string(ns.astype("datetime64[ns]"), unit=unit).astype(object)
+
+
+def _strings_to_numbers(values):
+    """Text that is all numbers as int64 or float64, else None.
+
+    Missing values are spelt as pyarrow's CSV reader spells them (empty, ``NA``,
+    ``nan``, ...), so that a column read as text converts as the others did.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.csv as pcsv
+
+    if len(values) == 0:
+        return None
+    missing = pa.array(pcsv.ConvertOptions().null_values, type=pa.string())
+    blank = pc.is_in(pc.utf8_trim_whitespace(values), value_set=missing)
+    if pc.all(blank).as_py():
+        return None
+    values = pc.if_else(blank, pa.scalar(None, pa.string()), values)
+    for kind in (pa.int64(), pa.float64()):
+        try:
+            return pc.cast(values, kind)
+        except pa.ArrowInvalid:
+            continue
+    return None
+
+
+def _first_failure(values, parses) -> int:
+    """The index of the first value at which ``parses(values[:i + 1])`` turns false.
+
+    ``parses`` holds for the first value and fails for all of them; bisection.
+    """
+    good, bad = 1, len(values)
+    while bad - good > 1:
+        middle = (good + bad) // 2
+        if parses(values.slice(0, middle)):
+            good = middle
+        else:
+            bad = middle
+    return good
+
+
+def _assign_time(columns, arrays, candidate, explicit, path, strings_may_be_numbers):
+    """Set ``columns[candidate]`` from its Arrow array; return (time_column, time_text)."""
+    import pyarrow as pa
+
+    # A first column named like a time is the time column as surely as a named one.
+    explicit = explicit or bool(_TIME_NAME.fullmatch(candidate))
+    array = arrays[candidate]
+    kind = array.type
+    is_text = pa.types.is_string(kind) or pa.types.is_large_string(kind)
+    if is_text and strings_may_be_numbers:
+        numbers = _strings_to_numbers(array)
+        if numbers is not None:
+            array, kind, is_text = numbers, numbers.type, False
+    if is_text:
+        ns = _datetime_ns(array)
+        if ns is not None:
+            columns[candidate] = _ns_to_seconds(ns)
+            text = array.to_numpy(zero_copy_only=False)
+            return candidate, text
+        first_ok = len(array) > 0 and _datetime_ns(array.slice(0, 1)) is not None
+        if first_ok:
+            row = _first_failure(array, lambda part: _datetime_ns(part) is not None)
+            raise InputError(f"{path}: the time column {candidate!r} holds date-times, but data "
+                             f"row {row + 1} ({array[row].as_py()!r}) does not parse as an ISO "
+                             "8601 date-time like the rows before it; fix that row")
+        columns[candidate] = _arrow_to_numpy(array)
+        if explicit:
+            first = array[0].as_py() if len(array) else None
+            raise InputError(f"{path}: the time column {candidate!r} holds neither numbers nor "
+                             f"ISO 8601 date-times (first value {first!r}); write it as "
+                             "seconds or as date-times like 2020-11-15 00:34:04.529, or pass "
+                             "time_column= another column")
+        return None, None
+    if pa.types.is_timestamp(kind) or pa.types.is_date(kind):
+        stamps = array.to_numpy(zero_copy_only=False).astype("datetime64[ns]")
+        if np.isnat(stamps).any():
+            return _not_time(columns, array, candidate, explicit, path, "missing date-times")
+        ns = stamps.astype(np.int64)
+        columns[candidate] = _ns_to_seconds(ns)
+        return candidate, _iso_text(ns)
+    if pa.types.is_integer(kind) or pa.types.is_floating(kind):
+        if not explicit:
+            columns[candidate] = _arrow_to_numpy(array)
+            return None, None
+        values = _arrow_to_numpy(array).astype(np.float64)
+        if not np.isfinite(values).all():
+            return _not_time(columns, array, candidate, explicit, path,
+                             f"{int((~np.isfinite(values)).sum())} empty or non-finite values")
+        columns[candidate] = values
+        return candidate, None
+    return _not_time(columns, array, candidate, explicit, path, f"values of type {kind}")
+
+
+def _not_time(columns, array, candidate, explicit, path, what):
+    if explicit:
+        raise InputError(f"{path}: the time column {candidate!r} has {what}; a time column "
+                         "needs a number or date-time in every row: fix those rows, or pass "
+                         "time_column= another column")
+    columns[candidate] = _arrow_to_numpy(array)
+    return None, None
+
+
+# ------------------------------------------------------------------------------ CSV
+
+
+def _split_fields(text: str, delimiter: str) -> list[str]:
+    return next(csv.reader([text], delimiter=delimiter), [])
+
+
+def _looks_like_data(fields) -> bool:
+    for field in fields:
+        if _DATE_START.match(field):
+            return True
+        try:
+            float(field)
+        except ValueError:
+            continue
+        return True
+    return False
+
+
+def _csv_layout(path: Path):
+    """Where the data start, the column names and the delimiter of a CSV file.
+
+    Leading lines starting with ``#`` are comments.  Everything up to the last
+    comment line among the first lines is skipped, including lines between the
+    comments (the parameter lists of ESA WebMUST exports); the next line is the
+    header, unless it already holds data, in which case the last comment line,
+    without its ``#``, is the header.
+    """
+    with open(path, "rb") as file:
+        head = file.read(_HEAD_BYTES)
+        whole = len(file.read(1)) == 0
+    if b"\x00" in head:
+        raise InputError(f"{path}: this is a binary file, not CSV text; give a CSV file or "
+                         "use the extension of its real format")
+    lines = head.split(b"\n")
+    if not whole and len(lines) > 1:
+        lines = lines[:-1]                          # the last line may be cut short
+    ends = np.cumsum([len(line) + 1 for line in lines]).tolist()
+
+    def text(index):
+        try:
+            value = lines[index].decode("utf-8-sig" if index == 0 else "utf-8")
+        except UnicodeDecodeError:
+            raise InputError(f"{path}: line {index + 1} is not UTF-8 text; save the file as "
+                             "UTF-8 CSV") from None
+        return value.rstrip("\r")
+
+    def next_line(start):
+        for index in range(start, len(lines)):
+            if text(index).strip():
+                return index
+        return None
+
+    first = next_line(0)
+    if first is None:
+        raise InputError(f"{path}: the file holds only blank lines; give a file with data")
+    header_line, names_text, row_fields = first, text(first), None
+    if names_text.startswith("#"):
+        last = max(i for i in range(min(len(lines), _PREAMBLE_LINES))
+                   if text(i).startswith("#"))
+        following = next_line(last + 1)
+        if following is None:
+            raise InputError(f"{path}: the file holds only '#' comment lines; give a file "
+                             "with data")
+        header_line, names_text = following, text(following)
+        fields = _split_fields(names_text, _delimiter(names_text))
+        if _looks_like_data(fields):               # no header of its own: the comment is it
+            header_line, names_text, row_fields = last, text(last)[1:].strip(), fields
+    delimiter = _delimiter(names_text)
+    names = _split_fields(names_text, delimiter)
+    if row_fields is not None and len(names) != len(row_fields):
+        raise InputError(f"{path}: the header taken from the last '#' line (line "
+                         f"{header_line + 1}, {len(names)} names) does not match the first "
+                         f"data row ({len(row_fields)} fields); add a header line")
+    if row_fields is None and names and all(_looks_like_data([name]) for name in names):
+        raise InputError(f"{path}: the first line ({names_text[:60]!r}) holds values, not "
+                         "column names; add a header line naming the columns")
+    names = [name if name != "" else f"Unnamed: {i}" for i, name in enumerate(names)]
+    _check_names(names, path)
+    return ends[header_line], names, delimiter
+
+
+def _delimiter(line: str) -> str:
+    if "," in line:
+        return ","
+    for candidate in ("\t", ";"):
+        if candidate in line:
+            return candidate
+    return ","
+
+
+def _read_csv(path: Path, time_column) -> Table:
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    offset, names, delimiter = _csv_layout(path)
+    if time_column is not None and time_column not in names:
+        raise InputError(_missing_column(time_column, dict.fromkeys(names), path,
+                                         what="time column"))
+    candidate = time_column if time_column is not None else names[0]
+    as_text = {candidate: pa.string()}
+    for _attempt in range(2):
+        with open(path, "rb") as file:
+            file.seek(offset)
+            if not file.read(1):
+                raise _no_rows(path)
+            file.seek(offset)
+            try:
+                arrow = pcsv.read_csv(
+                    file,
+                    read_options=pcsv.ReadOptions(column_names=names),
+                    parse_options=pcsv.ParseOptions(delimiter=delimiter),
+                    convert_options=pcsv.ConvertOptions(column_types=as_text,
+                                                        strings_can_be_null=False))
+            except pa.ArrowInvalid as error:
+                raise _csv_error(path, error) from error
+        # Date-times in other columns stay text exactly as written: re-read those as text.
+        temporal = [field.name for field in arrow.schema
+                    if pa.types.is_temporal(field.type) and field.name not in as_text]
+        if not temporal:
+            break
+        as_text.update(dict.fromkeys(temporal, pa.string()))
+    if arrow.num_rows == 0:
+        raise _no_rows(path)
+    arrays = {name: arrow.column(i).combine_chunks() for i, name in enumerate(names)}
+    columns = {name: None for name in names}
+    for name, array in arrays.items():
+        if name != candidate:
+            columns[name] = _arrow_to_numpy(array)
+    time_name, time_text = _assign_time(columns, arrays, candidate, time_column is not None,
+                                        path, strings_may_be_numbers=True)
+    return Table(columns, time_column=time_name, source=str(path), time_text=time_text)
+
+
+def _csv_error(path, error) -> InputError:
+    message = str(error).strip()
+    if "Expected" in message and "columns" in message:
+        return InputError(f"{path}: ragged rows: {message}; every row needs as many fields as "
+                          "the header: fix or remove the short or long rows")
+    return InputError(f"{path} cannot be read as CSV: {message}; fix the file (one header "
+                      "line, then rows of comma-separated values)")
+
+
+# -------------------------------------------------------------------------- Parquet
+
+_TIME_METADATA = b"boresight.time_column"
+
+
+def _read_parquet(path: Path, time_column) -> Table:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        arrow = pq.read_table(path)
+    except (pa.ArrowException, OSError) as error:
+        raise InputError(f"{path} is not a readable Parquet file ({error}); give a Parquet "
+                         "file or use the extension of its real format") from error
+    metadata = arrow.schema.metadata or {}
+    arrow = arrow.flatten()
+    names = list(arrow.column_names)
+    _check_names(names, path)
+    if not names:
+        raise InputError(f"{path}: the Parquet file has no columns; give a file with data")
+    if arrow.num_rows == 0:
+        raise _no_rows(path)
+    recorded = metadata.get(_TIME_METADATA, b"").decode() or None
+    explicit = time_column is not None
+    candidate = time_column or (recorded if recorded in names else names[0])
+    if explicit and candidate not in names:
+        raise InputError(_missing_column(candidate, dict.fromkeys(names), path,
+                                         what="time column"))
+    arrays = {name: arrow.column(i).combine_chunks() for i, name in enumerate(names)}
+    columns: dict[str, np.ndarray] = {}
+    for name, array in arrays.items():
+        if name == candidate:
+            columns[name] = None                    # filled by _assign_time, in place
+        elif pa.types.is_fixed_size_list(array.type) and array.null_count == 0:
+            size = array.type.list_size
+            values = _arrow_to_numpy(array.flatten()).reshape(len(array), size)
+            for i in range(size):
+                columns[f"{name}[{i}]"] = values[:, i]
+        else:
+            columns[name] = _arrow_to_numpy(array)
+    time_name, time_text = _assign_time(columns, arrays, candidate,
+                                        explicit or recorded == candidate, path,
+                                        strings_may_be_numbers=False)
+    _check_names(columns, path)
+    return Table(columns, time_column=time_name, source=str(path), time_text=time_text)
+
+
+# ----------------------------------------------------------------------------- ULog
+
+
+def _topic_specs(topics, path):
+    if topics is None:
+        return None
+    if isinstance(topics, str):
+        topics = [topics]
+    specs = []
+    for spec in topics:
+        if not isinstance(spec, str) or not spec.strip():
+            raise InputError(f"{path}: topics must be topic names like 'vehicle_attitude', "
+                             f"not {spec!r}")
+        name, _, instance = spec.strip().partition(":")
+        if instance and not instance.isdigit():
+            raise InputError(f"{path}: topic {spec!r}: the instance after ':' must be a "
+                             "number, as in 'sensor_accel:1'")
+        specs.append((spec.strip(), name, int(instance or 0)))
+    if not specs:
+        raise InputError(f"{path}: topics= is empty; name at least one topic")
+    if len({(name, instance) for _, name, instance in specs}) != len(specs):
+        raise InputError(f"{path}: a topic is named twice in topics={list(topics)}")
+    return specs
+
+
+def _load_ulog(path, names):
+    from pyulog import ULog
+
+    captured = io.StringIO()
+    try:
+        # pyulog prints its complaints to standard output, where they would mix with a
+        # command's output: capture them, and warn about a damaged log below.
+        with open(path, "rb") as file, contextlib.redirect_stdout(captured):
+            ulog = ULog(file, message_name_filter_list=names)
+    except Exception as error:                     # pyulog raises many kinds on bad input
+        raise InputError(f"{path} is not a readable ULog file ({error}); give a PX4 .ulg "
+                         "log or use the extension of its real format") from error
+    if ulog.file_corruption:
+        detail = captured.getvalue().strip().splitlines()
+        warnings.warn(f"{path}: the ULog file is damaged in places; pyulog skipped the "
+                      f"damaged parts{': ' + detail[0] if detail else ''}; screen what is left "
+                      "knowing samples are missing", BoresightWarning, stacklevel=4)
+    return ulog
+
+
+def _topic_label(data) -> str:
+    return data.name if data.multi_id == 0 else f"{data.name}:{data.multi_id}"
+
+
+def _topic_listing(ulog) -> str:
+    entries = []
+    for data in sorted(ulog.data_list, key=lambda d: (d.name, d.multi_id)):
+        stamps = data.data["timestamp"]
+        span = (float(stamps[-1]) - float(stamps[0])) / 1e6 if len(stamps) > 1 else 0.0
+        rate = f", {(len(stamps) - 1) / span:.1f} Hz" if span > 0 else ""
+        entries.append(f"{_topic_label(data)} ({len(stamps)} samples{rate})")
+    return "; ".join(entries) or "(none)"
+
+
+def _read_ulog(path: Path, topics, time_column) -> Table:
+    specs = _topic_specs(topics, path)
+    ulog = _load_ulog(path, sorted({name for _, name, _ in specs}) if specs else None)
+    found = {(data.name, data.multi_id): data for data in ulog.data_list}
+    if specs is None:
+        if len(found) != 1:
+            raise InputError(f"{path}: a ULog log holds topics at different rates; pass "
+                             f"topics=['name', ...] (the first sets the rows). Topics: "
+                             f"{_topic_listing(ulog)}")
+        (data,) = found.values()
+        specs = [(_topic_label(data), data.name, data.multi_id)]
+    missing = [spec for spec, name, instance in specs if (name, instance) not in found]
+    if missing:
+        listing = _topic_listing(_load_ulog(path, None))
+        raise InputError(f"{path}: no topic {', '.join(map(repr, missing))} with samples in "
+                         f"this log; the topics are: {listing}")
+    columns: dict[str, np.ndarray] = {}
+    rows = None
+    for index, (spec, name, instance) in enumerate(specs):
+        data = found[(name, instance)].data
+        stamps = np.asarray(data["timestamp"], dtype=np.uint64)
+        if len(stamps) == 0:
+            raise InputError(f"{path}: topic {spec!r} has no samples; choose another topic")
+        seconds = stamps.astype(np.float64) / 1e6  # microseconds below 2**53: exact, then /1e6
+        if index == 0:
+            rows = stamps
+            columns["timestamp"] = seconds
+            for field, values in data.items():
+                if field != "timestamp":
+                    columns[f"{spec}.{field}"] = np.asarray(values)
+            continue
+        order = np.argsort(stamps, kind="stable")
+        held = np.searchsorted(stamps[order], rows, side="right") - 1
+        valid = held >= 0
+        take = order[np.where(valid, held, 0)]
+        columns[f"{spec}.timestamp"] = np.where(valid, seconds[take], np.nan)
+        for field, values in data.items():
+            if field != "timestamp":
+                values = np.asarray(values, dtype=np.float64)
+                columns[f"{spec}.{field}"] = np.where(valid, values[take], np.nan)
+    if time_column is not None and time_column not in columns:
+        raise InputError(_missing_column(time_column, columns, path, what="time column"))
+    return Table(columns, time_column=time_column or "timestamp", source=str(path))
+
+
+# ---------------------------------------------------------------------------- CCSDS
+
+
+@contextlib.contextmanager
+def _quiet_ccsdspy():
+    """Keep ccsdspy from talking: 1.x warns, 2.x logs to standard error.
+
+    It reports sequence-count gaps and packet order for every load; the table
+    carries ``CCSDS_SEQUENCE_COUNT``, from which the caller sees the gaps itself.
+    """
+    logger = logging.getLogger("ccsdspy")
+    disabled = logger.disabled
+    logger.disabled = True
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", category=UserWarning, module=r"ccsdspy(\.|$)")
+            yield
+    finally:
+        logger.disabled = disabled
+
+
+def _import_ccsdspy():
+    # ccsdspy 2.x logs an INFO line to standard error as it is imported: silence
+    # INFO for the duration of the import only.
+    previous = logging.root.manager.disable
+    logging.disable(logging.INFO)
+    try:
+        import ccsdspy
+    except RuntimeError as error:                  # ccsdspy 2.x: an unwritable config dir
+        raise InputError(f"ccsdspy cannot start ({error}); set the environment variable "
+                         "ccsdspy_CONFIGDIR to a writable folder") from error
+    finally:
+        logging.disable(previous)
+    return ccsdspy
+
+
+def _packet_walk(raw: bytes, path):
+    """The APIDs and total lengths of the packets in ``raw``, checking it is CCSDS."""
+    apids, lengths = [], []
+    offset, size = 0, len(raw)
+    while offset < size:
+        if offset + 6 > size:
+            raise InputError(f"{path}: the file ends inside a packet header at byte {offset} "
+                             "(truncated?); give whole packets")
+        first, second, _, _, high, low = raw[offset:offset + 6]
+        if first >> 5 != 0:
+            raise InputError(f"{path}: the packet at byte {offset} has CCSDS version "
+                             f"{first >> 5}, not 0: this is not a file of CCSDS space packets "
+                             "(or a frame header or other bytes precede them); give bare "
+                             "space packets")
+        apids.append(((first & 0x07) << 8) | second)
+        lengths.append(((high << 8) | low) + 7)
+        offset += lengths[-1]
+    if offset != size:
+        raise InputError(f"{path}: the last packet is cut short by {offset - size} bytes "
+                         "(truncated file?); give whole packets")
+    return np.array(apids), np.array(lengths)
+
+
+def _itos_conversion(formula: str, mnemonic: str, definition):
+    text = formula.strip()
+    if not text:
+        return None
+    scale = re.fullmatch(r"[Xx]\s*\*\s*([-+0-9.eE]+)", text)
+    try:
+        if scale:
+            return [0.0, float(scale.group(1))]
+        return [float(token) for token in text.split()]
+    except ValueError:
+        raise InputError(f"{definition}: {mnemonic}: conversion formula {formula!r} is not "
+                         "understood; write polynomial coefficients 'c0 c1 ...' or 'X*k'") \
+            from None
+
+
+def _itos_fields(rows, header, definition, ccsdspy):
+    """ccsdspy fields, conversions and units from an ITOS spreadsheet export."""
+    index = {name: header.index(name) for name in header}
+    fields, conversions = [], {}
+
+    def cell(row, name):
+        position = index.get(name)
+        return row[position].strip() if position is not None and position < len(row) else ""
+
+    for line, row in enumerate(rows, start=2):
+        mnemonic = cell(row, "Mnemonic")
+        if not mnemonic:
+            continue
+        try:
+            offset = 8 * int(cell(row, "Start Byte")) + int(cell(row, "Start Bit"))
+            size = int(cell(row, "Data Size"))
+        except ValueError:
+            raise InputError(f"{definition}: line {line} ({mnemonic}): Start Byte, Start Bit "
+                             "and Data Size must be whole numbers") from None
+        if offset < _CCSDS_HEADER_BITS:
+            continue                                # the primary header: ccsdspy decodes it
+        kind = re.fullmatch(r"([UIF])(\d+)", cell(row, "Type"))
+        if not kind:
+            raise InputError(f"{definition}: line {line} ({mnemonic}): type "
+                             f"{cell(row, 'Type')!r} is not handled; use U/I/F with byte "
+                             "order digits, as in U12 or F1234")
+        data_type = {"U": "uint", "I": "int", "F": "float"}[kind.group(1)]
+        digits = kind.group(2)
+        if digits == "".join(str(i) for i in range(1, len(digits) + 1)):
+            order = "big"
+        elif size == 8 * len(digits) and offset % 8 == 0:
+            order = digits
+        else:
+            raise InputError(f"{definition}: line {line} ({mnemonic}): byte order {digits} on "
+                             f"a {size}-bit field that is not whole bytes is not handled")
+        try:
+            fields.append(ccsdspy.PacketField(name=mnemonic, data_type=data_type,
+                                              bit_length=size, bit_offset=offset,
+                                              byte_order=order))
+        except (ValueError, TypeError) as error:
+            raise InputError(f"{definition}: line {line} ({mnemonic}): {error}") from error
+        coefficients = _itos_conversion(cell(row, "Conversion Formula"), mnemonic, definition)
+        if coefficients is not None:
+            conversions[mnemonic] = coefficients
+    if not fields:
+        raise InputError(f"{definition}: no fields after the primary header; check the file")
+    return fields, conversions
+
+
+def _packet_definition(definition, ccsdspy):
+    if definition is None:
+        raise InputError("CCSDS packets are not self-describing: pass packet_definition= a CSV "
+                         "file of the packet's fields (ccsdspy's name,data_type,bit_length "
+                         "format, or an ITOS telemetry spreadsheet export)")
+    definition = Path(definition)
+    if not definition.is_file():
+        raise InputError(f"packet definition {definition} does not exist; check the path")
+    try:
+        with open(definition, newline="", encoding="utf-8-sig") as file:
+            rows = list(csv.reader(file))
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise InputError(f"packet definition {definition} cannot be read as CSV ({error})") \
+            from error
+    if not rows:
+        raise InputError(f"packet definition {definition} is empty; give its fields")
+    header = [name.strip() for name in rows[0]]
+    if {"name", "data_type", "bit_length"} <= set(header):
+        if definition.suffix != ".csv":
+            raise InputError(f"packet definition {definition}: ccsdspy needs the extension "
+                             ".csv; rename the file")
+        try:
+            packet = ccsdspy.FixedLength.from_file(str(definition))
+        except (ValueError, KeyError, TypeError, RuntimeError) as error:
+            raise InputError(f"packet definition {definition} is not a valid fixed-length "
+                             f"ccsdspy definition ({error}); fix it") from error
+        return packet, {}, definition
+    if {"Mnemonic", "Type", "Start Byte", "Start Bit", "Data Size"} <= set(header):
+        fields, conversions = _itos_fields(rows[1:], header, definition, ccsdspy)
+        return ccsdspy.FixedLength(fields), conversions, definition
+    raise InputError(f"packet definition {definition}: unknown layout (header {header[:6]}); "
+                     "give columns name,data_type,bit_length[,bit_offset] (ccsdspy) or "
+                     "Mnemonic,Type,Start Byte,Start Bit,Data Size (ITOS)")
+
+
+def _header_time(columns):
+    """Seconds and ISO text from ``<PKT>_HDR_YEAR/DAY/HOUR/MIN/SEC/USEC`` fields, or None."""
+    parts = ("YEAR", "DAY", "HOUR", "MIN", "SEC", "USEC")
+    for name in columns:
+        if not name.endswith("_HDR_YEAR"):
+            continue
+        prefix = name[: -len("YEAR")]
+        if not all(prefix + part in columns for part in parts):
+            continue
+        year, day, hour, minute, second, micro = (columns[prefix + part].astype(np.int64)
+                                                  for part in parts)
+        valid = ((year >= 1970) & (day >= 1) & (day <= 366) & (hour < 24) & (minute < 60)
+                 & (second < 61) & (micro < 1_000_000))
+        if not valid.all():
+            return None
+        days = (year - 1970).astype("datetime64[Y]").astype("datetime64[D]").astype(np.int64)
+        seconds = (days + day - 1) * 86400 + hour * 3600 + minute * 60 + second
+        micros = seconds * 1_000_000 + micro
+        text = np.datetime_as_string(micros.astype("datetime64[us]")).astype(object)
+        return micros.astype(np.float64) / 1e6, text
+    return None
+
+
+def _read_ccsds(path: Path, definition, time_column) -> Table:
+    ccsdspy = _import_ccsdspy()
+    packet, conversions, definition = _packet_definition(definition, ccsdspy)
+    raw = path.read_bytes()
+    apids, lengths = _packet_walk(raw, path)
+    if len(set(apids.tolist())) > 1:
+        counts = ", ".join(f"{apid} ({count} packets)"
+                           for apid, count in zip(*np.unique(apids, return_counts=True),
+                                                  strict=True))
+        raise InputError(f"{path}: the file mixes APIDs {counts}; one packet definition "
+                         "decodes one APID: split the file first (python -m ccsdspy split "
+                         f"{path.name}) and read the APID you want")
+    if len(set(lengths.tolist())) > 1:
+        raise InputError(f"{path}: the packets have different lengths "
+                         f"({sorted(set(lengths.tolist()))} bytes); Boresight reads "
+                         "fixed-length packets only")
+    try:
+        with _quiet_ccsdspy():
+            decoded = packet.load(io.BytesIO(raw), include_primary_header=True)
+    except (ValueError, RuntimeError, IndexError, KeyError) as error:
+        raise InputError(f"{path}: the packets do not fit the definition {definition} "
+                         f"({error}); check that it describes APID {int(apids[0])}") from error
+    columns: dict[str, np.ndarray] = {}
+    for name, values in decoded.items():
+        values = np.asarray(values)
+        if values.dtype.byteorder not in "=|":
+            values = values.astype(values.dtype.newbyteorder("="))
+        if name in conversions:
+            coefficients = conversions[name]
+            raw_values, values = values.astype(np.float64), np.zeros(len(values))
+            for coefficient in reversed(coefficients):  # Horner: c0 + x (c1 + x (c2 ...))
+                values = values * raw_values + coefficient
+        if values.ndim == 1:
+            columns[name] = values
+            continue
+        for position in np.ndindex(values.shape[1:]):
+            label = ",".join(map(str, position))
+            columns[f"{name}[{label}]"] = values[(slice(None), *position)]
+    time_text = None
+    if time_column is None and "time" not in columns:
+        built = _header_time(columns)
+        if built is not None:
+            columns = {"time": built[0], **columns}
+            time_column, time_text = "time", built[1]
+    elif time_column is not None and time_column not in columns:
+        raise InputError(_missing_column(time_column, columns, path, what="time column"))
+    if time_column is not None and time_text is None:
+        columns[time_column] = np.asarray(columns[time_column], dtype=np.float64)
+    return Table(columns, time_column=time_column, source=str(path), time_text=time_text)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _cells(values: np.ndarray) -> list[str]:
+    kind = values.dtype.kind
+    if kind == "f":
+        return ["" if math.isnan(v) else repr(v) for v in values.astype(np.float64).tolist()]
+    if kind in "iu":
+        return [str(v) for v in values.tolist()]
+    if kind == "b":
+        return ["true" if v else "false" for v in values.tolist()]
+    if kind == "M":
+        return ["" if missing else str(text) for text, missing
+                in zip(np.datetime_as_string(values).tolist(), np.isnat(values).tolist(),
+                       strict=True)]
+    return ["" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+            for v in values.tolist()]
+
+
+def _write_csv(table: Table, temporary) -> None:
+    names = list(table.columns)
+    cells = []
+    for name, values in table.columns.items():
+        if name == table.time_column and table.time_text is not None:
+            cells.append(_cells(table.time_text))
+        else:
+            cells.append(_cells(values))
+    with open(temporary, "w", newline="", encoding="utf-8") as file:
+        # A first name starting with '#' is quoted, lest a reader take it for a comment.
+        quoting = csv.QUOTE_ALL if names and names[0].startswith("#") else csv.QUOTE_MINIMAL
+        csv.writer(file, lineterminator="\n", quoting=quoting).writerow(names)
+        csv.writer(file, lineterminator="\n").writerows(zip(*cells, strict=True))
+
+
+def _write_parquet(table: Table, temporary) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = {}
+    for name, values in table.columns.items():
+        if name == table.time_column and table.time_text is not None:
+            arrays[name] = pa.array(table.time_text.tolist(), type=pa.string())
+        elif values.dtype.kind == "O":
+            try:
+                arrays[name] = pa.array(values.tolist())
+            except (pa.ArrowInvalid, pa.ArrowTypeError) as error:
+                raise InputError(f"column {name!r} mixes kinds of values ({error}); give one "
+                                 "kind per column") from error
+        else:
+            arrays[name] = pa.array(values)
+    metadata = {}
+    if table.time_column is not None:
+        metadata[_TIME_METADATA] = table.time_column.encode()
+    pq.write_table(pa.table(arrays).replace_schema_metadata(metadata), temporary)

@@ -1,0 +1,140 @@
+"""Which argument is corrupted, and its value restored, from the invariants themselves.
+
+Beyond paper 001, which invalidates every argument of a flagged characteristic
+function: where invariants overlap they point at the corrupted argument, so the
+others are kept, and the properties that make the function constant give the
+lost value back.
+
+- A direction-cosine matrix has six unit rows and columns: one corrupted element
+  m_ij spoils row i and column j only, so the flagged row and column meet at it.
+  Its value comes back as its cofactor (a proper rotation is its own cofactor
+  matrix, so m_ij = (−1)^(i+j)·det(minor_ij), which does not use m_ij).
+- A unit quaternion has one norm, which says only *that* a sample is corrupt;
+  continuity says *which* component: the one furthest from what its neighbours in
+  time predict.  It comes back from the norm, with the sign of that prediction.
+- Anything else is interpolated linearly in time between the nearest valid samples.
+
+Every function here takes arrays and returns new ones; nothing is modified.
+"""
+
+import numpy as np
+
+
+def dcm_attribution(m: np.ndarray, flagged: np.ndarray, tolerance: float) -> np.ndarray:
+    """The single corrupted element of each flagged DCM sample, or −1.
+
+    Parameters
+    ----------
+    m : numpy.ndarray
+        ``(N, 3, 3)`` matrices.
+    flagged : numpy.ndarray
+        bool ``(N,)``, the samples a check rejected.
+    tolerance : float
+        How far a row's or a column's sum of squares may be from 1 and still count
+        as valid.
+
+    Returns
+    -------
+    numpy.ndarray
+        int ``(N,)``: 3·i + j of the element that alone explains the sample (exactly
+        one row and one column off, meeting at it), −1 where the sample is not
+        flagged or no single element explains it.
+    """
+    with np.errstate(invalid="ignore"):
+        rows = np.abs(np.sum(m * m, axis=2) - 1.0) > tolerance
+        columns = np.abs(np.sum(m * m, axis=1) - 1.0) > tolerance
+    single = flagged & (rows.sum(axis=1) == 1) & (columns.sum(axis=1) == 1)
+    single &= np.all(np.isfinite(m.reshape(len(m), 9)), axis=1)
+    element = 3 * np.argmax(rows, axis=1) + np.argmax(columns, axis=1)
+    return np.where(single, element, -1)
+
+
+def dcm_cofactor(m: np.ndarray, element: np.ndarray) -> np.ndarray:
+    """The value of element ``element`` (3·i + j) of each matrix from its cofactor.
+
+    For a proper rotation R = cof(R): m_ij = (−1)^(i+j)·det of the 2×2 minor that
+    leaves out row i and column j.  ``element`` < 0 gives NaN.
+
+    Examples
+    --------
+    >>> R = np.array([[[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]])
+    >>> float(dcm_cofactor(R, np.array([1]))[0])
+    -1.0
+    """
+    out = np.full(len(m), np.nan)
+    for k in np.flatnonzero(element >= 0):
+        i, j = divmod(int(element[k]), 3)
+        minor = np.delete(np.delete(m[k], i, axis=0), j, axis=1)
+        out[k] = (-1) ** (i + j) * (minor[0, 0] * minor[1, 1] - minor[0, 1] * minor[1, 0])
+    return out
+
+
+def nearest_rotation(m: np.ndarray) -> np.ndarray:
+    """The proper rotation nearest each matrix (Frobenius norm), by SVD, det = +1."""
+    u, _, vt = np.linalg.svd(m)
+    d = np.sign(np.linalg.det(u @ vt))
+    u[..., :, 2] *= np.where(d == 0, 1.0, d)[..., None]
+    return u @ vt
+
+
+def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
+                           n_sigma: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+    """The single corrupted component of each flagged quaternion sample, or −1, and the
+    value continuity predicts for every component.
+
+    The prediction is the linear interpolation in time between the nearest valid
+    (unflagged, finite) samples on either side.  A component is the culprit when it
+    alone departs from its prediction by more than ``n_sigma`` robust sigmas of the
+    components' own sample-to-sample scatter; a sample where none or several do is
+    not attributed (−1).
+
+    Returns
+    -------
+    component : numpy.ndarray
+        int ``(N,)``.
+    predicted : numpy.ndarray
+        ``(N, 4)``.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    valid = ~flagged & np.all(np.isfinite(q), axis=1)
+    predicted = np.column_stack([interpolate(q[:, k], time, valid) for k in range(4)])
+    steps = np.abs(np.diff(q[valid], axis=0)).ravel() if valid.sum() > 2 else np.zeros(1)
+    scatter = max(1.4826 * float(np.median(steps)), 1e-12)
+    with np.errstate(invalid="ignore"):
+        off = np.abs(q - predicted) > n_sigma * scatter
+    single = flagged & (off.sum(axis=1) == 1) & np.all(np.isfinite(predicted), axis=1)
+    return np.where(single, np.argmax(off, axis=1), -1), predicted
+
+
+def quaternion_component(q: np.ndarray, component: np.ndarray,
+                         predicted: np.ndarray) -> np.ndarray:
+    """Component ``component`` of each quaternion from the norm, ‖q‖ = 1, with the sign
+    of its predicted value; NaN where ``component`` < 0 or the others exceed 1."""
+    out = np.full(len(q), np.nan)
+    rows = np.flatnonzero(component >= 0)
+    k = component[rows]
+    others = np.sum(q[rows] ** 2, axis=1) - q[rows, k] ** 2
+    with np.errstate(invalid="ignore"):
+        magnitude = np.sqrt(1.0 - others)
+    sign = np.where(predicted[rows, k] < 0, -1.0, 1.0)
+    out[rows] = np.where(others <= 1.0, sign * magnitude, np.nan)
+    return out
+
+
+def interpolate(values: np.ndarray, time: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Linear interpolation in time of ``values`` from the ``valid`` samples, at every
+    sample (the valid ones keep their own value); NaN with no valid sample at all,
+    and the nearest valid value beyond the ends.
+
+    Examples
+    --------
+    >>> interpolate(np.array([0.0, 9.0, 2.0]), np.arange(3.0), np.array([True, False, True]))
+    array([0., 1., 2.])
+    """
+    values = np.asarray(values, dtype=np.float64)
+    valid = valid & np.isfinite(values)
+    if not valid.any():
+        return np.full(len(values), np.nan)
+    out = np.interp(time, time[valid], values[valid])
+    out[valid] = values[valid]
+    return out

@@ -1,0 +1,506 @@
+"""The rule A(y): which samples of a characteristic function to reject (paper 001).
+
+Paper 001 asks for a rule A(y(t)) that decides whether the arguments of the
+characteristic function y are valid at time t.  For a function equal to a
+known constant it is a window, (E − Δ) < y < (E + Δ) (the paper's rule after
+formula (2)); for one that is only smooth, one of the classical rejection
+filters its references [2–8] describe (differences, robust statistics).  The
+paper also requires the filter to be tunable for slowly varying, fast and
+signal parameters, which :data:`PRESETS` and :func:`apply_preset` do.
+
+Every rule returns a boolean array of flags, one per sample, True where the
+sample is *rejected*; then every argument of the function at that time is
+invalid.  Conventions shared by all rules:
+
+- ``y`` has shape ``(N,)`` or ``(N, k)`` (k components per sample, e.g.
+  :func:`~boresight.telemetry.functions.dcm_rows`); a sample is flagged when any
+  of its components is;
+- a NaN or infinite y is flagged and is left out of every statistic;
+- inputs are never modified; memory is a few arrays of N, there is no Python
+  loop over samples (only over the k components, for the robust statistics);
+- a *rounding floor* keeps a noiseless series from flagging its last-bit jitter
+  when more than half of its values are identical and the MAD is exactly 0:
+  no scale falls below ``1e-12 + 1e-9·|reference|`` (the expected value, or the
+  median |y| for the filters).  1e-9 relative is millions of float64 ulps yet a
+  hundred times below a float32 ulp, so it never hides a measured spread.
+  The 1e-12 absolute part suits dimensionless functions; for one in physical
+  units near 0 (:func:`~boresight.telemetry.functions.gravity_meridian` in
+  m²/s²) pass ``floor=`` (``min_sigma=`` for :func:`hampel`) or screen the
+  normalised function.
+"""
+
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
+from typing import NamedTuple
+
+import numpy as np
+from scipy.ndimage import median_filter
+
+from boresight.errors import InputError
+
+__all__ = [
+    "MAD_TO_SIGMA",
+    "PRESETS",
+    "RULES",
+    "Preset",
+    "apply_preset",
+    "difference_filter",
+    "hampel",
+    "robust_sigma",
+    "tolerance_window",
+]
+
+MAD_TO_SIGMA = 1.482602218505602
+"""1 / Φ⁻¹(3/4): the median absolute deviation times this is σ for a Gaussian."""
+
+_FLOOR_ABSOLUTE = 1e-12
+_FLOOR_RELATIVE = 1e-9
+# Δ² of white noise of σ has σ·√6; 1.4826 × its median |Δ²| / √6 is σ.
+_D2_TO_SIGMA = MAD_TO_SIGMA / np.sqrt(6.0)
+
+
+def robust_sigma(values) -> float:
+    """Return 1.4826 × the median absolute deviation of the finite values.
+
+    A standard deviation that up to half of the values being outliers cannot
+    move; NaN and ±inf are ignored.
+
+    Parameters
+    ----------
+    values : array_like
+        Any shape; flattened.
+
+    Returns
+    -------
+    float
+        σ in the unit of ``values``; 0.0 if fewer than 2 values are finite.
+
+    Examples
+    --------
+    >>> robust_sigma([1.0, 2.0, 3.0, 4.0, 100.0, np.nan])
+    1.482602218505602
+    """
+    return _median_and_sigma(np.asarray(values, dtype=np.float64).ravel())[1]
+
+
+def _median_and_sigma(x: np.ndarray) -> tuple[float, float]:
+    """Return the median (0.0 if none) and robust σ of the finite values of 1-D x."""
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return 0.0, 0.0
+    with np.errstate(over="ignore", invalid="ignore"):  # ±1e308 values are data too
+        median = np.median(x)
+        if x.size < 2:
+            return float(median), 0.0
+        return float(median), float(MAD_TO_SIGMA * np.median(np.abs(x - median)))
+
+
+def _series(y, name: str = "y") -> np.ndarray:
+    """Return y as a float64 (N, k) array (a view where possible) or raise InputError."""
+    try:
+        array = np.asarray(y, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be an array of numbers; {exc}") from exc
+    if array.ndim == 1:
+        return array[:, None]
+    if array.ndim == 2:
+        return array
+    raise InputError(f"{name} must have shape (N,) or (N, k), one sample per row; got shape "
+                     f"{array.shape}. Reshape it, e.g. y.reshape(len(y), -1).")
+
+
+def _positive(value, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = float("nan")
+    if not (np.isfinite(number) and number > 0):
+        raise InputError(f"{name} must be a finite number > 0; got {value!r}.")
+    return number
+
+
+def _odd_window(window) -> int:
+    try:
+        ok = not isinstance(window, bool) and int(window) == window and window >= 3
+    except (TypeError, ValueError):
+        ok = False
+    if not ok or int(window) % 2 == 0:
+        raise InputError(f"window must be an odd integer ≥ 3 (a centred window of samples); "
+                         f"got {window!r}. Use e.g. 7.")
+    return int(window)
+
+
+def _rounding_floor(reference: float) -> float:
+    return _FLOOR_ABSOLUTE + _FLOOR_RELATIVE * abs(reference)
+
+
+def _median_abs(x: np.ndarray) -> float:
+    finite = x[np.isfinite(x)]
+    with np.errstate(over="ignore"):
+        return float(np.median(np.abs(finite))) if finite.size else 0.0
+
+
+def _fill_nearest(x: np.ndarray) -> np.ndarray:
+    """Return a copy of (N, k) x with each non-finite value replaced by its nearest finite one.
+
+    Ties go to the earlier sample; a column without finite values becomes 0.
+    O(N·k), no Python loop over samples.
+    """
+    valid = np.isfinite(x)
+    if valid.all():
+        return x.copy()
+    n = len(x)
+    index = np.arange(n)[:, None]
+    previous = np.maximum.accumulate(np.where(valid, index, -1), axis=0)
+    following = np.minimum.accumulate(np.where(valid, index, n)[::-1], axis=0)[::-1]
+    use_previous = (previous >= 0) & ((following >= n) | (index - previous <= following - index))
+    source = np.where(use_previous, previous, following)
+    source = np.clip(source, 0, n - 1)
+    filled = np.take_along_axis(x, source, axis=0)
+    return np.where(np.isfinite(filled), filled, 0.0)
+
+
+def _per_column(function: Callable[[np.ndarray], float], x: np.ndarray) -> np.ndarray:
+    return np.array([function(x[:, j]) for j in range(x.shape[1])], dtype=np.float64)
+
+
+def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=None):
+    """Flag the samples outside the window (E − Δ) < y < (E + Δ) about a known constant E.
+
+    Paper 001, the rule after formula (2): the values are valid when
+    (3 − Δ) < y < (3 + Δ), Δ "chosen by an expert according to the accuracy of
+    the transmitted values".  The window is open, as printed: |y − E| ≥ Δ is
+    rejected.  With ``tolerance=None`` Δ is measured from the data, per
+    component::
+
+        Δ = n_sigma · robust_sigma(y − E) + |median(y − E)|
+
+    The second term widens the window by a measured bias (a quantised or
+    float32-normalised quaternion whose norm sits a few ulps off 1), so a bias
+    cannot reject valid samples; for an unbiased series it is ~0.  Δ never
+    falls below ``floor`` (default ``1e-12 + 1e-9·|E|``, the module's rounding
+    floor).
+
+    Parameters
+    ----------
+    y : array_like, shape (N,) or (N, k)
+        The characteristic function, e.g. ``dcm_total(m)`` or ``thrust_axis(a, m1)``.
+    expected : float or array_like broadcastable to y
+        E, e.g. :func:`~boresight.telemetry.functions.expected_value` of the function.
+    tolerance : float or array_like of shape (k,), optional
+        Δ (an expert's choice, in the unit of y), per component if an array.
+        Used as given, without the floor.
+    n_sigma : float
+        Width of the measured window in robust σ when ``tolerance`` is None.
+        5 keeps a Gaussian noise's false rejections near 6e-7 per component.
+    floor : float, optional
+        Lower bound of the measured Δ, in the unit of y.
+
+    Returns
+    -------
+    flags : numpy.ndarray of bool, shape (N,)
+        True where the sample is rejected (any component out, or non-finite).
+    tolerance_used : float or numpy.ndarray of shape (k,)
+        Δ, a float for 1-D ``y``, one per component for 2-D ``y``.
+
+    Raises
+    ------
+    InputError
+        For a wrong shape, ``expected=None`` (the function is not constant), a
+        negative tolerance or a non-positive ``n_sigma``.
+
+    Examples
+    --------
+    >>> flags, delta = tolerance_window([3.0, 3.05, 3.2, np.nan], 3.0, tolerance=0.1)
+    >>> flags
+    array([False, False,  True,  True])
+    """
+    if expected is None:
+        raise InputError("expected is None: the function has no constant value; screen it "
+                         "with hampel() or difference_filter() instead.")
+    x = _series(y)
+    reference = _expected_like(expected, x, np.ndim(y))
+    with np.errstate(invalid="ignore", over="ignore"):
+        residual = x - reference
+    if tolerance is None:
+        n_sigma = _positive(n_sigma, "n_sigma")
+        centre_and_spread = [_median_and_sigma(residual[:, j]) for j in range(x.shape[1])]
+        bias, spread = np.abs(np.array(centre_and_spread).reshape(-1, 2)).T
+        if floor is None:
+            finite = reference[np.isfinite(reference)]
+            floor = _rounding_floor(float(np.abs(finite).max(initial=0.0)))
+        delta = np.maximum(n_sigma * spread + bias, float(floor))
+    else:
+        try:
+            delta = np.broadcast_to(np.asarray(tolerance, dtype=np.float64), (x.shape[1],))
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"tolerance must be a number or one per component ({x.shape[1]}); "
+                             f"got {tolerance!r}.") from exc
+        if not np.all(delta >= 0):
+            raise InputError(f"tolerance must be ≥ 0 (scalar or one per component); got "
+                             f"{tolerance!r}.")
+    with np.errstate(invalid="ignore"):
+        accepted = np.abs(residual) < delta
+    flags = ~accepted.all(axis=1)
+    used = float(delta[0]) if np.ndim(y) == 1 else delta.copy()
+    return flags, used
+
+
+def _expected_like(expected, x: np.ndarray, y_ndim: int) -> np.ndarray:
+    """Return E as an array that broadcasts to (N, k) x without growing it, or raise."""
+    try:
+        e = np.asarray(expected, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"expected must be a number or an array of numbers; {exc}") from exc
+    if y_ndim == 1 and e.ndim == 1 and len(e) == len(x):
+        e = e[:, None]  # one value per sample of a 1-D y
+    try:
+        fits = e.ndim <= 2 and np.broadcast_shapes(e.shape, x.shape) == x.shape
+    except ValueError:
+        fits = False
+    if not fits:
+        shape = x.shape[:y_ndim]
+        raise InputError(f"expected must broadcast to y's shape {shape} (a scalar, one value "
+                         f"per component or per sample); got shape {np.shape(expected)}.")
+    return e
+
+
+def _rolling_median(x: np.ndarray, window: int) -> np.ndarray:
+    """Return the centred rolling median of each column of (N, k) x, ends repeating.
+
+    Column by column: scipy's median_filter has a fast path for 1-D input only
+    (a (N, 1) array with size (w, 1) is 5–15 times slower).
+    """
+    out = np.empty_like(x)
+    for j in range(x.shape[1]):
+        out[:, j] = median_filter(np.ascontiguousarray(x[:, j]), size=window, mode="nearest")
+    return out
+
+
+def _second_difference(x: np.ndarray) -> np.ndarray:
+    """Return Δ²x centred on each sample of (N, k) x, the ends repeating their neighbours."""
+    d2 = np.zeros_like(x)
+    if len(x) >= 3:
+        d2[1:-1] = x[2:] - 2.0 * x[1:-1] + x[:-2]
+        d2[0], d2[-1] = d2[1], d2[-2]
+    return d2
+
+
+def _smaller_step(x: np.ndarray) -> np.ndarray:
+    """Return min(|x_i − x_{i−1}|, |x_{i+1} − x_i|): the local step one spike cannot fake."""
+    step = np.zeros_like(x)
+    if len(x) >= 2:
+        d = np.abs(np.diff(x, axis=0))
+        step[0], step[-1] = d[0], d[-1]
+        step[1:-1] = np.minimum(d[1:], d[:-1])
+    return step
+
+
+def hampel(y, window: int = 7, n_sigma: float = 3.0, min_sigma=None) -> np.ndarray:
+    """Flag outliers from a rolling median (a Hampel identifier) for smooth functions.
+
+    A sample is rejected when it is farther from the median of the ``window``
+    samples centred on it than n_sigma local noise σ plus one local sample step::
+
+        |y_i − med_i| > n_sigma · σ_i + s_i
+
+    - med is ``scipy.ndimage.median_filter(size=window, mode="nearest")``;
+    - σ_i is the white-noise level, 1.4826/√6 × the rolling median of |Δ²y| over
+      max(8·window + 1, 31) samples (second differences remove a smooth
+      trend; a spike spoils only three of them), floored at 3/4 of the same
+      estimate over the whole series (a median of a few tens of correlated
+      |Δ²| is sometimes half the truth) and at ``min_sigma`` (default: the
+      rounding floor ``1e-12 + 1e-9·median|y|``);
+    - s_i is the rolling median over ``window`` of min(|Δy| left, |Δy| right).
+
+    Why not the textbook scale (the rolling median of |y − med|)?  On a ramp
+    steeper than the noise, a window's median is its centre sample, so that
+    scale reads 0 away from spikes and one sample step next to them: one
+    outlier in a window shifts its neighbours' medians by exactly one step,
+    which either rejects the neighbours or, with the step in the scale, raises
+    the spike's own threshold to n_sigma × 1.48 steps (recall 94–97 % on a sine
+    with 6σ steps, against 99.9 % with s_i added instead).
+
+    Bursts of up to (window − 1)/2 consecutive bad samples are found; a spike
+    smaller than the local step (a fast parameter) is invisible to a median, use
+    :func:`difference_filter`.  Keep the window short compared with the time
+    the signal takes to curve by σ (the median of a curved stretch is biased).
+    Non-finite samples are flagged and replaced by their nearest finite
+    neighbour before filtering, so they do not enter the medians as values.
+
+    Parameters
+    ----------
+    y : array_like, shape (N,) or (N, k)
+        The characteristic function (any unit), uniformly sampled.
+    window : int
+        Odd number of samples of the rolling median, ≥ 3.
+    n_sigma : float
+        Threshold in local noise σ.
+    min_sigma : float, optional
+        Lower bound of σ in the unit of y (one per component not supported).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (N,)
+        True where the sample is rejected.
+
+    Examples
+    --------
+    >>> y = np.sin(np.arange(40) / 6.0)
+    >>> y[[10, 25]] += [0.5, -0.3]
+    >>> np.flatnonzero(hampel(y, window=5, n_sigma=5.0))
+    array([10, 25])
+    """
+    window = _odd_window(window)
+    n_sigma = _positive(n_sigma, "n_sigma")
+    raw = _series(y)
+    if len(raw) == 0:
+        return np.zeros(0, dtype=bool)
+    x = _fill_nearest(raw)
+    with np.errstate(invalid="ignore", over="ignore"):
+        median = _rolling_median(x, window)
+        deviation = np.abs(x - median)
+        d2 = np.abs(_second_difference(x))
+        noise_window = max(8 * window + 1, 31)
+        local_sigma = _rolling_median(d2, noise_window) * _D2_TO_SIGMA
+        global_sigma = np.median(d2, axis=0) * _D2_TO_SIGMA
+        lowest = _lowest_scale(raw, min_sigma)
+        sigma = np.maximum(local_sigma, np.maximum(0.75 * global_sigma, lowest))
+        step = _rolling_median(_smaller_step(x), window)
+        flags = deviation > n_sigma * sigma + step
+    return (flags | ~np.isfinite(raw)).any(axis=1)
+
+
+def _lowest_scale(raw: np.ndarray, given) -> np.ndarray:
+    """Return the per-column lower bound of a filter's scale: ``given`` or the rounding floor."""
+    if given is not None:
+        return np.full(raw.shape[1], float(given))
+    return _per_column(lambda column: _rounding_floor(_median_abs(column)), raw)
+
+
+def difference_filter(y, n_sigma: float = 5.0, floor=None) -> np.ndarray:
+    """Flag single-sample spikes: a jump out and a jump back, both outliers, opposite signs.
+
+    The difference algorithm for fast parameters (paper 001 refs. [2–8]).  With
+    the first differences d_i = y_{i+1} − y_i taken about their median,
+    u_i = d_i − median(d) (so that a steady trend is not a jump), and
+    T = n_sigma · robust_sigma(d), sample i is rejected when |u_{i−1}| > T,
+    |u_i| > T and u_{i−1}·u_i < 0: the spike must jump out and back by more
+    than n_sigma typical differences, which for a fast parameter include its
+    own sample-to-sample change.  A genuine step (one large difference) is
+    kept.  (A rolling median of the differences would follow a varying slope,
+    but on a smooth stretch it equals the centre difference, leaving exact
+    zeros and a scale of 0.)
+
+    At the two ends only one difference exists, and a large one rejects the end
+    sample: a spike and a step cannot be told apart there.  Series shorter than
+    3 samples flag only non-finite values.  T never falls below ``floor``
+    (default: the rounding floor ``1e-12 + 1e-9·median|y|``).  Two adjacent bad
+    samples are not a spike by this test; use :func:`hampel` for bursts.
+    Non-finite samples are flagged and replaced by their nearest finite
+    neighbour before differencing.
+
+    Parameters
+    ----------
+    y : array_like, shape (N,) or (N, k)
+        The function or parameter, uniformly sampled.
+    n_sigma : float
+        Threshold in robust σ of the first differences.
+    floor : float, optional
+        Lower bound of T in the unit of y.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (N,)
+        True where the sample is rejected.
+
+    Examples
+    --------
+    >>> y = np.array([0.0, 1.0, 2.1, 9.0, 3.9, 5.0, 6.1, 7.0, 20.0, 21.0, 22.1, 23.0])
+    >>> np.flatnonzero(difference_filter(y))      # 9.0 is a spike, 7 → 20 a step
+    array([3])
+    """
+    n_sigma = _positive(n_sigma, "n_sigma")
+    raw = _series(y)
+    bad = ~np.isfinite(raw)
+    if len(raw) < 3:
+        return bad.any(axis=1)
+    x = _fill_nearest(raw)
+    with np.errstate(invalid="ignore", over="ignore"):
+        d = np.diff(x, axis=0)
+        u = d - np.median(d, axis=0)
+        threshold = np.maximum(n_sigma * _per_column(robust_sigma, d), _lowest_scale(raw, floor))
+        big = np.abs(u) > threshold
+        flags = np.zeros_like(bad)
+        flags[1:-1] = big[:-1] & big[1:] & (u[:-1] * u[1:] < 0)
+    flags[0], flags[-1] = big[0], big[-1]
+    return (flags | bad).any(axis=1)
+
+
+RULES: dict[str, Callable[..., object]] = {
+    "tolerance_window": tolerance_window,
+    "hampel": hampel,
+    "difference_filter": difference_filter,
+}
+"""The rules by name, as :attr:`Preset.method` names them."""
+
+
+class Preset(NamedTuple):
+    """A rule and its settings: ``RULES[p.method](y, **p.settings)``."""
+
+    method: str
+    settings: Mapping[str, float]
+
+
+PRESETS: dict[str, Preset] = {
+    # Slowly varying parameters (temperatures, pressures, a norm or an invariant that
+    # drifts): the signal barely changes across the window, so a median is a good local
+    # level; 11 samples ride out bursts of up to 5 bad samples, and 5 σ keeps the false
+    # rejections of Gaussian noise well under 0.1 %.
+    "slow": Preset("hampel", MappingProxyType({"window": 11, "n_sigma": 5.0})),
+    # Fast parameters (angular rates, vibration, accelerations in flight): the signal
+    # changes by more than the noise from one sample to the next, which hides small spikes
+    # from any median; a spike must jump out and back by 5 typical differences.
+    "fast": Preset("difference_filter", MappingProxyType({"n_sigma": 5.0})),
+    # Signal (discrete, two-state or few-level) parameters: flat between transitions, so
+    # the noise σ is ~0 and any excursion that does not last 3 samples is rejected; a
+    # genuine level change is followed by the median and kept.
+    "signal": Preset("hampel", MappingProxyType({"window": 5, "n_sigma": 5.0})),
+}
+"""Filter settings for the kinds of parameter the paper names: slow, fast, signal.
+(A function equal to a constant takes :func:`tolerance_window` instead.)"""
+
+
+def apply_preset(name: str, y) -> np.ndarray:
+    """Flag the samples of y with the filter of the named preset.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`PRESETS`: "slow", "fast" or "signal".
+    y : array_like, shape (N,) or (N, k)
+        The function or parameter, uniformly sampled.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (N,)
+        True where the sample is rejected.
+
+    Raises
+    ------
+    InputError
+        If ``name`` is not a preset.
+
+    Examples
+    --------
+    >>> relay = np.repeat([0.0, 27.0, 0.0], 20)
+    >>> relay[30] = 0.0                            # a dropout in the "on" state
+    >>> np.flatnonzero(apply_preset("signal", relay))
+    array([30])
+    """
+    try:
+        preset = PRESETS[name]
+    except (KeyError, TypeError):
+        raise InputError(f"name {name!r} is not a preset; use one of "
+                         f"{', '.join(PRESETS)}.") from None
+    return RULES[preset.method](y, **preset.settings)

@@ -1,0 +1,266 @@
+"""Screening telemetry by characteristic functions: the algorithm of paper 001, Fig. 8.
+
+For each check in turn (the order of the checks file): the characteristic
+function y(t) of its argument columns is computed (:mod:`.functions`); the rule
+A(y) flags the times where y is not valid (:mod:`.rules`: a tolerance window for
+a function with a known constant value, a rejection filter otherwise); and the
+arguments at the flagged times are invalidated.  A check reads the values left
+by the checks before it, so a later function can use parameters already screened,
+as the paper's (4) uses a screened direction-cosine matrix; (4) itself is
+screened axis by axis, each axis on what the previous ones left (the paper's
+sequential filtering, Fig. 7).
+
+Beyond the paper (:mod:`.restore`): for a direction-cosine matrix and a
+quaternion the invariants say which argument is corrupted, so only that one is
+invalidated and the others are kept; and with ``restore`` the invalidated
+values are restored (cofactor, norm, or interpolation), each one recorded.
+The input arrays are never modified; a rejected sample is flagged, never
+dropped.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from boresight.errors import InputError
+from boresight.telemetry import functions, rules
+from boresight.telemetry.checks import Check, compile_expression
+from boresight.telemetry.restore import (
+    dcm_attribution,
+    dcm_cofactor,
+    interpolate,
+    quaternion_attribution,
+    quaternion_component,
+)
+
+DCM_FUNCTIONS = ("dcm_rows", "dcm_columns", "dcm_total")
+
+
+@dataclass
+class CheckResult:
+    """What one check found.
+
+    Attributes
+    ----------
+    check : Check
+    y : numpy.ndarray
+        The characteristic function, ``(N,)`` or ``(N, k)``.
+    flags : numpy.ndarray
+        bool ``(N,)``: the times the rule rejected.
+    tolerance : float or list of float or None
+        Δ of the window as used (given or estimated), per axis for (4).
+    invalidated : dict
+        Column name → bool ``(N,)``: the samples this check invalidated.
+    attributed : dict
+        Column name → how many flagged samples were put on that argument alone.
+    before, after : dict
+        Column name → the argument's values as the check saw them, and as it left
+        them (NaN where invalidated, restored values filled).
+    """
+
+    check: Check
+    y: np.ndarray
+    flags: np.ndarray
+    tolerance: float | list | None
+    invalidated: dict = field(default_factory=dict)
+    attributed: dict = field(default_factory=dict)
+    before: dict = field(default_factory=dict)
+    after: dict = field(default_factory=dict)
+
+
+@dataclass
+class ScreenResult:
+    """The outcome of :func:`screen_columns`.
+
+    Attributes
+    ----------
+    results : list of CheckResult
+    rejected : numpy.ndarray
+        bool ``(N,)``: any check flagged the sample.
+    clean : dict
+        Every input column (copies): invalidated values NaN, restored values filled.
+    restored : list of tuple
+        (row, column, old value, new value, method) for every restored value.
+    """
+
+    results: list
+    rejected: np.ndarray
+    clean: dict
+    restored: list
+
+    def summary(self) -> dict:
+        """Per check: samples, flagged, the tolerance used, attributions, invalidations."""
+        checks = {}
+        for r in self.results:
+            tolerance = r.tolerance
+            if isinstance(tolerance, list):
+                tolerance = [float(t) for t in tolerance]
+            elif tolerance is not None:
+                tolerance = float(tolerance)
+            checks[r.check.name] = {
+                "function": r.check.function, "arguments": list(r.check.arguments),
+                "samples": int(len(r.flags)), "flagged": int(r.flags.sum()),
+                "tolerance": tolerance,
+                "attributed": {k: int(v) for k, v in r.attributed.items() if v},
+                "invalidated": {k: int(v.sum()) for k, v in r.invalidated.items()},
+            }
+        methods = {}
+        for *_, method in self.restored:
+            methods[method] = methods.get(method, 0) + 1
+        return {"samples": int(len(self.rejected)), "rejected": int(self.rejected.sum()),
+                "checks": checks, "restored": methods}
+
+
+def screen_columns(columns: dict, checks: list[Check], time=None) -> ScreenResult:
+    """Run ``checks`` in order on named columns.
+
+    Parameters
+    ----------
+    columns : dict
+        Column name → 1-D array, all of one length.  Not modified.
+    checks : list of Check
+        From :func:`~boresight.telemetry.checks.read_checks` or made directly.
+    time : array_like, optional
+        Sample times (for interpolation and continuity); the sample index when not
+        given or not strictly increasing.
+
+    Returns
+    -------
+    ScreenResult
+    """
+    if not checks:
+        raise InputError("no checks given: a checks file needs at least one [[check]]")
+    lengths = {len(np.asarray(v)) for v in columns.values()}
+    if len(lengths) > 1:
+        raise InputError(f"columns have different lengths {sorted(lengths)}")
+    n = lengths.pop() if lengths else 0
+    clean = {name: np.array(values, copy=True) for name, values in columns.items()}
+    time = _time_axis(time, n)
+    restored, results = [], []
+    rejected = np.zeros(n, dtype=bool)
+    for check in checks:
+        result = _run_check(check, clean, time, restored, n)
+        rejected |= result.flags
+        results.append(result)
+    return ScreenResult(results, rejected, clean, restored)
+
+
+def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> CheckResult:
+    args = np.column_stack([_numeric(clean, name, check) for name in check.arguments]) \
+        if n else np.zeros((0, len(check.arguments)))
+    y = _function_value(check, args)
+    flags, tolerance = _rule(check, y)
+    flags |= ~np.all(np.isfinite(args), axis=1)  # what cannot be checked is not valid
+    result = CheckResult(check, y, flags, tolerance,
+                         before={name: args[:, k] for k, name in enumerate(check.arguments)})
+    culprit = np.full(n, -1)
+    if check.function in DCM_FUNCTIONS:
+        row_tolerance = tolerance if tolerance else 1e-6
+        culprit = dcm_attribution(args.reshape(n, 3, 3), flags, row_tolerance)
+    elif check.function == "quaternion_norm":
+        culprit, predicted = quaternion_attribution(args, time, flags, check.n_sigma)
+    for k, name in enumerate(check.arguments):
+        invalid = flags & ((culprit < 0) | (culprit == k))
+        result.invalidated[name] = invalid
+        result.attributed[name] = int(np.sum(flags & (culprit == k)))
+    if check.restore:
+        values = {}
+        if check.function in DCM_FUNCTIONS:
+            cofactor = dcm_cofactor(args.reshape(n, 3, 3), culprit)
+            for k in range(9):
+                values[k] = (np.where(culprit == k, cofactor, np.nan), "dcm_cofactor")
+        elif check.function == "quaternion_norm":
+            component = quaternion_component(args, culprit, predicted)
+            for k in range(4):
+                values[k] = (np.where(culprit == k, component, np.nan), "quaternion_norm")
+        for k, name in enumerate(check.arguments):
+            invalid = result.invalidated[name]
+            own, method = values.get(k, (np.full(n, np.nan), ""))
+            interpolated = interpolate(args[:, k], time, ~invalid)
+            new = np.where(np.isfinite(own), own, interpolated)
+            how = np.where(np.isfinite(own), method, "interpolation")
+            for row in np.flatnonzero(invalid & np.isfinite(new)):
+                restored.append((int(row), name, float(clean[name][row]), float(new[row]),
+                                 str(how[row])))
+            column = clean[name].astype(np.float64)
+            column[invalid] = new[invalid]
+            clean[name] = column
+    else:
+        for name in check.arguments:
+            column = clean[name].astype(np.float64)
+            column[result.invalidated[name]] = np.nan
+            clean[name] = column
+    result.after = {name: clean[name] for name in check.arguments}
+    return result
+
+
+def _function_value(check: Check, args: np.ndarray) -> np.ndarray:
+    n, name = len(args), check.function
+    if name == "expression":
+        evaluate = compile_expression(check.expression, check.arguments)
+        with np.errstate(all="ignore"):
+            value = evaluate({a: args[:, k] for k, a in enumerate(check.arguments)})
+        return np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
+    if name in DCM_FUNCTIONS:
+        return functions.FUNCTIONS[name](args.reshape(n, 3, 3))
+    if name == "unit_vector_sum":
+        return functions.unit_vector_sum(args.reshape(n, -1, 3))
+    if name == "gravity_meridian":
+        return functions.gravity_meridian(args[:, :3], args[:, 3:], transform=check.transform)
+    if name == "thrust_axis":
+        return functions.thrust_axis(args[:, :3], args[:, 3:])
+    return functions.FUNCTIONS[name](args)
+
+
+def _rule(check: Check, y: np.ndarray):
+    """The rule A(y): flags and the tolerance used."""
+    expected = check.expected
+    if expected is None and check.function != "expression":
+        expected = functions.expected_value(check.function)
+    if check.function == "thrust_axis":  # (4) axis by axis, each on what is left
+        flags = np.zeros(len(y), dtype=bool)
+        used = []
+        for axis in range(y.shape[1]):
+            remaining = np.where(flags, np.nan, y[:, axis])
+            axis_flags, tolerance = rules.tolerance_window(remaining, expected, check.tolerance,
+                                                           check.n_sigma)
+            flags |= axis_flags
+            used.append(tolerance)
+        return flags, used
+    if expected is not None and check.filter in (None, "window"):
+        return rules.tolerance_window(y, expected, check.tolerance, check.n_sigma)
+    if check.filter in (None, "window"):
+        raise InputError(f"check {check.name!r}: {check.function} has no known constant "
+                         "value; give expected = <value> for a tolerance window, or a filter "
+                         "(hampel, difference, slow, fast, signal)")
+    series = y if y.ndim == 1 else np.sqrt(np.sum(y * y, axis=1))
+    return _filter(check, series), None
+
+
+def _filter(check: Check, y: np.ndarray) -> np.ndarray:
+    name = check.filter
+    if name in rules.PRESETS:
+        return rules.apply_preset(name, y)
+    if name == "hampel":
+        settings = {} if check.window is None else {"window": check.window}
+        return rules.hampel(y, n_sigma=check.n_sigma, **settings)
+    return rules.difference_filter(y, n_sigma=check.n_sigma)
+
+
+def _numeric(clean: dict, name: str, check: Check) -> np.ndarray:
+    if name not in clean:
+        raise InputError(f"check {check.name!r}: no column {name!r}; the columns are "
+                         f"{sorted(clean)}")
+    try:
+        return np.asarray(clean[name], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"check {check.name!r}: column {name!r} is not numeric") from None
+
+
+def _time_axis(time, n: int) -> np.ndarray:
+    if time is None:
+        return np.arange(n, dtype=np.float64)
+    time = np.asarray(time, dtype=np.float64)
+    if len(time) != n or not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0):
+        return np.arange(n, dtype=np.float64)
+    return time

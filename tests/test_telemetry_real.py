@@ -1,0 +1,64 @@
+"""Screening the real telemetry of ../shared/data/telemetry (its MANIFEST lists what is
+known of each file): the acceptance points of the telemetry issue that real data decides."""
+
+import numpy as np
+import pytest
+
+from boresight.telemetry.checks import Check
+from boresight.telemetry.readers import read_table
+from boresight.telemetry.screen import screen_columns
+
+pytestmark = pytest.mark.real_data
+
+OPSSAT_Q = ["CADC1002 - AVG - 1 Non [OPSSAT]", "CADC1003 - AVG - 1 Non [OPSSAT]",
+            "CADC1004 - AVG - 1 Non [OPSSAT]", "CADC1005 - AVG - 1 Non [OPSSAT]"]
+
+
+@pytest.fixture(scope="module")
+def opssat(data_dir):
+    return read_table(data_dir / "telemetry" / "opssat" / "O_Q_FB_FI_EST.csv")
+
+
+def test_opssat_every_corrupted_quaternion_is_flagged_and_nothing_else(opssat, report):
+    """The MANIFEST: 72 samples have |‖q‖ − 1| > 1e-3 (57 all zero, 15 with the fourth
+    component exactly 0); the rest agree with ‖q‖ = 1 to a few 1e-6 (7 printed digits)."""
+    q = np.column_stack([opssat.numeric(name) for name in OPSSAT_Q])
+    corrupt = np.abs(np.linalg.norm(q, axis=1) - 1) > 1e-3
+    assert corrupt.sum() == 72
+    time = opssat.numeric(opssat.time_column)
+    check = Check("attitude", "quaternion_norm", tuple(OPSSAT_Q), restore=True)
+    result = screen_columns(opssat.columns, [check], time=time)
+    flags = result.results[0].flags
+    zeroed = np.all(q == 0, axis=1)
+    lost = corrupt & ~zeroed & (q[:, 3] == 0)
+    on_fourth = result.results[0].attributed.get(OPSSAT_Q[3], 0)
+    report(f"OPS-SAT quaternion norm: {flags.sum()} of {len(flags)} samples flagged, "
+           f"tolerance {result.results[0].tolerance:.2e} on ‖q‖² (estimated: 5 robust σ); "
+           f"{int((flags & corrupt).sum())} of the 72 with |‖q‖ − 1| > 1e-3 (target all), "
+           f"{int((flags & ~corrupt).sum())} others (target 0); of the {int(lost.sum())} "
+           f"with the 4th component lost, {on_fourth} put on it alone by continuity")
+    assert np.array_equal(flags, corrupt)
+    assert lost.sum() == 15
+    # Attribution is measured on injected faults (tests/test_telemetry_screen.py); here
+    # it is reported: in fast slews (10 s apart) continuity cannot tell a lost small
+    # component from a change of the others.  A quaternion restored from its norm is a
+    # unit quaternion, and no other argument of an attributed sample was touched.
+    restored = np.column_stack([result.clean[name] for name in OPSSAT_Q])
+    alone = lost & ~result.results[0].invalidated[OPSSAT_Q[0]]
+    assert np.all(np.abs(np.linalg.norm(restored[alone], axis=1) - 1) < 1e-5)
+    assert np.array_equal(restored[alone, :3], q[alone, :3])
+
+
+def test_px4_attitude_quaternions_are_clean(data_dir, report):
+    """The MANIFEST: ‖q‖ = 1 to 1e-6 throughout this real flight; the issue: under 0.1 %
+    of the samples of a clean segment flagged."""
+    table = read_table(data_dir / "telemetry" / "px4" / "sample.ulg",
+                       topics=["vehicle_attitude"])
+    names = tuple(f"vehicle_attitude.q[{k}]" for k in range(4))
+    result = screen_columns(table.columns, [Check("attitude", "quaternion_norm", names)],
+                            time=table.time)
+    flagged = result.results[0].flags
+    report(f"PX4 vehicle_attitude: {flagged.sum()} of {len(flagged)} quaternions flagged "
+           f"({100 * flagged.mean():.3f} %, target < 0.1 %), tolerance "
+           f"{result.results[0].tolerance:.1e} on ‖q‖²")
+    assert flagged.mean() < 1e-3

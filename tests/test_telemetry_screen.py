@@ -1,0 +1,145 @@
+"""The screening driver: checks in order, invalidation, attribution and restoration, on
+telemetry built from exact rotations with noise and injected corruptions."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from boresight.errors import InputError
+from boresight.telemetry.checks import Check, parse_check
+from boresight.telemetry.screen import screen_columns
+
+NOISE = 1e-6
+
+
+def _slew(n, seed):
+    """A smooth attitude history: a rotation about a slowly turning axis, as quaternions
+    (scalar last, scipy's order) and direction-cosine matrices, with noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n, dtype=np.float64)
+    rotvec = np.column_stack([0.3 * np.sin(t / 500), 0.2 * np.cos(t / 700), 1e-3 * t])
+    rotation = Rotation.from_rotvec(rotvec)
+    q = rotation.as_quat() + rng.normal(scale=NOISE, size=(n, 4))
+    m = rotation.as_matrix() + rng.normal(scale=NOISE, size=(n, 3, 3))
+    return t, q, m
+
+
+def _columns(q=None, m=None):
+    columns = {}
+    if q is not None:
+        columns.update({f"q{k}": q[:, k].copy() for k in range(4)})
+    if m is not None:
+        columns.update({f"m{i + 1}{j + 1}": m[:, i, j].copy() for i in range(3) for j in range(3)})
+    return columns
+
+
+DCM = [f"m{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3)]
+QUATERNION = ["q0", "q1", "q2", "q3"]
+
+
+def test_one_corrupted_dcm_element_is_found_and_restored_from_its_cofactor():
+    n = 20_000
+    t, _, m = _slew(n, seed=1)
+    rng = np.random.default_rng(2)
+    rows = rng.choice(n, 200, replace=False)
+    elements = rng.integers(0, 9, 200)
+    truth = m.copy()
+    corrupted = m.copy()
+    corrupted[rows, elements // 3, elements % 3] += rng.choice([-1, 1], 200) * rng.uniform(
+        0.01, 0.5, 200)
+    columns = _columns(m=corrupted)
+    before = {k: v.copy() for k, v in columns.items()}
+    check = Check("dcm", "dcm_total", tuple(DCM), restore=True)
+    result = screen_columns(columns, [check], time=t)
+    flags = result.results[0].flags
+    # A change that keeps the row's norm (δ ≈ −2·m_ij, nearly a sign flip) is invisible
+    # to any sum of squares; every other corruption is flagged, and nothing else.
+    change = np.abs(np.sum(corrupted[rows] ** 2, axis=2) - np.sum(m[rows] ** 2, axis=2))
+    visible = rows[change.max(axis=1) > 1e-4]
+    assert set(visible) <= set(np.flatnonzero(flags)) <= set(rows)
+    assert len(visible) >= 190
+    # Attribution: the corrupted element alone is invalidated, the other eight kept.
+    invalidated = result.results[0].invalidated
+    for row, element in zip(rows, elements, strict=True):
+        if row not in visible:
+            continue
+        assert [invalidated[name][row] for name in DCM] == [k == element for k in range(9)]
+    # Restored from the cofactor, to the noise: the noise of two 2×2 products.
+    restored = np.stack([result.clean[name] for name in DCM], axis=1).reshape(n, 3, 3)
+    seen = np.isin(rows, visible)
+    error = np.abs(restored - truth)[rows[seen], elements[seen] // 3, elements[seen] % 3]
+    assert np.max(error) < 10 * NOISE
+    assert {method for *_, method in result.restored} == {"dcm_cofactor"}
+    assert all(np.array_equal(columns[k], before[k]) for k in columns)  # input untouched
+
+
+def test_one_corrupted_quaternion_component_is_found_by_continuity_and_restored():
+    n = 20_000
+    t, q, _ = _slew(n, seed=3)
+    rng = np.random.default_rng(4)
+    rows = rng.choice(np.arange(5, n - 5), 100, replace=False)
+    component = rng.integers(0, 4, 100)
+    corrupted = q.copy()
+    corrupted[rows, component] = 0.0  # a lost component, as in the OPS-SAT telemetry
+    kept = np.abs(q[rows, component]) > 0.05  # a component already near 0 hardly changes
+    check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
+    result = screen_columns(_columns(q=corrupted), [check], time=t)
+    flags = result.results[0].flags
+    assert set(rows[kept]) <= set(np.flatnonzero(flags)) <= set(rows)
+    invalidated = result.results[0].invalidated
+    right = [all(invalidated[QUATERNION[k]][row] == (k == c) for k in range(4))
+             for row, c in zip(rows[kept], component[kept], strict=True)]
+    assert np.mean(right) >= 0.95  # the issue's attribution target
+    restored = np.column_stack([result.clean[name] for name in QUATERNION])
+    error = np.abs(restored - q)[rows[kept], component[kept]]
+    assert np.median(error) < 5 * NOISE
+    assert np.mean(error < 1e-4) >= 0.95
+
+
+def test_a_flagged_sample_without_attribution_invalidates_every_argument():
+    n = 1000
+    t, q, _ = _slew(n, seed=5)
+    corrupted = q.copy()
+    corrupted[500] = 0.0  # a zeroed record: every component at once
+    result = screen_columns(_columns(q=corrupted), [Check("a", "quaternion_norm",
+                                                          tuple(QUATERNION))], time=t)
+    assert np.flatnonzero(result.rejected).tolist() == [500]
+    assert all(np.isnan(result.clean[name][500]) for name in QUATERNION)
+    assert all(np.isfinite(result.clean[name][:500]).all() for name in QUATERNION)
+
+
+def test_thrust_axis_uses_the_screened_dcm_and_filters_axis_by_axis():
+    n = 5000
+    t, _, m = _slew(n, seed=6)
+    rng = np.random.default_rng(7)
+    a = 30.0 * m[:, 0, :] + rng.normal(scale=1e-4, size=(n, 3))  # along the first row
+    spikes = rng.choice(n, 40, replace=False)
+    a[spikes, rng.integers(0, 3, 40)] += 3.0
+    columns = {**_columns(m=m), "a1": a[:, 0], "a2": a[:, 1], "a3": a[:, 2]}
+    # Δ_i of (4) set as the paper sets it, from the errors (here 1e-4/30 per component,
+    # times 30 for margin): the noise of a_i/|a| changes with the direction, so a single
+    # robust σ over a slew is not its noise.
+    checks = [Check("dcm", "dcm_total", tuple(DCM)),
+              Check("thrust", "thrust_axis", ("a1", "a2", "a3", "m11", "m12", "m13"),
+                    tolerance=1e-4)]
+    result = screen_columns(columns, checks, time=t)
+    assert set(np.flatnonzero(result.results[1].flags)) == set(spikes)
+    assert len(result.results[1].tolerance) == 3  # one Δ per axis, as (4) has
+
+
+def test_checks_are_refused_with_a_message_that_says_what_to_fix():
+    with pytest.raises(InputError, match="quaternion_norm takes 4 arguments"):
+        parse_check({"name": "a", "function": "quaternion_norm", "arguments": ["q0", "q1"]})
+    with pytest.raises(InputError, match="not one of"):
+        parse_check({"name": "a", "function": "norm", "arguments": ["x", "y"]})
+    with pytest.raises(InputError, match="not among the arguments"):
+        parse_check({"name": "a", "function": "expression", "arguments": ["x"],
+                     "expression": "x + y"})
+    with pytest.raises(InputError, match="only numbers"):
+        parse_check({"name": "a", "function": "expression", "arguments": ["x"],
+                     "expression": "__import__('os')"})
+    with pytest.raises(InputError, match="no column 'q9'"):
+        screen_columns({"q0": np.ones(3)}, [Check("a", "sin_cos", ("q0", "q9"))])
+    with pytest.raises(InputError, match="no known constant"):
+        screen_columns({"x": np.ones(3), "y": np.ones(3)},
+                       [Check("a", "sum_of_squares", ("x", "y"))])
