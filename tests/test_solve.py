@@ -189,18 +189,50 @@ def test_simulated_frames_are_solved_accurately(simulated_solves, report):
     assert np.max(focal_ppm) <= 500
 
 
-def test_random_dots_are_never_solved(catalog, report):
-    """Frames of random dots come back "no_match" (200 here; 1,000 in bench/bench_solve.py)."""
-    rng = np.random.default_rng(5)
-    solved = 0
-    for _ in range(200):
+RANDOM_FRAMES = 1000
+
+
+def _random_dot_frames(seed: int, count: int):
+    """Frames of 10-40 dots placed uniformly, fields 5-8° on 1024×768: (x, y, focal)."""
+    rng = np.random.default_rng(seed)
+    frames = []
+    for _ in range(count):
         fov = rng.uniform(5, 8)
         focal = 512 / np.tan(np.radians(fov) / 2)
         n = int(rng.integers(10, 40))
-        solution = solve_lost_in_space(rng.uniform(-0.5, 1023.5, n), rng.uniform(-0.5, 767.5, n),
-                                       1024, 768, focal, catalog)
-        solved += solution.solved
-    report(f"random-dot frames: {solved} of 200 reported solved (target 0)")
+        frames.append((rng.uniform(-0.5, 1023.5, n), rng.uniform(-0.5, 767.5, n), focal))
+    return frames
+
+
+def _solve_dots(chunk):
+    """Solve a chunk of random-dot frames in a worker (the catalog comes with the fork)."""
+    return [solve_lost_in_space(x, y, 1024, 768, focal, _FORKED_CATALOG).status
+            for x, y, focal in chunk]
+
+
+_FORKED_CATALOG = None
+
+
+def test_random_dots_are_never_solved(catalog, report):
+    """1,000 frames of random dots come back "no_match" (the issue's acceptance point),
+    solved in two worker processes: each frame tries all 120 triples, 0.4-1 s."""
+    import multiprocessing
+    import os
+    import time
+
+    global _FORKED_CATALOG
+    _FORKED_CATALOG = catalog
+    frames = _random_dot_frames(5, RANDOM_FRAMES)
+    workers = max(1, min(2, os.cpu_count() or 1))
+    chunks = [frames[k::workers * 8] for k in range(workers * 8)]
+    started = time.perf_counter()
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        statuses = [s for chunk in pool.map(_solve_dots, chunks) for s in chunk]
+    elapsed = time.perf_counter() - started
+    solved = statuses.count("solved")
+    report(f"random-dot frames: {solved} of {len(statuses)} reported solved (target 0); "
+           f"statuses {sorted(set(statuses))}; {elapsed:.0f} s on {workers} processes")
+    assert len(statuses) == RANDOM_FRAMES
     assert solved == 0
 
 
