@@ -143,3 +143,34 @@ def test_checks_are_refused_with_a_message_that_says_what_to_fix():
     with pytest.raises(InputError, match="no known constant"):
         screen_columns({"x": np.ones(3), "y": np.ones(3)},
                        [Check("a", "sum_of_squares", ("x", "y"))])
+
+
+def test_the_cofactor_check_sees_sign_flips_and_swaps_that_no_norm_sees():
+    """Beyond the paper: m_ij − C_ij = 0 for a proper rotation.  A sign flip of one
+    element and a swap of two keep every row and column norm (and (2)) but not that."""
+    n = 5000
+    t, _, m = _slew(n, seed=8)
+    rng = np.random.default_rng(9)
+    flips = rng.choice(np.arange(0, n, 2), 50, replace=False)
+    element = rng.integers(0, 9, 50)
+    corrupted = m.copy()
+    corrupted[flips, element // 3, element % 3] *= -1
+    swaps = rng.choice(np.arange(1, n, 2), 50, replace=False)
+    corrupted[swaps, 0, 1], corrupted[swaps, 1, 0] = m[swaps, 1, 0], m[swaps, 0, 1]
+    visible_flip = np.abs(m[flips, element // 3, element % 3]) > 0.01
+    visible_swap = np.abs(m[swaps, 0, 1] - m[swaps, 1, 0]) > 0.01
+    checks = [Check("norms", "dcm_total", tuple(DCM)),
+              Check("cofactor", "dcm_cofactor", tuple(DCM), restore=True)]
+    result = screen_columns(_columns(m=corrupted), checks, time=t)
+    norms, cofactor = result.results[0].flags, result.results[1].flags
+    assert norms.sum() == 0  # invisible to the paper's (2)
+    assert cofactor[flips[visible_flip]].all() and cofactor[swaps[visible_swap]].all()
+    assert not cofactor[np.setdiff1d(np.arange(n), np.r_[flips, swaps])].any()
+    # A sign flip is one element: found and restored from its cofactor.
+    invalidated = result.results[1].invalidated
+    right = [all(invalidated[DCM[k]][row] == (k == e) for k in range(9))
+             for row, e in zip(flips[visible_flip], element[visible_flip], strict=True)]
+    assert np.mean(right) >= 0.95
+    restored = np.stack([result.clean[name] for name in DCM], axis=1).reshape(n, 3, 3)
+    rows = flips[visible_flip]
+    assert np.max(np.abs(restored[rows] - m[rows])) < 10 * NOISE

@@ -29,14 +29,15 @@ def plot_check(result, time, path, title: str | None = None) -> None:
     axes[1].plot(t, y, lw=0.7)
     axes[1].plot(t[flagged], y[flagged, 0], "x", color="#d62728", ms=4,
                  label=f"flagged ({int(flagged.sum())})")
-    tolerances = result.tolerance if isinstance(result.tolerance, list) else [result.tolerance]
+    tolerances = ([] if result.tolerance is None
+                  else np.asarray(result.tolerance, dtype=np.float64).ravel().tolist())
     expected = check.expected
     if expected is None:
         from boresight.telemetry.functions import expected_value
 
         expected = expected_value(check.function)
     if expected is not None:
-        for tolerance in tolerances:
+        for tolerance in sorted(set(tolerances))[-1:]:  # the widest window, if several
             if tolerance:
                 for edge in (expected - tolerance, expected + tolerance):
                     axes[1].axhline(edge, color="#2ca02c", lw=0.8, ls="--")

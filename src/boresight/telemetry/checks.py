@@ -37,6 +37,7 @@ FUNCTION_ARGUMENTS = {
     "dcm_rows": "the nine elements row by row: m11, m12, m13, m21, …, m33",
     "dcm_columns": "the nine elements row by row: m11, m12, m13, m21, …, m33",
     "dcm_total": "the nine elements row by row: m11, m12, m13, m21, …, m33",
+    "dcm_cofactor": "the nine elements row by row: m11, m12, m13, m21, …, m33",
     "gravity_meridian": "r_x, r_y, r_z, g_x, g_y, g_z (the radius vector, then gravity)",
     "thrust_axis": "a1, a2, a3 (apparent acceleration), m11, m12, m13 (the DCM's first row)",
     "expression": "the names the expression uses",
@@ -44,7 +45,7 @@ FUNCTION_ARGUMENTS = {
 """Each function the checks file may name, and the arguments it takes, in order."""
 
 COUNTS = {"quaternion_norm": 4, "sin_cos": 2, "dcm_rows": 9, "dcm_columns": 9,
-          "dcm_total": 9, "gravity_meridian": 6, "thrust_axis": 6}
+          "dcm_total": 9, "dcm_cofactor": 9, "gravity_meridian": 6, "thrust_axis": 6}
 
 FILTERS = ("window", "hampel", "difference", "slow", "fast", "signal")
 

@@ -37,6 +37,7 @@ __all__ = [
     "FUNCTIONS",
     "dcm_columns",
     "dcm_rows",
+    "dcm_cofactor",
     "dcm_total",
     "expected_value",
     "gravity_meridian",
@@ -451,6 +452,44 @@ def thrust_axis(a, m1) -> np.ndarray:
         return unit_a - unit_m1
 
 
+def dcm_cofactor(m) -> np.ndarray:
+    """Return m_ij − C_ij for each element of each matrix (= 0 each): beyond the paper.
+
+    A proper rotation matrix is its own cofactor matrix, C_ij = (−1)^(i+j)·det of
+    the minor without row i and column j (Shmelev's restoration, the paper's
+    reference [9]).  One element off by δ leaves δ in its own place, 0 in the rest
+    of its row and column (their cofactors do not contain it) and at most |δ|
+    times another element elsewhere, so the largest residual points at it, except
+    where that other element is ±1 (a rotation about a frame axis, the identity
+    below): then two residuals tie, and the row and column norms decide.  Unlike
+    the sums of squares (2), it sees a sign flip (δ = −2·m_ij) and a swap of two
+    elements, and a reflection (det = −1) turns every residual into −2·m_ij.
+
+    Parameters
+    ----------
+    m : array_like, shape (N, 3, 3)
+        One matrix per sample, ``m[n, i, j]`` = m_ij.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 9)
+        The residuals in row-major order; :func:`expected_value` is 0.
+
+    Examples
+    --------
+    >>> m = np.eye(3)[None].copy()
+    >>> m[0, 0, 1] = 0.1
+    >>> dcm_cofactor(m).round(12).reshape(3, 3)
+    array([[0. , 0.1, 0. ],
+           [0.1, 0. , 0. ],
+           [0. , 0. , 0. ]])
+    """
+    m = _dcm(m)
+    with np.errstate(**_QUIET):
+        cofactor = np.cross(m[:, [1, 2, 0], :], m[:, [2, 0, 1], :])  # row i: r_(i+1) × r_(i+2)
+        return (m - cofactor).reshape(len(m), 9)
+
+
 FUNCTIONS: dict[str, Callable[..., np.ndarray]] = {
     "sum_of_squares": sum_of_squares,
     "unit_vector_sum": unit_vector_sum,
@@ -459,6 +498,7 @@ FUNCTIONS: dict[str, Callable[..., np.ndarray]] = {
     "dcm_rows": dcm_rows,
     "dcm_columns": dcm_columns,
     "dcm_total": dcm_total,
+    "dcm_cofactor": dcm_cofactor,
     "gravity_meridian": gravity_meridian,
     "gravity_meridian_normalised": gravity_meridian_normalised,
     "thrust_axis": thrust_axis,
@@ -473,6 +513,7 @@ _EXPECTED: dict[str, float | None] = {
     "dcm_rows": 1.0,
     "dcm_columns": 1.0,
     "dcm_total": 3.0,
+    "dcm_cofactor": 0.0,
     "gravity_meridian": 0.0,
     "gravity_meridian_normalised": 0.0,
     "thrust_axis": 0.0,

@@ -49,6 +49,39 @@ def dcm_attribution(m: np.ndarray, flagged: np.ndarray, tolerance: float) -> np.
     return np.where(single, element, -1)
 
 
+def cofactor_attribution(residual: np.ndarray, flagged: np.ndarray, tolerance: float,
+                         m: np.ndarray | None = None) -> np.ndarray:
+    """The single corrupted element of each flagged DCM sample from its cofactor
+    residuals (:func:`~boresight.telemetry.functions.dcm_cofactor`), or −1.
+
+    One element off by δ leaves δ in its own place and nothing in the rest of its
+    row and column; so the element of the largest residual is the culprit when the
+    other residuals of its row and column are within ``tolerance``.
+
+    Returns
+    -------
+    numpy.ndarray
+        int ``(N,)``: 3·i + j, −1 where not flagged or not a single element.
+    """
+    r = np.abs(np.asarray(residual, dtype=np.float64).reshape(len(residual), 3, 3))
+    finite = np.all(np.isfinite(r.reshape(len(r), 9)), axis=1)
+    score = np.where(np.isfinite(r), r, -1.0)
+    if m is not None:  # a tie (an opposite element of ±1) goes to the off-norm row/column
+        with np.errstate(invalid="ignore"):
+            rows = np.abs(np.sum(m * m, axis=2) - 1.0)
+            columns = np.abs(np.sum(m * m, axis=1) - 1.0)
+        score = score * (1.0 + 1e-6) + 1e-9 * np.nan_to_num(rows[:, :, None]
+                                                              + columns[:, None, :])
+    element = np.argmax(score.reshape(len(r), 9), axis=1)
+    i, j = np.divmod(element, 3)
+    n = np.arange(len(r))
+    row, column = r[n, i, :].copy(), r[n, :, j].copy()
+    row[n, j] = 0.0
+    column[n, i] = 0.0
+    alone = (row.max(axis=1) <= tolerance) & (column.max(axis=1) <= tolerance)
+    return np.where(flagged & finite & alone, element, -1)
+
+
 def dcm_cofactor(m: np.ndarray, element: np.ndarray) -> np.ndarray:
     """The value of element ``element`` (3·i + j) of each matrix from its cofactor.
 

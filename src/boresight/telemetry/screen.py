@@ -26,6 +26,7 @@ from boresight.errors import InputError
 from boresight.telemetry import functions, rules
 from boresight.telemetry.checks import Check, compile_expression
 from boresight.telemetry.restore import (
+    cofactor_attribution,
     dcm_attribution,
     dcm_cofactor,
     interpolate,
@@ -33,7 +34,7 @@ from boresight.telemetry.restore import (
     quaternion_component,
 )
 
-DCM_FUNCTIONS = ("dcm_rows", "dcm_columns", "dcm_total")
+DCM_FUNCTIONS = ("dcm_rows", "dcm_columns", "dcm_total", "dcm_cofactor")
 
 
 @dataclass
@@ -93,10 +94,10 @@ class ScreenResult:
         checks = {}
         for r in self.results:
             tolerance = r.tolerance
-            if isinstance(tolerance, list):
-                tolerance = [float(t) for t in tolerance]
-            elif tolerance is not None:
-                tolerance = float(tolerance)
+            if tolerance is not None:
+                tolerance = np.asarray(tolerance, dtype=np.float64).ravel().tolist()
+                tolerance = tolerance[0] if len(tolerance) == 1 and not isinstance(
+                    r.tolerance, list) else tolerance
             checks[r.check.name] = {
                 "function": r.check.function, "arguments": list(r.check.arguments),
                 "samples": int(len(r.flags)), "flagged": int(r.flags.sum()),
@@ -154,8 +155,10 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
     result = CheckResult(check, y, flags, tolerance,
                          before={name: args[:, k] for k, name in enumerate(check.arguments)})
     culprit = np.full(n, -1)
-    if check.function in DCM_FUNCTIONS:
-        row_tolerance = tolerance if tolerance else 1e-6
+    if check.function == "dcm_cofactor":
+        culprit = cofactor_attribution(y, flags, float(np.max(tolerance)), args.reshape(n, 3, 3))
+    elif check.function in DCM_FUNCTIONS:
+        row_tolerance = float(np.max(tolerance)) if tolerance is not None else 1e-6
         culprit = dcm_attribution(args.reshape(n, 3, 3), flags, row_tolerance)
     elif check.function == "quaternion_norm":
         culprit, predicted = quaternion_attribution(args, time, flags, check.n_sigma)
