@@ -296,3 +296,25 @@ def test_the_weighted_refinement_gives_a_noisy_star_its_weight():
     assert axis_px(weighted) < 0.002
     assert axis_px(plain) > 0.05
     assert abs(weighted.focal_length_px - focal) < 0.05
+
+
+@pytest.mark.parametrize("fit_focal, fit_centre", [(True, False), (True, True), (False, False)])
+def test_the_compiled_normal_equations_are_the_jacobians(fit_focal, fit_centre):
+    """kernels.normal_equations against JᵀWJ, JᵀWr built from refine._linearise."""
+    from boresight.solve import refine
+
+    rng = np.random.default_rng(2)
+    R = _random_rotation(rng)
+    camera_f = np.column_stack([rng.uniform(-0.1, 0.1, (40, 2)), np.ones(40)])
+    e = (camera_f / np.linalg.norm(camera_f, axis=1, keepdims=True)) @ R
+    xy = project(R, 5000.0, (511.5, 383.5), -1, e) + rng.normal(scale=0.1, size=(40, 2))
+    start = refine._rotation(np.array([1e-4, -2e-4, 3e-4])) @ R
+    scale = rng.uniform(0.5, 2.0, 40)
+    J, r = refine._linearise(start, 5010.0, np.array([510.0, 384.0]), -1, e, xy, fit_focal,
+                             fit_centre)
+    rows = np.repeat(scale, 2)[:, None]
+    A, b, rr = kernels.normal_equations(start, 5010.0, 510.0, 384.0, -1.0, e, xy, scale,
+                                        fit_focal, fit_centre)
+    np.testing.assert_allclose(A, (J * rows).T @ (J * rows), rtol=1e-12, atol=1e-6)
+    np.testing.assert_allclose(b, (J * rows).T @ (r * rows[:, 0]), rtol=1e-10, atol=1e-6)
+    assert rr == pytest.approx(float((r * rows[:, 0]) @ (r * rows[:, 0])), rel=1e-12)

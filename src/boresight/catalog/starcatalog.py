@@ -137,14 +137,17 @@ class StarCatalog:
         """
         return self._cone_index.query(center, radius_rad, mag_limit)
 
+    def count_brighter(self, mag_limit: float) -> int:
+        """How many deep-list stars have G strictly below ``mag_limit`` (the first rows)."""
+        return self._cone_index.count_brighter(mag_limit)
+
     def grid(self, radius_rad: float, mag_limit: float | None = None):
         """A :class:`~boresight.catalog.skygrid.SkyGrid` of the deep-list stars brighter
         than ``mag_limit``, serving lookups within ``radius_rad`` (kept once made, and
         shared by every radius its cells serve); its rows are deep-list rows."""
         from boresight.catalog.skygrid import SkyGrid, cell_size  # numba, when needed
 
-        count = len(self.stars.g_mag) if mag_limit is None else int(
-            np.searchsorted(self.stars.g_mag, float(mag_limit), side="left"))
+        count = len(self.stars.g_mag) if mag_limit is None else self.count_brighter(mag_limit)
         key = (count, cell_size(count, radius_rad))
         if key not in self._grids:
             if len(self._grids) > 8:

@@ -225,3 +225,47 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
                 count += 1
         hits[c] = count
     return hits, parity, focal, R
+
+
+@numba.njit(cache=True, nogil=True)
+def normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre):
+    """JᵀJ, Jᵀr and rᵀr of the weighted pinhole fit (:mod:`boresight.solve.refine`).
+
+    The same linearisation as ``refine._linearise`` (a small rotation δ applied to R,
+    then Φ, then the principal point), accumulated star by star so that no
+    ``(2N, k)`` Jacobian is built; ``scale`` is each star's 1/σ.
+    """
+    k = 3 + (1 if fit_focal else 0) + (2 if fit_centre else 0)
+    A = np.zeros((k, k))
+    b = np.zeros(k)
+    rr = 0.0
+    jx = np.zeros(k)
+    jy = np.zeros(k)
+    for n in range(e.shape[0]):
+        fx = R[0, 0] * e[n, 0] + R[0, 1] * e[n, 1] + R[0, 2] * e[n, 2]
+        fy = R[1, 0] * e[n, 0] + R[1, 1] * e[n, 1] + R[1, 2] * e[n, 2]
+        fz = R[2, 0] * e[n, 0] + R[2, 1] * e[n, 1] + R[2, 2] * e[n, 2]
+        u, v = fx / fz, fy / fz
+        # d f / d δ for f ← f + δ × f: dfx = (0, fz, −fy), dfy = (−fz, 0, fx), dfz = (fy, −fx, 0)
+        jx[0] = parity * focal * (0.0 - u * fy) / fz
+        jx[1] = parity * focal * (fz + u * fx) / fz
+        jx[2] = parity * focal * (-fy) / fz
+        jy[0] = focal * (-fz - v * fy) / fz
+        jy[1] = focal * (v * fx) / fz
+        jy[2] = focal * fx / fz
+        c = 3
+        if fit_focal:
+            jx[c], jy[c] = parity * u, v
+            c += 1
+        if fit_centre:
+            jx[c], jy[c] = 1.0, 0.0
+            jx[c + 1], jy[c + 1] = 0.0, 1.0
+        rx = xy[n, 0] - (parity * focal * u + cx)
+        ry = xy[n, 1] - (focal * v + cy)
+        w = scale[n] * scale[n]
+        for i in range(k):
+            b[i] += w * (jx[i] * rx + jy[i] * ry)
+            for j in range(k):
+                A[i, j] += w * (jx[i] * jx[j] + jy[i] * jy[j])
+        rr += w * (rx * rx + ry * ry)
+    return A, b, rr

@@ -470,7 +470,7 @@ class _Search:
         others = max(self.quick_stars - 3, 0)
         spot_sr = np.pi * (self.radius_px / self.camera.focal_length_px) ** 2
         magnitudes = self.catalog.stars.g_mag
-        brighter = np.searchsorted(magnitudes, self.mag_limit, side="left")
+        brighter = self.catalog.count_brighter(self.mag_limit)
         allowed = int(min(brighter, 0.05 * 4 * np.pi / spot_sr,
                           QUICK_DEPTH * self.quick_stars * self.frames_on_sky))
         quick_mag = float(magnitudes[allowed - 1]) + 1e-6 if allowed > 0 else 0.0
@@ -512,8 +512,9 @@ class _Search:
         others = np.delete(t_xy, [i for i in triple if i < len(t_xy)], axis=0)
         camera = replace(self.camera, focal_length_px=focal)
         deep = _deep_rows(self.catalog, camera, R, parity, self.mag_limit, margin=1.05)
+        deep_e = self.catalog.stars.vectors[deep]
         for attempt in range(2):
-            g_xy, rows = _predicted(self.catalog, camera, R, parity, deep)
+            g_xy, rows = _predicted(self.catalog, camera, R, parity, deep, deep_e)
             counts = match_counts(t_xy, g_xy, self.radius_px)
             probability = false_match_probability(
                 others, g_xy, self.radius_px, float(camera.width * camera.height),
@@ -547,11 +548,12 @@ def _deep_rows(catalog, camera, R, parity, mag_limit, margin=1.02):
     return catalog.cone(centre, min(radius, np.pi / 2), mag_limit=mag_limit)
 
 
-def _predicted(catalog, camera, R, parity, rows):
+def _predicted(catalog, camera, R, parity, rows, vectors=None):
     """Pixel positions (18) of the deep-list ``rows`` that fall in the frame, and
-    those rows; stars beyond the frame's edges are left out."""
+    those rows; stars beyond the frame's edges are left out.  ``vectors`` are the
+    rows' unit vectors when already gathered."""
     xy = project(R, camera.focal_length_px, camera.principal_point_px, parity,
-                 catalog.stars.vectors[rows])
+                 catalog.stars.vectors[rows] if vectors is None else vectors)
     inside = ((xy[:, 0] >= -0.5) & (xy[:, 0] <= camera.width - 0.5)
               & (xy[:, 1] >= -0.5) & (xy[:, 1] <= camera.height - 0.5))
     return xy[inside], rows[inside]
@@ -579,9 +581,10 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     radius = search.radius_px
     # The refined centre moves by a fraction of a pixel: one cone serves every round.
     deep = _deep_rows(search.catalog, camera, R, camera.parity, search.mag_limit, margin=1.05)
+    deep_e = search.catalog.stars.vectors[deep]
     previous = None
     for round_ in range(FINISH_ROUNDS if settings.refine else 0):
-        g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep)
+        g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)
         t, g, _ = mutual_matches(xy, g_xy, radius)
         matched = (t.tobytes(), rows[g].tobytes())
         if len(t) < 4 or matched == previous:
@@ -612,7 +615,7 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
         camera = replace(camera, focal_length_px=refined.focal_length_px,
                          principal_point_px=refined.principal_point_px)
         sigma = refined.sigma
-    g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep)
+    g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)
     t, g, _ = mutual_matches(xy, g_xy, radius)
     residual = xy[t] - g_xy[g]
     counts = match_counts(xy, g_xy, radius)  # T: every star of the frame

@@ -76,15 +76,29 @@ def refine_camera(R, focal_length_px: float, principal_point_px, parity: int, e,
 
 
 def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterations, scale):
-    R = np.asarray(R, float).copy()
+    """Gauss–Newton on the normal equations, accumulated in a compiled loop
+    (:func:`~boresight.solve.kernels.normal_equations`; the design matrix is
+    ``_linearise``'s, which the tests check it against)."""
+    from boresight.solve.kernels import normal_equations  # numba, imported when needed
+
+    R = np.ascontiguousarray(R, dtype=np.float64).copy()
     focal = float(focal)
     centre = np.asarray(centre, float).copy()
+    e, xy = np.ascontiguousarray(e, dtype=np.float64), np.ascontiguousarray(xy, dtype=np.float64)
+    scale = np.ascontiguousarray(scale, dtype=np.float64)
     n_params = 3 + fit_focal + 2 * fit_centre
-    rows = np.repeat(scale, 2)  # x and y of each star: the square roots of the weights
+
+    def equations():
+        return normal_equations(R, focal, float(centre[0]), float(centre[1]), float(parity),
+                                e, xy, scale, bool(fit_focal), bool(fit_centre))
+
     for _ in range(iterations):
-        jacobian, residual = _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre)
-        step, *_ = np.linalg.lstsq(jacobian * rows[:, None], residual * rows, rcond=None)
-        R = _rotation(step[:3]) @ R
+        A, b, _ = equations()
+        try:
+            step = np.linalg.solve(A, b)
+        except np.linalg.LinAlgError:
+            step, *_ = np.linalg.lstsq(A, b, rcond=None)
+        R = np.ascontiguousarray(_rotation(step[:3]) @ R)
         k = 3
         if fit_focal:
             focal += step[k]
@@ -93,12 +107,11 @@ def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterat
             centre += step[k:k + 2]
         if np.max(np.abs(step[:3])) * focal < 1e-7 and np.max(np.abs(step[3:]), initial=0) < 1e-7:
             break
-    jacobian, residual = _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre)
-    weighted_j, weighted_r = jacobian * rows[:, None], residual * rows
-    dof = max(len(residual) - n_params, 1)
-    variance = float(weighted_r @ weighted_r) / dof
+    A, _, rr = equations()
+    dof = max(2 * len(e) - n_params, 1)
+    variance = float(rr) / dof
     try:
-        covariance = np.linalg.inv(weighted_j.T @ weighted_j) * variance
+        covariance = np.linalg.inv(A) * variance
         errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
     except np.linalg.LinAlgError:
         errors = np.full(n_params, np.inf)
@@ -107,8 +120,9 @@ def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterat
              "principal_point_px": errors[3 + fit_focal:] if fit_centre else None}
     u, _, vt = np.linalg.svd(R)  # keep R exactly orthonormal
     R = u @ vt
-    return Refinement(R, focal, (float(centre[0]), float(centre[1])),
-                      residual.reshape(-1, 2), sigma, bool(fit_centre))
+    residual = xy - project(R, focal, centre, parity, e)
+    return Refinement(R, focal, (float(centre[0]), float(centre[1])), residual, sigma,
+                      bool(fit_centre))
 
 
 def _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre):
