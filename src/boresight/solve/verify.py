@@ -50,7 +50,7 @@ def neighbours(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float):
 
     t_xy = np.ascontiguousarray(t_xy, dtype=np.float64).reshape(-1, 2)
     g_xy = np.ascontiguousarray(g_xy, dtype=np.float64).reshape(-1, 2)
-    return neighbours_within(t_xy, g_xy, np.argsort(g_xy[:, 0], kind="stable"),
+    return neighbours_within(t_xy, g_xy, np.argsort(g_xy[:, 0]),
                              float(radius_px))
 
 
