@@ -130,13 +130,24 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     """
     q = np.asarray(q, dtype=np.float64)
     valid = ~flagged & np.all(np.isfinite(q), axis=1)
-    predicted = np.column_stack([interpolate(q[:, k], time, valid) for k in range(4)])
-    steps = np.abs(np.diff(q[valid], axis=0)).ravel() if valid.sum() > 2 else np.zeros(1)
+    predicted = np.full(q.shape, np.nan)
+    component = np.full(len(q), -1)
+    rows = np.flatnonzero(flagged)
+    valid_rows = np.flatnonzero(valid)
+    if len(rows) == 0 or len(valid_rows) == 0:
+        return component, predicted
+    for k in range(4):  # predictions are needed at the flagged samples only
+        predicted[rows, k] = np.interp(time[rows], time[valid_rows], q[valid_rows, k])
+    # The components' sample-to-sample scatter, from (at most) the first million valid
+    # samples: the median of so many steps does not change with more.
+    sample = q[valid_rows[:1_000_001]]
+    steps = np.abs(np.diff(sample, axis=0)).ravel() if len(sample) > 2 else np.zeros(1)
     scatter = max(1.4826 * float(np.median(steps)), 1e-12)
     with np.errstate(invalid="ignore"):
-        off = np.abs(q - predicted) > n_sigma * scatter
-    single = flagged & (off.sum(axis=1) == 1) & np.all(np.isfinite(predicted), axis=1)
-    return np.where(single, np.argmax(off, axis=1), -1), predicted
+        off = np.abs(q[rows] - predicted[rows]) > n_sigma * scatter
+    single = (off.sum(axis=1) == 1) & np.all(np.isfinite(predicted[rows]), axis=1)
+    component[rows] = np.where(single, np.argmax(off, axis=1), -1)
+    return component, predicted
 
 
 def quaternion_component(q: np.ndarray, component: np.ndarray,
@@ -168,6 +179,7 @@ def interpolate(values: np.ndarray, time: np.ndarray, valid: np.ndarray) -> np.n
     valid = valid & np.isfinite(values)
     if not valid.any():
         return np.full(len(values), np.nan)
-    out = np.interp(time, time[valid], values[valid])
-    out[valid] = values[valid]
+    out = values.copy()
+    wanted = np.flatnonzero(~valid)  # only the invalid samples need interpolating
+    out[wanted] = np.interp(time[wanted], time[valid], values[valid])
     return out

@@ -179,7 +179,8 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
         for k, name in enumerate(check.arguments):
             invalid = result.invalidated[name]
             own, method = values.get(k, (np.full(n, np.nan), ""))
-            interpolated = interpolate(args[:, k], time, ~invalid)
+            interpolated = (interpolate(args[:, k], time, ~invalid) if invalid.any()
+                            else args[:, k])
             new = np.where(np.isfinite(own), own, interpolated)
             how = np.where(np.isfinite(own), method, "interpolation")
             for row in np.flatnonzero(invalid & np.isfinite(new)):
