@@ -44,7 +44,7 @@ BENCH_STAMP := $(BENCH_VENV)/.installed-stamp
 $(BENCH_STAMP): pyproject.toml
 	$(PYTHON) -m venv $(BENCH_VENV)
 	$(BENCH_VENV)/bin/python -m pip install --quiet --upgrade pip
-	$(BENCH_VENV)/bin/python -m pip install --quiet -e . sep tetra3rs
+	$(BENCH_VENV)/bin/python -m pip install --quiet -e . sep tetra3rs pyod
 	# cedar-solve pins numpy<2 and Pillow<9; its extractor runs on today's (bench/peers.md)
 	$(BENCH_VENV)/bin/python -m pip install --quiet --no-deps cedar-solve
 	touch $(BENCH_STAMP)
@@ -53,6 +53,8 @@ bench: $(BENCH_STAMP)
 	$(BENCH_VENV)/bin/python bench/bench_catalog.py
 	$(BENCH_VENV)/bin/python bench/bench_detect.py
 	$(BENCH_VENV)/bin/python bench/bench_solve.py
+	$(BENCH_VENV)/bin/python bench/bench_telemetry_faults.py
+	$(BENCH_VENV)/bin/python bench/bench_telemetry_throughput.py
 
 clean:
 	rm -rf $(VENV) $(BENCH_VENV) build .pytest_cache .ruff_cache

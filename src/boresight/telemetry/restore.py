@@ -44,9 +44,12 @@ def dcm_attribution(m: np.ndarray, flagged: np.ndarray, tolerance: float) -> np.
         rows = np.abs(np.sum(m * m, axis=2) - 1.0) > tolerance
         columns = np.abs(np.sum(m * m, axis=1) - 1.0) > tolerance
     single = flagged & (rows.sum(axis=1) == 1) & (columns.sum(axis=1) == 1)
-    single &= np.all(np.isfinite(m.reshape(len(m), 9)), axis=1)
-    element = 3 * np.argmax(rows, axis=1) + np.argmax(columns, axis=1)
-    return np.where(single, element, -1)
+    lost = ~np.isfinite(m.reshape(len(m), 9))
+    single &= ~lost.any(axis=1)
+    element = np.where(single, 3 * np.argmax(rows, axis=1) + np.argmax(columns, axis=1), -1)
+    # One lost (non-finite) element alone: it is the culprit, and its cofactor gives it back.
+    one_lost = flagged & (lost.sum(axis=1) == 1)
+    return np.where(one_lost, np.argmax(lost, axis=1), element)
 
 
 def cofactor_attribution(residual: np.ndarray, flagged: np.ndarray, tolerance: float,
@@ -64,22 +67,33 @@ def cofactor_attribution(residual: np.ndarray, flagged: np.ndarray, tolerance: f
         int ``(N,)``: 3·i + j, −1 where not flagged or not a single element.
     """
     r = np.abs(np.asarray(residual, dtype=np.float64).reshape(len(residual), 3, 3))
+    n = np.arange(len(r))
     finite = np.all(np.isfinite(r.reshape(len(r), 9)), axis=1)
     score = np.where(np.isfinite(r), r, -1.0)
-    if m is not None:  # a tie (an opposite element of ±1) goes to the off-norm row/column
-        with np.errstate(invalid="ignore"):
-            rows = np.abs(np.sum(m * m, axis=2) - 1.0)
-            columns = np.abs(np.sum(m * m, axis=1) - 1.0)
-        score = score * (1.0 + 1e-6) + 1e-9 * np.nan_to_num(rows[:, :, None]
-                                                              + columns[:, None, :])
+    largest = score.reshape(len(r), 9).max(axis=1)
     element = np.argmax(score.reshape(len(r), 9), axis=1)
+    if m is not None:
+        # A spike δ on m_ij also leaves δ·m_pq at the element completing its minor, as
+        # large when |m_pq| is near 1; but only m_ij's own row and column norms move.
+        # Among the residuals near the largest, the one whose row and column norms are
+        # off is the culprit; when no norm is off (a sign flip keeps them), the largest.
+        with np.errstate(invalid="ignore"):
+            deviation = (np.abs(np.sum(m * m, axis=2) - 1.0)[:, :, None]
+                         + np.abs(np.sum(m * m, axis=1) - 1.0)[:, None, :])
+        near = score >= 0.5 * largest[:, None, None]
+        by_norm = np.where(near & np.isfinite(deviation), deviation, -1.0).reshape(len(r), 9)
+        use_norm = by_norm.max(axis=1) > 3.0 * tolerance  # clearly off, not noise
+        element = np.where(use_norm, np.argmax(by_norm, axis=1), element)
     i, j = np.divmod(element, 3)
-    n = np.arange(len(r))
     row, column = r[n, i, :].copy(), r[n, :, j].copy()
     row[n, j] = 0.0
     column[n, i] = 0.0
     alone = (row.max(axis=1) <= tolerance) & (column.max(axis=1) <= tolerance)
-    return np.where(flagged & finite & alone, element, -1)
+    element = np.where(flagged & finite & alone, element, -1)
+    if m is not None:  # one lost (non-finite) element alone is the culprit
+        lost = ~np.isfinite(np.asarray(m, dtype=np.float64).reshape(len(m), 9))
+        element = np.where(flagged & (lost.sum(axis=1) == 1), np.argmax(lost, axis=1), element)
+    return element
 
 
 def dcm_cofactor(m: np.ndarray, element: np.ndarray) -> np.ndarray:
@@ -143,8 +157,8 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     sample = q[valid_rows[:1_000_001]]
     steps = np.abs(np.diff(sample, axis=0)).ravel() if len(sample) > 2 else np.zeros(1)
     scatter = max(1.4826 * float(np.median(steps)), 1e-12)
-    with np.errstate(invalid="ignore"):
-        off = np.abs(q[rows] - predicted[rows]) > n_sigma * scatter
+    with np.errstate(invalid="ignore"):  # a lost (non-finite) component is off too
+        off = ~np.isfinite(q[rows]) | (np.abs(q[rows] - predicted[rows]) > n_sigma * scatter)
     single = (off.sum(axis=1) == 1) & np.all(np.isfinite(predicted[rows]), axis=1)
     component[rows] = np.where(single, np.argmax(off, axis=1), -1)
     return component, predicted

@@ -232,6 +232,12 @@ def _rule(check: Check, y: np.ndarray):
             used.append(tolerance)
         return flags, used
     if expected is not None and check.filter in (None, "window"):
+        if check.function == "dcm_cofactor" and check.tolerance is None:
+            # The nine residuals' noise differs by element and changes with the attitude:
+            # one window, the widest of the nine estimated ones, serves them all.
+            _, per_element = rules.tolerance_window(y, expected, None, check.n_sigma)
+            return rules.tolerance_window(y, expected, float(np.max(per_element)),
+                                          check.n_sigma)
         return rules.tolerance_window(y, expected, check.tolerance, check.n_sigma)
     if check.filter in (None, "window"):
         raise InputError(f"check {check.name!r}: {check.function} has no known constant "
