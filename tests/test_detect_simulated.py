@@ -59,15 +59,22 @@ def match(stars, x, y):
 
 
 @cache
+def detected(catalog, psf_sigma_px, k):
+    """Pointing k simulated and detected: the stars, the truth, the well-separated true
+    stars (``good``), each one's nearest detection and whether it is within MATCH_PX."""
+    sim = simulated(catalog, psf_sigma_px, k)
+    stars = detect_stars(sim.to_frame())
+    truth = sim.truth
+    good = clean_truth(truth, 3 * psf_sigma_px + 2)
+    nearest, distance = match(stars, truth.stars.x[good], truth.stars.y[good])
+    return stars, truth, good, nearest, distance < MATCH_PX
+
+
+@cache
 def scores(catalog, psf_sigma_px):
     errors, snrs, aperture_snrs, detected_snr, false, true = [], [], [], [], 0, 0
     for k in range(len(POINTINGS)):
-        sim = simulated(catalog, psf_sigma_px, k)
-        stars = detect_stars(sim.to_frame())
-        truth = sim.truth
-        good = clean_truth(truth, 3 * psf_sigma_px + 2)
-        nearest, distance = match(stars, truth.stars.x[good], truth.stars.y[good])
-        found = distance < MATCH_PX
+        stars, truth, good, nearest, found = detected(catalog, psf_sigma_px, k)
         dx = stars.x[nearest] - truth.stars.x[good]
         dy = stars.y[nearest] - truth.stars.y[good]
         errors.append(np.hypot(dx, dy)[found])
@@ -285,12 +292,7 @@ def test_position_sigma_predicts_the_photocentre_scatter(catalog, psf_sigma_px, 
     errors divided by it have an RMS of about 1 per axis, for faint and bright stars."""
     normalised, snrs = [], []
     for k in range(len(POINTINGS)):
-        sim = simulated(catalog, psf_sigma_px, k)
-        stars = detect_stars(sim.to_frame())
-        truth = sim.truth
-        good = clean_truth(truth, 3 * psf_sigma_px + 2)
-        nearest, distance = match(stars, truth.stars.x[good], truth.stars.y[good])
-        found = distance < MATCH_PX
+        stars, truth, good, nearest, found = detected(catalog, psf_sigma_px, k)
         i = nearest[found]
         sigma = stars.position_sigma_px()[i]
         normalised.append(np.r_[(stars.x[i] - truth.stars.x[good][found]) / sigma,
