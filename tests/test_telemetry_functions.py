@@ -295,6 +295,7 @@ def valid_arguments(rng, n=50):
         "dcm_rows": (m,),
         "dcm_columns": (m,),
         "dcm_total": (m,),
+        "dcm_cofactor": (m,),
         "gravity_meridian": (r, j2_gravity(r)),
         "gravity_meridian_normalised": (r, j2_gravity(r)),
         "thrust_axis": (9.8 * m[:, 0, :], m[:, 0, :]),
@@ -303,8 +304,8 @@ def valid_arguments(rng, n=50):
 
 def test_the_registry_and_the_expected_values(rng):
     assert set(FUNCTIONS) == {"sum_of_squares", "unit_vector_sum", "quaternion_norm", "sin_cos",
-                              "dcm_rows", "dcm_columns", "dcm_total", "gravity_meridian",
-                              "gravity_meridian_normalised", "thrust_axis"}
+                              "dcm_rows", "dcm_columns", "dcm_total", "dcm_cofactor",
+                              "gravity_meridian", "gravity_meridian_normalised", "thrust_axis"}
     assert expected_value("sum_of_squares") is None
     assert expected_value("unit_vector_sum") is None
     for name, arguments in valid_arguments(rng).items():
