@@ -31,12 +31,8 @@ def plot_check(result, time, path, title: str | None = None) -> None:
                  label=f"flagged ({int(flagged.sum())})")
     tolerances = ([] if result.tolerance is None
                   else np.asarray(result.tolerance, dtype=np.float64).ravel().tolist())
-    expected = check.expected
-    if expected is None:
-        from boresight.telemetry.functions import expected_value
-
-        expected = expected_value(check.function)
-    if expected is not None:
+    expected = result.expected
+    if expected is not None and (check.filter in (None, "window")):
         for tolerance in sorted(set(tolerances))[-1:]:  # the widest window, if several
             if tolerance:
                 for edge in (expected - tolerance, expected + tolerance):

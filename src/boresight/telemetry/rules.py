@@ -164,7 +164,8 @@ def _per_column(function: Callable[[np.ndarray], float], x: np.ndarray) -> np.nd
     return np.array([function(x[:, j]) for j in range(x.shape[1])], dtype=np.float64)
 
 
-def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=None):
+def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=None,
+                     shared: bool = False):
     """Flag the samples outside the window (E − Δ) < y < (E + Δ) about a known constant E.
 
     Paper 001, the rule after formula (2): the values are valid when
@@ -195,6 +196,10 @@ def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=No
         5 keeps a Gaussian noise's false rejections near 6e-7 per component.
     floor : float, optional
         Lower bound of the measured Δ, in the unit of y.
+    shared : bool
+        With a measured Δ, one window for every component: the widest of the
+        per-component ones (for components whose noise differs by component and
+        changes with time, such as the nine cofactor residuals of a DCM).
 
     Returns
     -------
@@ -230,6 +235,8 @@ def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=No
             finite = reference[np.isfinite(reference)]
             floor = _rounding_floor(float(np.abs(finite).max(initial=0.0)))
         delta = np.maximum(n_sigma * spread + bias, float(floor))
+        if shared:
+            delta = np.full_like(delta, delta.max())
     else:
         try:
             delta = np.broadcast_to(np.asarray(tolerance, dtype=np.float64), (x.shape[1],))

@@ -50,6 +50,9 @@ class CheckResult:
         bool ``(N,)``: the times the rule rejected.
     tolerance : float or list of float or None
         Δ of the window as used (given or estimated), per axis for (4).
+    expected : float or None
+        The constant of the window (the check's, or the function's own), None for a
+        filter.
     invalidated : dict
         Column name → bool ``(N,)``: the samples this check invalidated.
     attributed : dict
@@ -63,6 +66,7 @@ class CheckResult:
     y: np.ndarray
     flags: np.ndarray
     tolerance: float | list | None
+    expected: float | None = None
     invalidated: dict = field(default_factory=dict)
     attributed: dict = field(default_factory=dict)
     before: dict = field(default_factory=dict)
@@ -150,9 +154,12 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
     args = np.column_stack([_numeric(clean, name, check) for name in check.arguments]) \
         if n else np.zeros((0, len(check.arguments)))
     y = _function_value(check, args)
-    flags, tolerance = _rule(check, y)
+    expected = check.expected
+    if expected is None and check.function != "expression":
+        expected = functions.expected_value(check.function)
+    flags, tolerance = _rule(check, y, expected)
     flags |= ~np.all(np.isfinite(args), axis=1)  # what cannot be checked is not valid
-    result = CheckResult(check, y, flags, tolerance,
+    result = CheckResult(check, y, flags, tolerance, expected,
                          before={name: args[:, k] for k, name in enumerate(check.arguments)})
     culprit = np.full(n, -1)
     if check.function == "dcm_cofactor":
@@ -216,11 +223,8 @@ def _function_value(check: Check, args: np.ndarray) -> np.ndarray:
     return functions.FUNCTIONS[name](args)
 
 
-def _rule(check: Check, y: np.ndarray):
-    """The rule A(y): flags and the tolerance used."""
-    expected = check.expected
-    if expected is None and check.function != "expression":
-        expected = functions.expected_value(check.function)
+def _rule(check: Check, y: np.ndarray, expected):
+    """The rule A(y) about ``expected``: flags and the tolerance used."""
     if check.function == "thrust_axis":  # (4) axis by axis, each on what is left
         flags = np.zeros(len(y), dtype=bool)
         used = []
@@ -232,13 +236,10 @@ def _rule(check: Check, y: np.ndarray):
             used.append(tolerance)
         return flags, used
     if expected is not None and check.filter in (None, "window"):
-        if check.function == "dcm_cofactor" and check.tolerance is None:
-            # The nine residuals' noise differs by element and changes with the attitude:
-            # one window, the widest of the nine estimated ones, serves them all.
-            _, per_element = rules.tolerance_window(y, expected, None, check.n_sigma)
-            return rules.tolerance_window(y, expected, float(np.max(per_element)),
-                                          check.n_sigma)
-        return rules.tolerance_window(y, expected, check.tolerance, check.n_sigma)
+        # The nine cofactor residuals' noise differs by element and changes with the
+        # attitude: one window, the widest of the nine measured ones, serves them all.
+        return rules.tolerance_window(y, expected, check.tolerance, check.n_sigma,
+                                      shared=check.function == "dcm_cofactor")
     if check.filter in (None, "window"):
         raise InputError(f"check {check.name!r}: {check.function} has no known constant "
                          "value; give expected = <value> for a tolerance window, or a filter "
