@@ -16,7 +16,7 @@ from boresight.frames.background import (
 def test_robust_statistics_are_the_median_and_mad_of_each_cell():
     rng = np.random.default_rng(3)
     samples = rng.normal(50, 4, (3, 4, 64)).astype(np.float32)
-    samples[0, 0] = 0.0  # all but one zero: the MAD falls back to the std
+    samples[0, 0] = 0.0  # all but one zero: the MAD is 0, the RMS deviation stands in
     samples[0, 0, 5] = 9.0
     expected = samples.astype(np.float64)
     median, sigma = robust_statistics(samples.copy())
@@ -25,9 +25,23 @@ def test_robust_statistics_are_the_median_and_mad_of_each_cell():
             block = expected[j, i]
             mad = np.median(np.abs(block - np.median(block)))
             assert median[j, i] == pytest.approx(np.median(block), rel=1e-6)
-            assert sigma[j, i] == pytest.approx(MAD_TO_SIGMA * mad if mad > 0 else block.std(),
-                                                rel=1e-5)
-    assert sigma[0, 0] == pytest.approx(9.0 / 64.0 * np.sqrt(63.0), rel=1e-5)
+            if mad > 0:
+                assert sigma[j, i] == pytest.approx(MAD_TO_SIGMA * mad, rel=1e-5)
+    # One step of 9 is the quantisation step itself, never clipped.
+    assert sigma[0, 0] == pytest.approx(9.0 / 8.0, rel=1e-5)
+
+
+def test_quantised_sky_keeps_its_own_noise_beside_a_star():
+    """Where the MAD is 0 (noiseless or coarsely quantised sky), a star among a cell's
+    samples does not set the noise: the clipped RMS deviation is the sky's."""
+    rng = np.random.default_rng(5)
+    sky = rng.choice([-1.0, 0.0, 1.0], size=(2, 64), p=[0.1, 0.8, 0.1]) + 100.0
+    sky[:, :5] = [3000.0, 1500.0, 800.0, 400.0, 200.0]  # a star's samples
+    median, sigma = robust_statistics(sky.astype(np.float32))
+    assert np.all(median == 100.0)
+    quiet = sky[:, 5:] - 100.0
+    assert sigma == pytest.approx(np.sqrt(np.mean(quiet**2, axis=1)), rel=0.1)
+    assert np.all(sigma < 1.0)  # the plain std here: about 400
 
 
 @pytest.mark.parametrize("shape", [(96, 128), (99, 130), (10, 13)])

@@ -84,7 +84,9 @@ def test_openstartracker_frames_detect_the_reference_stars(data_dir, openstartra
     """These frames are at the noise floor: astrometry.net needed the median of ten frames
     subtracted.  With the defect map of the five frames and a 4-sigma threshold, the
     target is still every reference star; the faintest sit at 4.1-4.4 sigma of our
-    3x3-smoothed frame, among hundreds of noise peaks as high."""
+    3x3-smoothed frame, among hundreds of noise peaks as high.  They are found when the
+    PSF's core (0.5-0.6 px here, with wide wings) is measured, not its windowed width:
+    with 1.0-1.4 px, noise peaks 3 px away took their place."""
     frame = read_frame(data_dir / "frames" / name)
     stars = detect_stars(frame, defects=openstartracker_defects, threshold_sigma=4.0)
     offset = nearest(stars, references(data_dir)[name])
@@ -94,6 +96,4 @@ def test_openstartracker_frames_detect_the_reference_stars(data_dir, openstartra
     report(f"{name}: {len(stars)} detections at 4 sigma; reference {found}/{MATCHED[name]} "
            f"within {MATCH_PX} px; brightness ranks of the found ones: "
            f"{sorted(rank[offset < MATCH_PX].tolist())}")
-    assert found >= MATCHED[name] - 2  # what is reached now; the target is below
-    if found < MATCHED[name]:
-        pytest.xfail(f"target {MATCHED[name]} reference stars, found {found}")
+    assert found >= MATCHED[name]

@@ -202,9 +202,7 @@ def test_hot_pixels_are_never_reported_as_stars_from_one_frame(hot_pixel_frames,
     reported, rejected, total = _hot_pixels_reported(hot_pixel_frames)
     report(f"hot pixels from one frame: {total} injected (1000 per MP), {rejected} rejected as "
            f"defects, {reported} reported as stars (target 0)")
-    assert reported <= 0.001 * total  # what is reached; the target is below
-    if reported:
-        pytest.xfail(f"target 0 hot pixels reported as stars; {reported} of {total}")
+    assert reported == 0
 
 
 def _shifts(clean_frames, hot_frames, defects=None):
@@ -267,8 +265,7 @@ def test_hot_pixels_bias_without_a_map(noiseless_hot_pixel_frames, report):
     report(f"hot-pixel bias without a map, noiseless frames: max {shift.max():.4f} px, "
            f"99th percentile {np.percentile(shift, 99):.4f} px over {len(shift)} stars "
            f"(target 0.02)")
-    if shift.max() > 0.02:
-        pytest.xfail(f"target 0.02 px without a map; reached {shift.max():.3f} px")
+    assert shift.max() <= 0.02
 
 
 def test_hot_pixel_shifts_on_noisy_frames(hot_pixel_frames, sensor_map, report):
@@ -305,3 +302,23 @@ def test_position_sigma_predicts_the_photocentre_scatter(catalog, psf_sigma_px, 
         report(f"PSF sigma {psf_sigma_px} px, {name}: photocentre error / position_sigma_px "
                f"RMS {value:.2f} per axis (target 0.7-1.4, {band.sum() // 2} stars)")
         assert 0.7 <= value <= 1.4
+
+
+@pytest.mark.parametrize("psf_sigma_px", (0.5, 0.7, 1.0, 1.5, 3.0))
+def test_psf_sigma_is_estimated_from_the_frame(catalog, psf_sigma_px, report):
+    """The PSF sigma estimated from the core curvature of the brighter stars, among
+    1000 hot pixels per megapixel, from undersampled (0.5 px) to wide (3 px) stars.
+    (At 5 px the rich Cygnus field comes out 10 % low, 4.47 px: there the stars'
+    overlapping wings are in the local background; the sparser fields 2 % low.)"""
+    estimates = []
+    for k in (0, 1, 3):
+        ra, dec, roll = POINTINGS[k]
+        sim = simulate_frame(catalog, CAMERA, camera_from_pointing(ra * DEG, dec * DEG, roll * DEG),
+                             SimulationSettings(psf_sigma_px=psf_sigma_px,
+                                                hot_pixels_per_mp=1000.0), seed=k, sensor_seed=7)
+        estimates.append(detect_stars(sim.to_frame()).psf_sigma_px)
+    error = np.abs(np.array(estimates) / psf_sigma_px - 1.0)
+    report(f"PSF sigma {psf_sigma_px} px estimated as "
+           f"{', '.join(f'{e:.3f}' for e in estimates)} px (max error {error.max():.1%}; "
+           f"target 5 %)")
+    assert error.max() <= 0.05

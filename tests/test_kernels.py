@@ -109,3 +109,43 @@ def test_missing_pixels_are_rebuilt_by_symmetry():
     lost = np.where(usable, stamps, 0.0)
     dx, dy = windowed_centroids(lost, usable, 1.25)
     assert np.hypot(dx - truth[:, 0], dy - truth[:, 1]).max() < 0.015
+
+
+def test_lone_peaks_against_the_median_of_four_neighbours(image):
+    rng = np.random.default_rng(8)
+    px, py = rng.integers(0, 53, 200), rng.integers(0, 37, 200)
+    image = image.copy()
+    image[py[:100], px[:100]] += rng.uniform(0, 400, 100).astype(np.float32)
+    background, noise = np.full(200, 100.0), np.full(200, 10.0)
+    padded = np.pad(image.astype(np.float64), 1, mode="edge")
+    around = np.sort(np.stack([padded[py, px + 1], padded[py + 2, px + 1],
+                               padded[py + 1, px], padded[py + 1, px + 2]]), axis=0)
+    neighbours = 0.5 * (around[1] + around[2]) - background
+    peak = image[py, px] - background
+    for limit, star in ((0.1, 0.0), (0.05, 0.35)):
+        expected = (neighbours < peak - 3 * noise) & (
+            (neighbours < limit * peak)
+            | ((star > 0) & (neighbours - star * peak < -3 * np.sqrt(0.36 + star**2) * noise)))
+        got = kernels.lone_peaks(image, px, py, background, noise, limit, star)
+        assert np.array_equal(got, expected)
+
+
+@pytest.mark.parametrize("offset", [(-1, 0), (-1, 1), (1, 2)])
+def test_a_weak_hot_pixel_on_the_slope_of_a_star_is_repaired(offset):
+    """A hot pixel of 8 % of the star's peak beside its core (too weak for the median
+    test) stands above the PSF-curvature prediction and leaves the centroid alone."""
+    sigma, radius = 1.25, 6
+    star = 10000.0 * _star(0.23, -0.31, sigma, radius) / _star(0, 0, sigma, radius).max()
+    image = (star + 100.0).astype(np.float32)
+    j, i = radius + offset[1], radius + offset[0]
+    hot = image.copy()
+    hot[j, i] += 0.08 * 10000.0
+    results = []
+    for frame in (image, hot):
+        results.append(kernels.measure_stars(
+            frame, np.array([radius]), np.array([radius]), np.array([100.0]),
+            np.array([1.0]), np.zeros((0, 0), np.bool_), 4, sigma, 0.45,
+            1.0 / (sigma**2 + 1 / 12), 0.05, 5.0, 1e9, 3 * sigma, 8, 3e-4))
+    shift = np.hypot(results[1][0] - results[0][0], results[1][1] - results[0][1])
+    assert abs(results[0][0][0] - radius - 0.23) < 2e-3
+    assert shift[0] < 0.003

@@ -158,10 +158,26 @@ def robust_statistics(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     np.abs(samples - median[..., None], out=samples)
     sigma = MAD_TO_SIGMA * _median_last_axis(samples)
     flat = sigma <= 0
-    if flat.any():  # quantised frames (8-bit, few counts): the std stands in
-        second = np.mean(np.square(samples[flat], dtype=np.float64), axis=-1)
-        sigma[flat] = np.sqrt(np.maximum(second - (mean[flat] - median[flat]) ** 2, 0.0))
+    if flat.any():  # quantised frames (8-bit, few counts): a clipped std stands in
+        sigma[flat] = _clipped_deviation(samples[flat], mean[flat] - median[flat])
     return median.astype(np.float32), np.maximum(sigma, 1e-6).astype(np.float32)
+
+
+def _clipped_deviation(deviations: np.ndarray, mean_offset: np.ndarray) -> np.ndarray:
+    """The scatter of samples whose MAD is zero: their RMS deviation from the median,
+    iteratively clipped at 3 sigmas (never within one quantisation step, the smallest
+    non-zero deviation), so that a star or hot pixel among the samples of a cell of
+    quantised or noiseless sky does not set its noise (a plain std put 120 ADU there
+    instead of 0.3 on noiseless simulated sky)."""
+    deviations = deviations.astype(np.float64)
+    second = np.mean(np.square(deviations), axis=-1)
+    sigma = np.sqrt(np.maximum(second - mean_offset**2, 0.0))
+    step = np.where(deviations > 0, deviations, np.inf).min(axis=-1)
+    for _ in range(5):
+        keep = deviations <= np.maximum(3.0 * sigma, step)[:, None]
+        sigma = np.sqrt(np.sum(np.square(deviations) * keep, axis=-1)
+                        / np.maximum(keep.sum(axis=-1), 1))
+    return sigma
 
 
 def _median_last_axis(blocks: np.ndarray) -> np.ndarray:

@@ -18,7 +18,8 @@ The steps, each chosen for what real star-tracker frames do:
    from their neighbours before the centroid is measured.
 5. The photocentre is the Gaussian-windowed centroid
    (:mod:`boresight.frames.centroid`) with the PSF sigma given or estimated
-   from the brighter stars.
+   from the core curvature of the brighter stars (a first pass of steps 3-4
+   with a guess of 1.2 px picks them; steps 3-4 are then redone with it).
 """
 
 import logging
@@ -160,21 +161,24 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
     # may sit beside it; the raw maximum is the pixel itself.
     py, px = np.divmod(peaks, image.shape[1])
     px, py = _kernels().brightest_nearby(image, px, py)
-    background, noise = mesh.at(mesh.level, px, py), mesh.at(mesh.noise, px, py)
-    sigma = 1.2 if psf_sigma_px is None else psf_sigma_px
-    keep = _strongest_apart(px, py, strength, 2.0 * sigma + 1.0)
+    # The mesh is extrapolated linearly beyond its outer cells' centres: never below
+    # the floor of its cells there.
+    background = mesh.at(mesh.level, px, py)
+    noise = np.maximum(mesh.at(mesh.noise, px, py), 1e-6)
+    sigma = psf_sigma_px
+    if sigma is None:
+        # A first pass with a first guess picks the stars the PSF is measured on.
+        keep, is_hot = _apart_and_hot(image, px, py, strength, background, noise, 1.2,
+                                      measured=False)
+        keep = keep[~is_hot]
+        sigma, _ = _psf_core(image, px[keep], py[keep], background[keep], noise[keep],
+                             frame.saturation_level, None)
+    keep, is_hot = _apart_and_hot(image, px, py, strength, background, noise, sigma)
     px, py, background, noise = px[keep], py[keep], background[keep], noise[keep]
-    # A star of any PSF puts light into its peak's neighbours; a lone hot pixel does
-    # not.  The test assumes only that no PSF is sharper than half the first guess:
-    # undersampled star trackers (tetra3's camera: sigma 0.7 px) must keep their stars.
-    is_hot = _is_hot_pixel(image, px, py, background, noise,
-                           min(_neighbour_ratio(max(0.5 * sigma, 0.4)), 0.5) / 3.0)
-    if psf_sigma_px is None:
-        sigma = _estimate_psf_sigma(image, px[~is_hot], py[~is_hot], background[~is_hot],
-                                    noise[~is_hot], frame.saturation_level, sigma)
     defect_x, defect_y = px[is_hot].astype(float), py[is_hot].astype(float)
     px, py, background, noise = px[~is_hot], py[~is_hot], background[~is_hot], noise[~is_hot]
-    stars = _measure(image, px, py, background, noise, sigma, threshold_sigma,
+    _, margin = _psf_core(image, px, py, background, noise, frame.saturation_level, sigma)
+    stars = _measure(image, px, py, background, noise, sigma, margin, threshold_sigma,
                      frame.saturation_level, gain_e_per_adu,
                      None if defects is None else defects.defective)
     order = np.argsort(-stars["brightness"], kind="stable")
@@ -311,6 +315,22 @@ def _strongest_apart(x, y, strength, radius_px: float) -> np.ndarray:
     return order[keep]
 
 
+def _apart_and_hot(image, px, py, strength, background, noise, sigma, measured=True):
+    """The peaks kept apart from stronger ones (within 2σ + 1 px, a PSF's core), strongest
+    first, and which of those are lone hot pixels.
+
+    A star of any PSF puts light into its peak's neighbours; a lone hot pixel does
+    not.  The test assumes only that no PSF is sharper than half the sigma given:
+    undersampled star trackers (tetra3's camera: sigma 0.7 px) keep their stars.
+    With ``measured`` (sigma given or estimated, not the first guess) a peak whose
+    neighbours are significantly darker than that sharpest PSF allows is hot too.
+    """
+    keep = _strongest_apart(px, py, strength, 2.0 * sigma + 1.0)
+    sharpest = min(_neighbour_ratio(max(0.5 * sigma, 0.4)), 0.5)
+    return keep, _is_hot_pixel(image, px[keep], py[keep], background[keep], noise[keep],
+                               sharpest / 3.0, sharpest if measured else 0.0)
+
+
 def _neighbour_ratio(psf_sigma_px: float) -> float:
     """Light in an edge neighbour relative to the peak pixel, for a centred Gaussian PSF."""
     scale = 1.0 / (psf_sigma_px * np.sqrt(2.0))
@@ -319,58 +339,97 @@ def _neighbour_ratio(psf_sigma_px: float) -> float:
     return float(edge / centre)
 
 
-def _is_hot_pixel(image, x, y, background, noise, limit_ratio: float) -> np.ndarray:
+def _is_hot_pixel(image, x, y, background, noise, limit_ratio: float,
+                  star_ratio: float = 0.0) -> np.ndarray:
     """Whether each peak is a lone bright pixel rather than a star.
 
     A star puts light into the four direct neighbours of its peak pixel (for a
     Gaussian PSF of sigma s, a fraction :func:`_neighbour_ratio(s)` of the peak
     in each); a hot pixel puts none.  A peak whose neighbours' median (a median,
     so that a second hot pixel beside it does not hide it) stays below
-    ``limit_ratio`` of the peak is hot (:func:`~boresight.frames.kernels.lone_peaks`).
+    ``limit_ratio`` of the peak, or three sigmas below ``star_ratio`` of it, is hot
+    (:func:`~boresight.frames.kernels.lone_peaks`).
     """
-    return _kernels().lone_peaks(image, x, y, background, noise, float(limit_ratio))
+    return _kernels().lone_peaks(image, x, y, background, noise, float(limit_ratio),
+                                 float(star_ratio))
 
 
-def _estimate_psf_sigma(image, x, y, background, noise, saturation, first_guess) -> float:
-    """PSF sigma from the windowed second moments of up to 20 high-SNR unsaturated stars.
+def _psf_core(image, x, y, background, noise, saturation, sigma):
+    """The PSF sigma (estimated when ``sigma`` is None) from the core curvature of up
+    to 20 high-SNR unsaturated stars, and the margin of the hot-pixel test.
 
-    For a Gaussian PSF of variance s² seen through a Gaussian window of variance
-    w², the windowed variance per axis is m = s²w²/(s² + w²), so s² = m w²/(w² − m).
-    The window is kept at least twice the PSF (a first pass with 2 px, a second
-    with twice that estimate): narrower windows see only the central pixel of
-    an undersampled star and the estimate collapses.  Pixel integration adds
-    1/12 px², removed at the end.
+    Around each star's peak pixel the ``(2h+1)``-row sums of the columns at
+    offsets −h, 0, +h are, for a separable PSF, proportional to its profile
+    along x at those offsets (likewise along y); for a Gaussian of sigma s,
+    ``ln S₋ₕ + ln Sₕ − 2 ln S₀ = −h²/s²`` whatever the sub-pixel phase.  Pixel
+    integration makes it s² + 1/12 (to 0.01 px for s ≥ 0.5 at any phase), which
+    is removed at the end.  It measures the core: real PSFs have wider wings
+    than a Gaussian (the windowed second moments grew from 0.7 to 2.2 px with the
+    window on the openstartracker frames, whose cores are 0.5-0.6 px), and the
+    core is what the merge radius, the hot-pixel test and the centroid window
+    need.  Only three sums near the peak enter, so the background's residual
+    structure barely does.  The step h follows the PSF (h ≈ s, the most
+    sensitive).  Without three usable stars the first guess, 1.2 px, stands.
+
+    The margin is how far the sharpest tenth of these stars stand above what the
+    sigma predicts from a pixel's neighbours (at least 5 %, 25 % without stars):
+    the hot-pixel test of :func:`~boresight.frames.kernels.measure_stars` flags a
+    pixel only beyond it, so that real stars sharper than the median keep their
+    cores, and a weak hot pixel on the slope of a star is still found where the
+    stars agree with each other (simulated frames).
     """
+    estimate = None if sigma is None else float(np.sqrt(sigma**2 + PIXEL_VARIANCE))
     if len(x) == 0:
-        return first_guess
-    kernels = _kernels()
+        return (1.2 if sigma is None else sigma), 0.25
     peak_snr = (image[y, x] - background) / noise
-    # The 20 best-measured stars; a saturated one is replaced by the next (60 looked at).
     chosen = np.flatnonzero(peak_snr > 10)
-    chosen = chosen[np.argsort(-peak_snr[chosen])][:60]
+    chosen = chosen[np.argsort(-peak_snr[chosen], kind="stable")][:60]
     x, y, background = x[chosen], y[chosen], background[chosen]
-    radius = stamp_radius(2.0)
-    _, _, saturated = kernels.windowed_moments(image, x, y, background, radius, 2.0,
-                                               float(saturation))
-    keep = np.flatnonzero(~saturated)[:20]
-    if len(keep) < 3:
-        return first_guess
-    x, y, background = x[keep], y[keep], background[keep]
-    window = 2.0
-    for _ in range(2):
-        total, second, _ = kernels.windowed_moments(image, x, y, background, radius, window,
-                                                    float(saturation))
-        good = (total > 0) & (second > 0) & (second < 0.95 * window**2)
-        if good.sum() < 3:
-            return first_guess
-        m = float(np.median(second[good]))
-        variance = m * window**2 / (window**2 - m)
-        window = max(2.0, 2.0 * np.sqrt(variance))
-    return float(np.clip(np.sqrt(max(variance - PIXEL_VARIANCE, 0.09)), 0.4, 10.0))
+    step = 1 if estimate is None else max(1, int(round(estimate)))
+    curvature = np.zeros(0)
+    for _ in range(4):
+        if step > 1:  # one peak per star: noise makes several in a wide core
+            apart = _strongest_apart(x, y, None, 2.0 * step + 1.0)
+            x, y, background = x[apart], y[apart], background[apart]
+        curvature = _core_curvature(image, x, y, background, step, saturation)
+        if len(curvature) < 3 or sigma is not None:
+            break
+        estimate = step / np.sqrt(-np.median(curvature))
+        wanted = max(1, int(round(estimate)))
+        if wanted == step:
+            break
+        step = wanted
+    if estimate is None:
+        return 1.2, 0.25
+    if sigma is None:
+        sigma = float(np.clip(np.sqrt(max(estimate**2 - PIXEL_VARIANCE, 0.09)), 0.4, 10.0))
+    if len(curvature) < 3:
+        return sigma, 0.25
+    sharpest = -np.percentile(curvature, 10) / step**2
+    margin = np.expm1(0.5 * (sharpest - 1.0 / (sigma**2 + PIXEL_VARIANCE)))
+    return sigma, float(np.clip(margin, 0.05, 1.0))
 
 
-def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturation, gain,
-             known_bad=None):
+def _core_curvature(image, x, y, background, step, saturation) -> np.ndarray:
+    """``ln S₋ₕ + ln Sₕ − 2 ln S₀`` along x and y of up to 20 unsaturated stars whose
+    three sums are positive and peaked (see :func:`_psf_core`)."""
+    height, width = image.shape
+    inside = (x >= step) & (x < width - step) & (y >= step) & (y < height - step)
+    x, y, background = x[inside], y[inside], background[inside]
+    offsets = np.arange(-step, step + 1)
+    stamps = image[(y[:, None] + offsets)[:, :, None], (x[:, None] + offsets)[:, None, :]]
+    usable = ~(stamps >= saturation).any(axis=(1, 2))
+    stamps = stamps[usable][:20].astype(np.float64) - background[usable][:20, None, None]
+    values = []
+    for sums in (stamps.sum(axis=1), stamps.sum(axis=2)):  # along x, along y
+        low, centre, high = sums[:, 0], sums[:, step], sums[:, -1]
+        good = (low > 0) & (high > 0) & (centre > np.maximum(low, high))
+        values.append(np.log(low[good]) + np.log(high[good]) - 2.0 * np.log(centre[good]))
+    return np.concatenate(values)
+
+
+def _measure(image, px, py, background, noise, sigma, margin, threshold_sigma, saturation,
+             gain, known_bad=None):
     kernels = _kernels()
     window = max(sigma, MIN_WINDOW_PX)
     radius = stamp_radius(window)
@@ -378,7 +437,8 @@ def _measure(image, px, py, background, noise, sigma, threshold_sigma, saturatio
         image, px.astype(np.int64), py.astype(np.int64), background.astype(np.float64),
         noise.astype(np.float64),
         np.zeros((0, 0), np.bool_) if known_bad is None else known_bad,
-        radius, window, 1.0 - _neighbour_ratio(sigma) + 0.15, float(threshold_sigma),
+        radius, window, 1.0 - _neighbour_ratio(sigma) + 0.15,
+        1.0 / (sigma**2 + PIXEL_VARIANCE), float(margin), float(threshold_sigma),
         float(saturation), 3.0 * sigma, 8, 3e-4)
     area = np.pi * (3.0 * sigma) ** 2
     variance = noise**2 * min(area, 4 * np.pi * sigma**2)

@@ -248,14 +248,20 @@ def _centroid_one(stamp, usable, sigma, iterations, tolerance, wander, values, w
 
 @numba.njit(cache=True, nogil=True)
 def measure_stars(image, px, py, background, noise, known_bad, radius, window, allowed,
-                  threshold_sigma, saturation, aperture_px, iterations, tolerance):
+                  curvature, margin, threshold_sigma, saturation, aperture_px, iterations,
+                  tolerance):
     """Photocentre and photometry of the stars whose brightest pixels are (px, py).
 
     For each star, on the ``(2r+1)²`` stamp around its brightest pixel, less its
     background: pixels that no PSF could make are repaired from the median of
     their four direct neighbours (hot: above it by more than ``allowed`` of their
     value plus 5 noise sigmas; cold: below it by more than half of it plus 5
-    sigmas) and, with the pixels off the frame and those of ``known_bad`` (an
+    sigmas), or that stand above what the PSF's curvature predicts from their two
+    neighbours along x or y (hot: above the higher of the two predictions
+    ``sqrt(a·b)·exp(curvature/2)`` by ``margin`` of it plus 5 sigmas of the pixel
+    and the prediction; for a Gaussian of sigma s sampled by pixels, curvature is
+    1/(s² + 1/12) at any sub-pixel phase; a hot pixel on a star's slope passes the
+    median test), and, with the pixels off the frame and those of ``known_bad`` (an
     empty array for none), left out of the centroid, which rebuilds them by
     symmetry (:func:`windowed_centroids`).  Brightness is the sum within
     ``aperture_px`` of the centroid; peak the highest pixel; size the pixels above
@@ -277,6 +283,7 @@ def measure_stars(image, px, py, background, noise, known_bad, radius, window, a
     values = np.empty((m, m))
     wx, wy = np.empty(m), np.empty(m)
     around = np.empty(4)
+    gain = np.exp(0.5 * curvature)
     for k in range(n):
         level = 5.0 * noise[k]
         for j in range(m):
@@ -308,10 +315,16 @@ def measure_stars(image, px, py, background, noise, known_bad, radius, window, a
                     count = _insert(around, count, stamp[j, i + 1])
                 if count == 0:
                     continue
+                # The median lies between the extremes: no test can fire when the
+                # pixel is within 5 sigmas of both and too faint for the curvature test.
+                if (stamp[j, i] - around[0] <= level and around[count - 1] - stamp[j, i] <= level
+                        and stamp[j, i] <= level):
+                    continue
                 median = 0.5 * (around[(count - 1) // 2] + around[count // 2])
                 excess = stamp[j, i] - median
                 if (excess > allowed * max(stamp[j, i], 0.0) + level
-                        or excess < -(0.5 * max(median, 0.0) + level)):
+                        or excess < -(0.5 * max(median, 0.0) + level)
+                        or _above_curvature(stamp, inside, j, i, gain, margin, noise[k])):
                     repaired[j, i] = median
                     usable[j, i] = False
                 if has_map and known_bad[py[k] + j - radius, px[k] + i - radius]:
@@ -332,6 +345,31 @@ def measure_stars(image, px, py, background, noise, known_bad, radius, window, a
                     above += 1
         brightness[k], peak[k], size[k] = total, highest, above
     return out_x, out_y, brightness, peak, size, saturated
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _above_curvature(stamp, inside, j, i, gain, margin, noise):
+    """Whether stamp[j, i] stands above the PSF-curvature prediction from its two
+    neighbours along x or y (see :func:`measure_stars`); False where neither axis has
+    two neighbours above 3 noise sigmas."""
+    m = stamp.shape[0]
+    floor = 3.0 * noise
+    best, spread = -1.0, 0.0
+    if 0 < j < m - 1 and inside[j - 1, i] and inside[j + 1, i]:
+        a, b = stamp[j - 1, i], stamp[j + 1, i]
+        if a > floor and b > floor:
+            best = np.sqrt(a * b) * gain
+            spread = 0.5 * gain * noise * np.sqrt(a / b + b / a)
+    if 0 < i < m - 1 and inside[j, i - 1] and inside[j, i + 1]:
+        a, b = stamp[j, i - 1], stamp[j, i + 1]
+        if a > floor and b > floor:
+            guess = np.sqrt(a * b) * gain
+            if guess > best:
+                best = guess
+                spread = 0.5 * gain * noise * np.sqrt(a / b + b / a)
+    if best < 0.0:
+        return False
+    return stamp[j, i] - best > margin * best + 5.0 * np.sqrt(noise * noise + spread * spread)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -404,13 +442,17 @@ def brightest_nearby(image, px, py):
 
 
 @numba.njit(cache=True, nogil=True)
-def lone_peaks(image, px, py, background, noise, limit_ratio):
+def lone_peaks(image, px, py, background, noise, limit_ratio, star_ratio):
     """Whether the median of each peak's four direct neighbours (edges replicated),
-    less the background, is below both ``limit_ratio`` of the peak and the peak
-    less three noise sigmas: a hot pixel's signature."""
+    less the background, is below the peak less three noise sigmas and either below
+    ``limit_ratio`` of the peak or, where ``star_ratio`` is positive, more than three
+    sigmas (of the neighbours' median, 0.6 noise sigmas, and of the peak) below
+    ``star_ratio`` of it, what the sharpest PSF allowed puts there: a hot pixel's
+    signature."""
     height, width = image.shape
     out = np.zeros(px.shape[0], dtype=np.bool_)
     around = np.empty(4)
+    spread = 3.0 * np.sqrt(0.36 + star_ratio * star_ratio)
     for k in range(px.shape[0]):
         x, y = px[k], py[k]
         around[0] = image[max(y - 1, 0), x]
@@ -420,51 +462,7 @@ def lone_peaks(image, px, py, background, noise, limit_ratio):
         around.sort()
         neighbours = 0.5 * (around[1] + around[2]) - background[k]
         peak = image[y, x] - background[k]
-        out[k] = neighbours < limit_ratio * peak and neighbours < peak - 3.0 * noise[k]
+        unlike_a_star = neighbours < limit_ratio * peak or (
+            star_ratio > 0.0 and neighbours - star_ratio * peak < -spread * noise[k])
+        out[k] = unlike_a_star and neighbours < peak - 3.0 * noise[k]
     return out
-
-
-@numba.njit(cache=True, nogil=True)
-def windowed_moments(image, px, py, background, radius, window, saturation):
-    """Windowed flux and second moment of the stars at (px, py), for the PSF estimate.
-
-    On each ``(2r+1)²`` stamp less its background, with the windowed centroid
-    (``_centroid_one``, off-frame pixels rebuilt by symmetry), the Gaussian window
-    of sigma ``window`` about it gives the flux Σ w I and the per-axis second
-    moment Σ w I r² / (2 Σ w I) of the in-frame pixels.  ``saturated`` is whether a
-    raw pixel of the stamp reached ``saturation``.
-    """
-    n = px.shape[0]
-    m = 2 * radius + 1
-    height, width = image.shape
-    total = np.zeros(n)
-    second = np.zeros(n)
-    saturated = np.zeros(n, dtype=np.bool_)
-    stamp = np.empty((m, m))
-    usable = np.empty((m, m), dtype=np.bool_)
-    values = np.empty((m, m))
-    wx, wy = np.empty(m), np.empty(m)
-    inverse = 1.0 / (2.0 * window * window)
-    for k in range(n):
-        for j in range(m):
-            y = py[k] + j - radius
-            for i in range(m):
-                x = px[k] + i - radius
-                usable[j, i] = 0 <= y < height and 0 <= x < width
-                stamp[j, i] = 0.0
-                if usable[j, i]:
-                    raw = image[y, x]
-                    saturated[k] = saturated[k] or raw >= saturation
-                    stamp[j, i] = np.float32(raw - background[k])
-        dx, dy = _centroid_one(stamp, usable, window, 8, 3e-4, radius - 0.5, values, wx, wy)
-        flux, moment = 0.0, 0.0
-        for j in range(m):
-            for i in range(m):
-                if usable[j, i]:
-                    r2 = (i - radius - dx) ** 2 + (j - radius - dy) ** 2
-                    w = stamp[j, i] * np.exp(-r2 * inverse)
-                    flux += w
-                    moment += w * r2
-        total[k] = flux
-        second[k] = moment / (2.0 * flux) if flux > 0 else 0.0
-    return total, second, saturated
