@@ -149,3 +149,18 @@ def test_a_weak_hot_pixel_on_the_slope_of_a_star_is_repaired(offset):
     shift = np.hypot(results[1][0] - results[0][0], results[1][1] - results[0][1])
     assert abs(results[0][0][0] - radius - 0.23) < 2e-3
     assert shift[0] < 0.003
+
+
+def test_has_stronger_neighbour_is_the_weaker_of_each_close_pair():
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(9)
+    points = rng.uniform(0, 200, (3000, 2))
+    points[:50] = np.round(points[:50])  # pairs at exactly the radius, and ties
+    points[50:100] = points[:50] + [3.0, 0.0]
+    for radius in (0.5, 3.0, 7.5):
+        expected = np.zeros(len(points), bool)
+        pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
+        expected[pairs.max(axis=1)] = True
+        got = kernels.has_stronger_neighbour(points[:, 0].copy(), points[:, 1].copy(), radius)
+        assert np.array_equal(got, expected)

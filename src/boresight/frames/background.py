@@ -150,8 +150,8 @@ def robust_statistics(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Median and 1.4826·MAD along the last axis (the std where the MAD is 0, never
     below 1e-6).  ``samples`` is reordered and overwritten.
 
-    numpy's introselect, run across all cells at once, is several times faster
-    here than a compiled loop per cell.
+    numpy's sort, run across all cells at once, is several times faster here than
+    a compiled loop per cell.
     """
     mean = samples.mean(axis=-1, dtype=np.float64)
     median = _median_last_axis(samples)
@@ -181,15 +181,16 @@ def _clipped_deviation(deviations: np.ndarray, mean_offset: np.ndarray) -> np.nd
 
 
 def _median_last_axis(blocks: np.ndarray) -> np.ndarray:
-    """Median along the last axis, reordering it in place: for an even length the
-    mean of the two middle values (the upper one alone would be biased by half the
-    step between neighbouring values on a gradient)."""
+    """Median along the last axis, sorting it in place: for an even length the mean of
+    the two middle values (the upper one alone would be biased by half the step
+    between neighbouring values on a gradient).  numpy's vectorised sort of short
+    rows (64 samples a cell) is faster here than its partition."""
     middle = blocks.shape[-1] // 2
-    blocks.partition(middle, axis=-1)
+    blocks.sort(axis=-1)
     upper = blocks[..., middle]
     if blocks.shape[-1] % 2:
         return upper.copy()
-    return 0.5 * (upper + blocks[..., :middle].max(axis=-1))
+    return 0.5 * (upper + blocks[..., middle - 1])
 
 
 @functools.lru_cache(maxsize=8)
@@ -229,8 +230,10 @@ def median3(mesh: np.ndarray) -> np.ndarray:
     pad = [(0, 0)] * (mesh.ndim - 2) + [(1, 1), (1, 1)]
     padded = np.pad(mesh.astype(np.float64), pad, mode="reflect", reflect_type="odd")
     ny, nx = mesh.shape[-2:]
-    stack = np.stack([padded[..., j:j + ny, i:i + nx] for j in range(3) for i in range(3)])
-    return np.median(stack, axis=0).astype(mesh.dtype)
+    stack = np.stack([padded[..., j:j + ny, i:i + nx] for j in range(3) for i in range(3)],
+                     axis=-1)
+    stack.sort(axis=-1)
+    return stack[..., 4].astype(mesh.dtype)
 
 
 @functools.lru_cache(maxsize=16)

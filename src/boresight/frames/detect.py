@@ -305,14 +305,10 @@ def _strongest_apart(x, y, strength, radius_px: float) -> np.ndarray:
     order = np.arange(len(x)) if strength is None else np.argsort(-strength, kind="stable")
     if len(x) < 2:
         return order
-    from scipy.spatial import cKDTree
-
-    points = np.column_stack([x[order], y[order]])
-    pairs = cKDTree(points).query_pairs(radius_px, output_type="ndarray")
-    keep = np.ones(len(order), dtype=bool)
-    if len(pairs):
-        keep[pairs.max(axis=1)] = False
-    return order[keep]
+    weaker = _kernels().has_stronger_neighbour(np.asarray(x, np.float64)[order],
+                                               np.asarray(y, np.float64)[order],
+                                               float(radius_px))
+    return order[~weaker]
 
 
 def _apart_and_hot(image, px, py, strength, background, noise, sigma, measured=True):
@@ -405,7 +401,7 @@ def _psf_core(image, x, y, background, noise, saturation, sigma):
         sigma = float(np.clip(np.sqrt(max(estimate**2 - PIXEL_VARIANCE, 0.09)), 0.4, 10.0))
     if len(curvature) < 3:
         return sigma, 0.25
-    sharpest = -np.percentile(curvature, 10) / step**2
+    sharpest = -np.sort(curvature)[len(curvature) // 10] / step**2  # the 10th percentile
     margin = np.expm1(0.5 * (sharpest - 1.0 / (sigma**2 + PIXEL_VARIANCE)))
     return sigma, float(np.clip(margin, 0.05, 1.0))
 

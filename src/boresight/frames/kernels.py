@@ -94,7 +94,8 @@ def find_peaks(image, along_x, row_lower, row_fraction, first_row, stop_row):
     extrapolation).  A pixel is a local maximum when no 8-neighbour is larger,
     nor equal and earlier in raster order (so a plateau yields one peak).
     Each row is first compared with its threshold in one vectorised loop, so the
-    branches of the peak test run only in rows where something rises above it.
+    branches of the peak test run only in rows where something rises above it,
+    and there only in the 8-pixel words that hold a flag.
     """
     height, width = image.shape
     last = along_x.shape[0] - 1
@@ -102,7 +103,9 @@ def find_peaks(image, along_x, row_lower, row_fraction, first_row, stop_row):
     strength = np.empty(1024, dtype=np.float32)
     ring = np.empty((3, width), dtype=np.float32)
     scratch = np.empty(width, dtype=np.float32)
-    flags = np.empty(width, dtype=np.uint8)
+    words = (width + 7) // 8
+    flags = np.zeros(8 * words, dtype=np.uint8)  # whole 64-bit words, the tail kept 0
+    flag_words = flags.view(np.uint64)
     count = 0
     first_row, stop_row = max(first_row, 0), min(stop_row, height)
     if first_row >= stop_row or width == 0:
@@ -127,34 +130,38 @@ def find_peaks(image, along_x, row_lower, row_fraction, first_row, stop_row):
             continue
         before = ring[(y + 2) % 3]  # row y - 1 (unused in the first row)
         after = ring[(y + 1) % 3]  # row y + 1 (unused in the last row)
-        for x in range(width):
-            if not flags[x]:
+        for word in range(words):
+            if flag_words[word] == 0:  # eight pixels below the threshold at once
                 continue
-            value = here[x]
-            first, final = max(x - 1, 0), min(x + 1, width - 1)
-            # Earlier neighbours (the row above, the left one) lose ties; later ones win them.
-            is_peak = not ((x > 0 and here[x - 1] >= value)
-                           or (x + 1 < width and here[x + 1] > value))
-            if is_peak and y > 0:
-                for xx in range(first, final + 1):
-                    if before[xx] >= value:
-                        is_peak = False
-            if is_peak and y + 1 < height:
-                for xx in range(first, final + 1):
-                    if after[xx] > value:
-                        is_peak = False
-            if not is_peak:
-                continue
-            if count == found.shape[0]:
-                grown = np.empty(2 * count, dtype=np.int64)
-                grown[:count] = found
-                found = grown
-                more = np.empty(2 * count, dtype=np.float32)
-                more[:count] = strength
-                strength = more
-            found[count] = y * width + x
-            strength[count] = value
-            count += 1
+            for x in range(8 * word, min(8 * word + 8, width)):
+                if not flags[x]:
+                    continue
+                value = here[x]
+                first, final = max(x - 1, 0), min(x + 1, width - 1)
+                # Earlier neighbours (the row above, the left one) lose ties; later ones
+                # win them.
+                is_peak = not ((x > 0 and here[x - 1] >= value)
+                               or (x + 1 < width and here[x + 1] > value))
+                if is_peak and y > 0:
+                    for xx in range(first, final + 1):
+                        if before[xx] >= value:
+                            is_peak = False
+                if is_peak and y + 1 < height:
+                    for xx in range(first, final + 1):
+                        if after[xx] > value:
+                            is_peak = False
+                if not is_peak:
+                    continue
+                if count == found.shape[0]:
+                    grown = np.empty(2 * count, dtype=np.int64)
+                    grown[:count] = found
+                    found = grown
+                    more = np.empty(2 * count, dtype=np.float32)
+                    more[:count] = strength
+                    strength = more
+                found[count] = y * width + x
+                strength[count] = value
+                count += 1
     return found[:count], strength[:count]
 
 
@@ -194,6 +201,19 @@ def windowed_centroids(stamps, usable, sigma, iterations, tolerance, wander):
     return out_x, out_y
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _gaussian_row(out, start, inverse):
+    """``out[i] = exp(−(start + i)²·inverse)`` by the recurrence of successive ratios
+    (three exponentials for the row instead of one per pixel)."""
+    g = np.exp(-start * start * inverse)
+    ratio = np.exp(-(2.0 * start + 1.0) * inverse)
+    step = np.exp(-2.0 * inverse)
+    for i in range(out.shape[0]):
+        out[i] = g
+        g *= ratio
+        ratio *= step
+
+
 @numba.njit(cache=True, nogil=True)
 def _centroid_one(stamp, usable, sigma, iterations, tolerance, wander, values, wx, wy):
     m = stamp.shape[0]
@@ -219,11 +239,8 @@ def _centroid_one(stamp, usable, sigma, iterations, tolerance, wander, values, w
     for iteration in range(iterations):
         if any_missing and iteration < 4:
             _mirror_fill(values, stamp, usable, x, y, radius)
-        for i in range(m):
-            g = i - radius - x
-            wx[i] = np.exp(-g * g * inverse)
-            g = i - radius - y
-            wy[i] = np.exp(-g * g * inverse)
+        _gaussian_row(wx, -radius - x, inverse)
+        _gaussian_row(wy, -radius - y, inverse)
         flux = 0.0
         mx = 0.0
         my = 0.0
@@ -304,30 +321,38 @@ def measure_stars(image, px, py, background, noise, known_bad, radius, window, a
                 usable[j, i] = inside[j, i]
                 if not inside[j, i]:
                     continue
+                if has_map and known_bad[py[k] + j - radius, px[k] + i - radius]:
+                    usable[j, i] = False
+                value = stamp[j, i]
                 count = 0
                 if j > 0 and inside[j - 1, i]:
-                    count = _insert(around, count, stamp[j - 1, i])
+                    around[count] = stamp[j - 1, i]
+                    count += 1
                 if j + 1 < m and inside[j + 1, i]:
-                    count = _insert(around, count, stamp[j + 1, i])
+                    around[count] = stamp[j + 1, i]
+                    count += 1
                 if i > 0 and inside[j, i - 1]:
-                    count = _insert(around, count, stamp[j, i - 1])
+                    around[count] = stamp[j, i - 1]
+                    count += 1
                 if i + 1 < m and inside[j, i + 1]:
-                    count = _insert(around, count, stamp[j, i + 1])
+                    around[count] = stamp[j, i + 1]
+                    count += 1
                 if count == 0:
                     continue
+                low, high = around[0], around[0]
+                for c in range(1, count):
+                    low, high = min(low, around[c]), max(high, around[c])
                 # The median lies between the extremes: no test can fire when the
                 # pixel is within 5 sigmas of both and too faint for the curvature test.
-                if (stamp[j, i] - around[0] <= level and around[count - 1] - stamp[j, i] <= level
-                        and stamp[j, i] <= level):
+                if value - low <= level and high - value <= level and value <= level:
                     continue
+                _sort_small(around, count)
                 median = 0.5 * (around[(count - 1) // 2] + around[count // 2])
-                excess = stamp[j, i] - median
-                if (excess > allowed * max(stamp[j, i], 0.0) + level
+                excess = value - median
+                if (excess > allowed * max(value, 0.0) + level
                         or excess < -(0.5 * max(median, 0.0) + level)
                         or _above_curvature(stamp, inside, j, i, gain, margin, noise[k])):
                     repaired[j, i] = median
-                    usable[j, i] = False
-                if has_map and known_bad[py[k] + j - radius, px[k] + i - radius]:
                     usable[j, i] = False
         dx, dy = _centroid_one(repaired, usable, window, iterations, tolerance, radius - 0.5,
                                values, wx, wy)
@@ -372,15 +397,16 @@ def _above_curvature(stamp, inside, j, i, gain, margin, noise):
     return stamp[j, i] - best > margin * best + 5.0 * np.sqrt(noise * noise + spread * spread)
 
 
-@numba.njit(cache=True, nogil=True)
-def _insert(ordered, count, value):
-    """Insert ``value`` into the sorted first ``count`` entries of ``ordered``."""
-    at = count
-    while at > 0 and ordered[at - 1] > value:
-        ordered[at] = ordered[at - 1]
-        at -= 1
-    ordered[at] = value
-    return count + 1
+@numba.njit(cache=True, nogil=True, inline="always")
+def _sort_small(values, count):
+    """Sort the first ``count`` entries of ``values`` in place (insertion sort)."""
+    for a in range(1, count):
+        value = values[a]
+        at = a
+        while at > 0 and values[at - 1] > value:
+            values[at] = values[at - 1]
+            at -= 1
+        values[at] = value
 
 
 @numba.njit(cache=True, nogil=True)
@@ -466,3 +492,46 @@ def lone_peaks(image, px, py, background, noise, limit_ratio, star_ratio):
             star_ratio > 0.0 and neighbours - star_ratio * peak < -spread * noise[k])
         out[k] = unlike_a_star and neighbours < peak - 3.0 * noise[k]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def has_stronger_neighbour(x, y, radius):
+    """Whether each point (sorted strongest first) has a stronger one, an earlier
+    index, no farther than ``radius``: the weaker of each pair a KD-tree's
+    ``query_pairs`` finds, on a grid of cells."""
+    n = x.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    if n < 2:
+        return out
+    x0, y0 = x.min(), y.min()
+    # Cells no smaller than the radius (3×3 of them cover it), about one point each.
+    size = max(radius, np.sqrt((x.max() - x0 + 1.0) * (y.max() - y0 + 1.0) / n))
+    nx = int((x.max() - x0) / size) + 1
+    ny = int((y.max() - y0) / size) + 1
+    cell = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        cell[k] = int((y[k] - y0) / size) * nx + int((x[k] - x0) / size)
+    order = np.argsort(cell, kind="mergesort")
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    for k in range(n):
+        start[cell[k] + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    limit = radius * radius
+    for k in range(n):
+        cx = int((x[k] - x0) / size)
+        cy = int((y[k] - y0) / size)
+        for j in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for i in range(max(cx - 1, 0), min(cx + 2, nx)):
+                c = j * nx + i
+                for s in range(start[c], start[c + 1]):
+                    other = order[s]
+                    if other < k and (x[other] - x[k]) ** 2 + (y[other] - y[k]) ** 2 <= limit:
+                        out[k] = True
+                        break
+                if out[k]:
+                    break
+            if out[k]:
+                break
+    return out
+
