@@ -308,7 +308,7 @@ def test_the_compiled_normal_equations_are_the_jacobians(fit_focal, fit_centre):
     camera_f = np.column_stack([rng.uniform(-0.1, 0.1, (40, 2)), np.ones(40)])
     e = (camera_f / np.linalg.norm(camera_f, axis=1, keepdims=True)) @ R
     xy = project(R, 5000.0, (511.5, 383.5), -1, e) + rng.normal(scale=0.1, size=(40, 2))
-    start = refine._rotation(np.array([1e-4, -2e-4, 3e-4])) @ R
+    start = kernels._small_rotation(1e-4, -2e-4, 3e-4) @ R
     scale = rng.uniform(0.5, 2.0, 40)
     J, r = refine._linearise(start, 5010.0, np.array([510.0, 384.0]), -1, e, xy, fit_focal,
                              fit_centre)

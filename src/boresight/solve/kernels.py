@@ -269,3 +269,47 @@ def normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_cent
                 A[i, j] += w * (jx[i] * jx[j] + jy[i] * jy[j])
         rr += w * (rx * rx + ry * ry)
     return A, b, rr
+
+
+@numba.njit(cache=True)
+def _small_rotation(dx, dy, dz):
+    """exp([δ]×): the rotation by |δ| about δ (Rodrigues)."""
+    angle = np.sqrt(dx * dx + dy * dy + dz * dz)
+    out = np.eye(3)
+    if angle < 1e-15:
+        return out
+    kx, ky, kz = dx / angle, dy / angle, dz / angle
+    K = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])
+    return out + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+
+
+@numba.njit(cache=True)
+def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, iterations):
+    """Gauss–Newton steps on :func:`normal_equations` until a step moves the attitude by
+    less than 1e-7 px and Φ and the centre by less than 1e-7 px, at most ``iterations``
+    (the loop of ``refine._gauss_newton``, compiled).  Returns R, Φ, the centre, and
+    JᵀJ and rᵀr at the solution.  Where JᵀJ is singular the step is the least-squares
+    (minimum-norm) one."""
+    R = R.copy()
+    for _ in range(iterations):
+        A, b, _ = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal,
+                                   fit_centre)
+        if np.abs(np.linalg.det(A)) < 1e-300:
+            step = np.linalg.lstsq(A, b)[0]
+        else:
+            step = np.linalg.solve(A, b)
+        R = _small_rotation(step[0], step[1], step[2]) @ R
+        k = 3
+        if fit_focal:
+            focal += step[k]
+            k += 1
+        if fit_centre:
+            cx += step[k]
+            cy += step[k + 1]
+        big = 0.0
+        for i in range(3, step.shape[0]):
+            big = max(big, abs(step[i]))
+        if max(abs(step[0]), abs(step[1]), abs(step[2])) * focal < 1e-7 and big < 1e-7:
+            break
+    A, _, rr = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre)
+    return R, focal, cx, cy, A, rr

@@ -335,6 +335,10 @@ class _Candidate:
     probability: float
     counts: MatchCounts
     focal_length_px: float
+    deep: np.ndarray | None = None
+    """The deep list's rows (and their unit vectors) the verification used: the cone
+    around the frame's centre moves by a fraction of a pixel in the finish."""
+    deep_e: np.ndarray | None = None
 
 
 class _Search:
@@ -525,7 +529,7 @@ class _Search:
                 self.best = (probability, R, parity)
             if accepted:
                 return _Candidate(R, parity, triple, probability, counts,
-                                  camera.focal_length_px)
+                                  camera.focal_length_px, deep, deep_e)
             t, g, _ = mutual_matches(t_xy, g_xy, self.radius_px)
             if attempt or len(t) < 4:
                 return None
@@ -579,9 +583,21 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     xy = np.column_stack([search.x, search.y])
     sigma = {}
     radius = search.radius_px
-    # The refined centre moves by a fraction of a pixel: one cone serves every round.
-    deep = _deep_rows(search.catalog, camera, R, camera.parity, search.mag_limit, margin=1.05)
-    deep_e = search.catalog.stars.vectors[deep]
+    # The refined centre moves by a fraction of a pixel: the verification's cone serves
+    # every round.
+    deep, deep_e = candidate.deep, candidate.deep_e
+    if deep is None:
+        deep = _deep_rows(search.catalog, camera, R, camera.parity, search.mag_limit,
+                          margin=1.05)
+        deep_e = search.catalog.stars.vectors[deep]
+    # Of the cone (a circle) only the stars near the frame (a rectangle) can match in
+    # any round: the rounds project those alone.
+    xy_deep = project(R, camera.focal_length_px, camera.principal_point_px, camera.parity,
+                      deep_e)
+    slack = 2.0 * radius + 0.01 * max(camera.width, camera.height)
+    near = ((xy_deep[:, 0] >= -slack) & (xy_deep[:, 0] <= camera.width + slack)
+            & (xy_deep[:, 1] >= -slack) & (xy_deep[:, 1] <= camera.height + slack))
+    deep, deep_e = deep[near], deep_e[near]
     previous = None
     for round_ in range(FINISH_ROUNDS if settings.refine else 0):
         g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)

@@ -76,38 +76,21 @@ def refine_camera(R, focal_length_px: float, principal_point_px, parity: int, e,
 
 
 def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterations, scale):
-    """Gauss–Newton on the normal equations, accumulated in a compiled loop
-    (:func:`~boresight.solve.kernels.normal_equations`; the design matrix is
+    """Gauss–Newton on the normal equations, the loop compiled
+    (:func:`~boresight.solve.kernels.gauss_newton` over
+    :func:`~boresight.solve.kernels.normal_equations`; the design matrix is
     ``_linearise``'s, which the tests check it against)."""
-    from boresight.solve.kernels import normal_equations  # numba, imported when needed
+    from boresight.solve import kernels  # numba, imported when needed
 
-    R = np.ascontiguousarray(R, dtype=np.float64).copy()
-    focal = float(focal)
-    centre = np.asarray(centre, float).copy()
+    R = np.ascontiguousarray(R, dtype=np.float64)
+    centre = np.asarray(centre, float)
     e, xy = np.ascontiguousarray(e, dtype=np.float64), np.ascontiguousarray(xy, dtype=np.float64)
     scale = np.ascontiguousarray(scale, dtype=np.float64)
     n_params = 3 + fit_focal + 2 * fit_centre
-
-    def equations():
-        return normal_equations(R, focal, float(centre[0]), float(centre[1]), float(parity),
-                                e, xy, scale, bool(fit_focal), bool(fit_centre))
-
-    for _ in range(iterations):
-        A, b, _ = equations()
-        try:
-            step = np.linalg.solve(A, b)
-        except np.linalg.LinAlgError:
-            step, *_ = np.linalg.lstsq(A, b, rcond=None)
-        R = np.ascontiguousarray(_rotation(step[:3]) @ R)
-        k = 3
-        if fit_focal:
-            focal += step[k]
-            k += 1
-        if fit_centre:
-            centre += step[k:k + 2]
-        if np.max(np.abs(step[:3])) * focal < 1e-7 and np.max(np.abs(step[3:]), initial=0) < 1e-7:
-            break
-    A, _, rr = equations()
+    R, focal, cx, cy, A, rr = kernels.gauss_newton(
+        R, float(focal), float(centre[0]), float(centre[1]), float(parity), e, xy, scale,
+        bool(fit_focal), bool(fit_centre), int(iterations))
+    centre = np.array([cx, cy])
     dof = max(2 * len(e) - n_params, 1)
     variance = float(rr) / dof
     try:
@@ -154,13 +137,3 @@ def _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre):
     residual[0::2] = xy[:, 0] - predicted_x
     residual[1::2] = xy[:, 1] - predicted_y
     return jacobian, residual
-
-
-def _rotation(delta: np.ndarray) -> np.ndarray:
-    """exp([δ]×): the rotation by |δ| about δ (Rodrigues)."""
-    angle = float(np.linalg.norm(delta))
-    if angle < 1e-15:
-        return np.eye(3)
-    k = delta / angle
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
