@@ -111,7 +111,7 @@ SEED = 20240613
 FRACTION = 0.01  # of the samples, per fault configuration and repetition
 AMPLITUDES = (1, 2, 3, 5, 10, 30, 100, 1e3, 1e4, 1e5)
 TYPES = ("spike", "bitflip", "drop_zero", "drop_nan", "stuck", "sign_flip", "swap", "zeroed")
-ATTRIBUTED = ("quaternion_norm", "dcm_total", "dcm_cofactor")
+ATTRIBUTED = ("quaternion_norm", "quaternion_continuity", "dcm_total", "dcm_cofactor")
 SINGLE = ("spike", "bitflip", "drop_zero", "drop_nan", "stuck", "sign_flip")
 NORM_BLIND = ("sign_flip", "swap")
 TARGET = {"full": 600, "quick": 60}  # faults per configuration
@@ -134,6 +134,7 @@ MEASUREMENT_EULER_DEG = (40.0, 25.0, 60.0)
 OPSSAT_Q = tuple(f"CADC100{k} - AVG - 1 Non [OPSSAT]" for k in (2, 3, 4, 5))
 PAPER = {"quaternion_norm": "95-99 % (section of (2))", "dcm_total": "95-99 % (2)",
          "dcm_cofactor": "none (beyond the paper)",
+         "quaternion_continuity": "none (beyond the paper)",
          "unit_vector_sum": "70-75 % (1)", "gravity_meridian": "40-50 %, up to 60 % (3)",
          "thrust_axis": "up to 40 % (4)"}
 
@@ -223,10 +224,14 @@ def load_quaternions(root, read_table) -> dict:
     return {"opssat": opssat, "px4": (np.asarray(table.time), f32(q))}
 
 
-def quaternion_series(name, t, q) -> Series:
+def quaternion_series(name, t, q, function="quaternion_norm") -> Series:
+    """The quaternion series; its σ is from the norm for either check, so that the spike
+    amplitudes are the same for quaternion_norm and quaternion_continuity."""
     y = np.sum(q * q, axis=1)
     sigma = invariant_sigma(y, 1.0, 2.0)
-    return Series(f"quaternion/{name}", "quaternion_norm", ("q0", "q1", "q2", "q3"), q,
+    key = (f"quaternion/{name}" if function == "quaternion_norm"
+           else f"quaternion-continuity/{name}")
+    return Series(key, function, ("q0", "q1", "q2", "q3"), q,
                   np.full(4, sigma), t,
                   "real OPS-SAT quaternions (valid rows)" if name == "opssat"
                   else "real PX4 vehicle_attitude quaternions",
@@ -392,6 +397,8 @@ def build_series(root, quick, rng) -> list[Series]:
     series = []
     for name, (t, q) in quaternions.items():
         series.append(quaternion_series(name, t, q))
+    for name, (t, q) in quaternions.items():
+        series.append(quaternion_series(name, t, q, "quaternion_continuity"))
     for name, (t, q) in quaternions.items():
         series.append(dcm_series(name, t, q))
     for name, (t, q) in quaternions.items():

@@ -299,13 +299,24 @@ def valid_arguments(rng, n=50):
         "gravity_meridian": (r, j2_gravity(r)),
         "gravity_meridian_normalised": (r, j2_gravity(r)),
         "thrust_axis": (9.8 * m[:, 0, :], m[:, 0, :]),
+        "quaternion_continuity": (smooth_quaternions(n),),
     }
+
+
+def smooth_quaternions(n):
+    """A slow rotation about a turning axis, sampled evenly: continuity holds to ~1e-10."""
+    t = 1e-3 * np.arange(n) / n
+    half = 0.5 * (0.2 + 0.3 * t)
+    axis = np.column_stack([np.cos(t), np.sin(t), 0.5 + 0 * t])
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    return np.column_stack([np.cos(half), np.sin(half)[:, None] * axis])
 
 
 def test_the_registry_and_the_expected_values(rng):
     assert set(FUNCTIONS) == {"sum_of_squares", "unit_vector_sum", "quaternion_norm", "sin_cos",
                               "dcm_rows", "dcm_columns", "dcm_total", "dcm_cofactor",
-                              "gravity_meridian", "gravity_meridian_normalised", "thrust_axis"}
+                              "gravity_meridian", "gravity_meridian_normalised", "thrust_axis",
+                              "quaternion_continuity"}
     assert expected_value("sum_of_squares") is None
     assert expected_value("unit_vector_sum") is None
     for name, arguments in valid_arguments(rng).items():
@@ -329,7 +340,10 @@ def test_nan_in_gives_nan_out_for_that_sample_only(rng, name):
     y = y.reshape(len(y), -1)
     assert np.all(np.isnan(y[7]))
     assert not np.all(np.isfinite(y[11]))
-    assert np.all(np.isfinite(np.delete(y, [7, 11], axis=0)))
+    # The continuity of sample k compares it with k ± 1: a bad sample also leaves its
+    # neighbours without a prediction (and the screen flags them; it keeps their values).
+    spread = [6, 7, 8, 10, 11, 12] if name == "quaternion_continuity" else [7, 11]
+    assert np.all(np.isfinite(np.delete(y, spread, axis=0)))
 
 
 @pytest.mark.parametrize("name", sorted(FUNCTIONS))

@@ -174,3 +174,46 @@ def test_the_cofactor_check_sees_sign_flips_and_swaps_that_no_norm_sees():
     restored = np.stack([result.clean[name] for name in DCM], axis=1).reshape(n, 3, 3)
     rows = flips[visible_flip]
     assert np.max(np.abs(restored[rows] - m[rows])) < 10 * NOISE
+
+
+def test_quaternion_continuity_sees_flipped_components_that_the_norm_cannot():
+    """A component whose sign flipped keeps the norm; the continuity of the attitude
+    (beyond the paper) flags it, blames it alone and restores it from the prediction.
+    A swap of two components is flagged and left unattributed.  Under 0.1 % of the
+    valid samples are flagged, and a whole-quaternion sign change (the same rotation)
+    is not a fault."""
+    n = 20_000
+    t, q, _ = _slew(n, seed=5)
+    rng = np.random.default_rng(6)
+    rows = rng.choice(np.arange(5, n - 5), 200, replace=False)
+    flipped, swapped = rows[:100], rows[100:]
+    component = rng.integers(0, 4, 100)
+    corrupted = q.copy()
+    corrupted[flipped, component] *= -1.0
+    corrupted[swapped] = corrupted[swapped][:, [1, 0, 2, 3]]
+    corrupted[n // 2:] *= -1.0  # the other hemisphere from here on: not a fault
+    # Only what moves the attitude by well over its step between samples is visible.
+    visible_flip = np.abs(q[flipped, component]) > 0.01
+    visible_swap = np.abs(q[swapped, 0] - q[swapped, 1]) > 0.01
+    norm = screen_columns(_columns(q=corrupted),
+                          [Check("n", "quaternion_norm", tuple(QUATERNION))], time=t)
+    assert not norm.results[0].flags[rows].any()  # the paper's invariant is blind here
+    check = Check("c", "quaternion_continuity", tuple(QUATERNION), restore=True)
+    result = screen_columns(_columns(q=corrupted), [check], time=t).results[0]
+    flags = result.flags
+    assert flags[flipped[visible_flip]].all() and flags[swapped[visible_swap]].all()
+    valid = np.ones(n, dtype=bool)
+    valid[rows] = False
+    # The issue's budget of valid samples lost: 0.1 %.  (Those lost sit between two
+    # faults, where each neighbour's half error adds up; 1 % of the samples are faults.)
+    assert flags[valid].mean() < 1e-3
+    right = [all(result.invalidated[QUATERNION[k]][row] == (k == c) for k in range(4))
+             for row, c in zip(flipped[visible_flip], component[visible_flip], strict=True)]
+    assert np.mean(right) >= 0.95
+    assert all(all(result.invalidated[name][row] for name in QUATERNION)
+               for row in swapped[visible_swap])
+    restored = np.column_stack([result.after[name] for name in QUATERNION])
+    sign = np.where(np.arange(n) >= n // 2, -1.0, 1.0)[:, None]
+    fixed = flipped[visible_flip][np.array(right)]
+    error = np.abs(restored[fixed] - sign[fixed] * q[fixed]).max(axis=1)
+    assert np.median(error) < 20 * NOISE

@@ -33,6 +33,7 @@ FUNCTION_ARGUMENTS = {
     "sum_of_squares": "two or more same-unit components x1, x2, …",
     "unit_vector_sum": "three components per vector: r1x, r1y, r1z, r2x, r2y, r2z, …",
     "quaternion_norm": "the four components (any order: the norm does not depend on it)",
+    "quaternion_continuity": "the four components, in one order throughout",
     "sin_cos": "sin α, cos α",
     "dcm_rows": "the nine elements row by row: m11, m12, m13, m21, …, m33",
     "dcm_columns": "the nine elements row by row: m11, m12, m13, m21, …, m33",
@@ -44,8 +45,9 @@ FUNCTION_ARGUMENTS = {
 }
 """Each function the checks file may name, and the arguments it takes, in order."""
 
-COUNTS = {"quaternion_norm": 4, "sin_cos": 2, "dcm_rows": 9, "dcm_columns": 9,
-          "dcm_total": 9, "dcm_cofactor": 9, "gravity_meridian": 6, "thrust_axis": 6}
+COUNTS = {"quaternion_norm": 4, "quaternion_continuity": 4, "sin_cos": 2, "dcm_rows": 9,
+          "dcm_columns": 9, "dcm_total": 9, "dcm_cofactor": 9, "gravity_meridian": 6,
+          "thrust_axis": 6}
 
 FILTERS = ("window", "hampel", "difference", "slow", "fast", "signal")
 

@@ -43,6 +43,7 @@ __all__ = [
     "gravity_meridian",
     "gravity_meridian_normalised",
     "quaternion_norm",
+    "quaternion_continuity",
     "sin_cos",
     "sum_of_squares",
     "thrust_axis",
@@ -181,6 +182,72 @@ def quaternion_norm(q) -> np.ndarray:
                     "Stack the components as columns: np.column_stack([q0, q1, q2, q3]).")
     with np.errstate(**_QUIET):
         return np.einsum("ni,ni->n", q, q)
+
+
+_EXTRAPOLATION_SCALE = np.sqrt(1.5 / 6.0)
+"""The noise of the mean of two neighbours over that of a two-sample extrapolation."""
+
+
+def quaternion_continuity(q) -> np.ndarray:
+    """Return q_t − (q_{t−1} + q_{t+1})/2, each quaternion less the mean of its two
+    neighbours (≈ 0 for a smooth attitude history): beyond the paper, the continuity.
+
+    The paper's invariants cannot see what keeps the norm: a component whose sign
+    flipped, two components swapped.  The attitude's continuity can.  The two
+    neighbours are taken with the signs that bring them nearest each other and
+    their mean with the sign nearest the sample (q and −q are one rotation, so a
+    whole sign change is not a fault; the other sign, 2q − y, is what the screen's
+    attribution also tries).  A corrupted sample
+    leaves half its error in each neighbour's residual; the screen keeps the flag
+    of the sample that explains its neighbours' (:mod:`boresight.telemetry.screen`).
+    The first and last samples are compared with the extrapolation from the two
+    next to them, scaled to the same noise (an extrapolation's is twice the
+    mean's).  Samples are taken as evenly spaced; the residual's scale (the noise
+    and the attitude's curvature between samples) is what the estimated window
+    measures from the data.
+
+    Parameters
+    ----------
+    q : array_like, shape (N, 4)
+        One quaternion per row, in any component order (the same in every row).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 4)
+        The residuals per component (NaN for fewer than three samples);
+        :func:`expected_value` is 0.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 0.1, 7)
+    >>> q = np.column_stack([np.cos(t), np.sin(t), 0 * t, 0 * t])
+    >>> q[3, 1] *= -1.0  # a flipped component
+    >>> np.abs(quaternion_continuity(q)).max(axis=1).round(3)
+    array([0.  , 0.  , 0.05, 0.1 , 0.05, 0.  , 0.  ])
+    """
+    q = _as_samples(q, "q", (4,),
+                    "Stack the components as columns: np.column_stack([q0, q1, q2, q3]).")
+    n = len(q)
+    out = np.full((n, 4), np.nan)
+    if n < 3:
+        return out
+
+    def aligned(other, to):  # ``other`` with the sign that brings it nearest ``to``
+        with np.errstate(**_QUIET):
+            sign = np.where(np.einsum("ni,ni->n", other, to) < 0, -1.0, 1.0)
+        return other * sign[:, None]
+
+    with np.errstate(**_QUIET):
+        middle = q[1:-1]
+        # The two neighbours with each other, then their mean with the sample: a
+        # corrupted sample cannot turn one neighbour and not the other.
+        mean = 0.5 * (q[:-2] + aligned(q[2:], q[:-2]))
+        out[1:-1] = middle - aligned(mean, middle)
+        for end, near, far in ((0, 1, 2), (n - 1, n - 2, n - 3)):
+            edge = q[end:end + 1]
+            guess = 2.0 * aligned(q[near:near + 1], edge) - aligned(q[far:far + 1], edge)
+            out[end] = (edge - guess)[0] * _EXTRAPOLATION_SCALE
+    return out
 
 
 def sin_cos(p) -> np.ndarray:
@@ -494,6 +561,7 @@ FUNCTIONS: dict[str, Callable[..., np.ndarray]] = {
     "sum_of_squares": sum_of_squares,
     "unit_vector_sum": unit_vector_sum,
     "quaternion_norm": quaternion_norm,
+    "quaternion_continuity": quaternion_continuity,
     "sin_cos": sin_cos,
     "dcm_rows": dcm_rows,
     "dcm_columns": dcm_columns,
@@ -509,6 +577,7 @@ _EXPECTED: dict[str, float | None] = {
     "sum_of_squares": None,
     "unit_vector_sum": None,
     "quaternion_norm": 1.0,
+    "quaternion_continuity": 0.0,
     "sin_cos": 1.0,
     "dcm_rows": 1.0,
     "dcm_columns": 1.0,

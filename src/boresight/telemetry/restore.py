@@ -197,3 +197,45 @@ def interpolate(values: np.ndarray, time: np.ndarray, valid: np.ndarray) -> np.n
     wanted = np.flatnonzero(~valid)  # only the invalid samples need interpolating
     out[wanted] = np.interp(time[wanted], time[valid], values[valid])
     return out
+
+
+def continuity_attribution(residual, flags, tolerance, q=None) -> np.ndarray:
+    """The component of each flagged quaternion that its continuity blames, or −1.
+
+    ``residual`` is :func:`~boresight.telemetry.functions.quaternion_continuity`
+    ``(N, 4)`` and ``tolerance`` its window (per sample and component, per component,
+    or one for all).
+    A flagged sample is put on the component whose residual, in units of its
+    tolerance, is the largest and at least twice the next: one corrupted component
+    leaves the others at their noise.  With the quaternions ``q`` the residual from
+    the prediction's other sign, 2q − y, is tried too, and the one whose largest
+    residual stands out more decides (on that sign the other three must be within
+    the window): a flipped large component takes the sample into the other
+    hemisphere, where the nearer sign is the wrong one.  A swap of two components
+    moves two by the same amount and is left unattributed (every component
+    invalidated), as is a sample with a non-finite component, where nothing can be
+    compared.
+    """
+    residual = np.asarray(residual, dtype=np.float64)
+    culprit = np.full(len(residual), -1)
+    rows = np.flatnonzero(flags)
+    if not len(rows):
+        return culprit
+    scale = np.broadcast_to(np.asarray(tolerance, dtype=np.float64), residual.shape)[rows]
+    scale = np.where(scale > 0, scale, np.inf)
+    tries = [residual[rows]]
+    if q is not None:
+        tries.append(2.0 * np.asarray(q, dtype=np.float64)[rows] - residual[rows])
+    best = np.zeros(len(rows))  # how far the largest residual stands above the next
+    for other_sign, attempt in enumerate(tries):
+        size = np.abs(attempt) / scale
+        finite = np.all(np.isfinite(size), axis=1)
+        order = np.sort(np.where(np.isfinite(size), size, 0.0), axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(order[:, -2] > 0, order[:, -1] / order[:, -2], np.inf)
+        alone = finite & (ratio >= 2.0) & (order[:, -1] > 1.0) & (ratio > best)
+        if other_sign:  # there the others must be back within the window, not just smaller
+            alone &= order[:, -2] <= 1.0
+        culprit[rows[alone]] = np.argmax(size[alone], axis=1)
+        best = np.where(alone, ratio, best)
+    return culprit

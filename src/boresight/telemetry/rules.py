@@ -46,6 +46,7 @@ __all__ = [
     "apply_preset",
     "difference_filter",
     "hampel",
+    "local_window",
     "robust_sigma",
     "tolerance_window",
 ]
@@ -444,10 +445,68 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None) -> np.ndarray:
     return (flags | bad).any(axis=1)
 
 
+def local_window(y, n_sigma: float = 5.0, window: int = 15):
+    """Flag the samples of a zero-mean residual beyond n_sigma of its local scale.
+
+    For functions equal to 0 whose noise changes with time, such as a prediction
+    residual that grows in fast manoeuvres: the scale at each sample is 1.4826 ×
+    the rolling median of |y| over ``window`` samples (per column), floored at 3/4
+    of the same over the whole series, and a sample is flagged where any column
+    leaves ±n_sigma of it, or is not finite.  The scale is estimated again with the
+    flagged samples and their neighbours left out (at most four passes), so that
+    a cluster of faults filling half a window does not raise it.
+
+    Parameters
+    ----------
+    y : array_like, shape (N,) or (N, k)
+    n_sigma : float
+        The window's half-width in local σ.
+    window : int
+        Odd number of samples of the rolling median, ≥ 3.
+
+    Returns
+    -------
+    flags : numpy.ndarray of bool, shape (N,)
+    tolerance : numpy.ndarray, shape (N, k)
+        The half-width used at each sample.
+
+    Examples
+    --------
+    >>> y = 1e-3 * np.sin(np.arange(60.0)) * np.r_[np.ones(30), 10 * np.ones(30)]
+    >>> y[[10, 45]] += [0.02, 0.2]
+    >>> np.flatnonzero(local_window(y)[0])
+    array([10, 45])
+    """
+    window = _odd_window(window)
+    n_sigma = _positive(n_sigma, "n_sigma")
+    raw = _series(y)
+    if len(raw) == 0:
+        return np.zeros(0, dtype=bool), np.zeros(raw.shape)
+    size = np.abs(_fill_nearest(raw))
+    overall = np.median(size, axis=0)
+    lowest = _lowest_scale(raw, None)
+    flags = np.zeros(len(raw), dtype=bool)
+    for _ in range(4):  # where flagged samples crowd a window, estimate again without them
+        spoiled = flags.copy()
+        spoiled[1:] |= flags[:-1]
+        spoiled[:-1] |= flags[1:]
+        quiet = np.where(spoiled[:, None], overall, size)
+        local = _rolling_median(quiet, window) * MAD_TO_SIGMA
+        tolerance = n_sigma * np.maximum(np.maximum(local, 0.75 * overall * MAD_TO_SIGMA),
+                                         lowest)
+        with np.errstate(invalid="ignore"):
+            again = ((np.abs(raw) > tolerance) | ~np.isfinite(raw)).any(axis=1)
+        if np.array_equal(again, flags):
+            break
+        flags = again
+    return flags, tolerance
+
+
 RULES: dict[str, Callable[..., object]] = {
     "tolerance_window": tolerance_window,
     "hampel": hampel,
     "difference_filter": difference_filter,
+    "local_window": local_window,
 }
 """The rules by name, as :attr:`Preset.method` names them."""
 

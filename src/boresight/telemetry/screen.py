@@ -27,6 +27,7 @@ from boresight.telemetry import functions, rules
 from boresight.telemetry.checks import Check, compile_expression
 from boresight.telemetry.restore import (
     cofactor_attribution,
+    continuity_attribution,
     dcm_attribution,
     dcm_cofactor,
     interpolate,
@@ -169,6 +170,11 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
         culprit = dcm_attribution(args.reshape(n, 3, 3), flags, row_tolerance)
     elif check.function == "quaternion_norm":
         culprit, predicted = quaternion_attribution(args, time, flags, check.n_sigma)
+    elif check.function == "quaternion_continuity":
+        local = _continuity_tolerance(check, y)
+        flags &= ~_explained_by_a_neighbour(y, flags, local)
+        result.flags = flags
+        culprit = continuity_attribution(y, flags, local, args)
     for k, name in enumerate(check.arguments):
         invalid = flags & ((culprit < 0) | (culprit == k))
         result.invalidated[name] = invalid
@@ -183,6 +189,7 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
             component = quaternion_component(args, culprit, predicted)
             for k in range(4):
                 values[k] = (np.where(culprit == k, component, np.nan), "quaternion_norm")
+
         for k, name in enumerate(check.arguments):
             invalid = result.invalidated[name]
             own, method = values.get(k, (np.full(n, np.nan), ""))
@@ -205,6 +212,31 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
     return result
 
 
+def _explained_by_a_neighbour(y: np.ndarray, flags: np.ndarray, tolerance) -> np.ndarray:
+    """Flagged samples of a continuity residual that their flagged, louder neighbours
+    explain: a corrupted sample leaves ∓ half its residual in each neighbour's, so a
+    valid sample's residual with half of its louder flagged neighbours' added (with
+    the sign that fits; both where it sits between two faults) is back within twice
+    the window."""
+    scale = np.broadcast_to(np.asarray(tolerance, dtype=np.float64), y.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        units = y / scale
+        size = np.where(flags, np.nanmax(np.abs(units), axis=1, initial=0.0), 0.0)
+    before, after = np.zeros_like(units), np.zeros_like(units)
+    louder_before = np.zeros(len(y), dtype=bool)
+    louder_after = np.zeros(len(y), dtype=bool)
+    louder_before[1:] = size[:-1] > size[1:]
+    louder_after[:-1] = size[1:] > size[:-1]
+    before[1:] = np.where(louder_before[1:, None], 0.5 * y[:-1], 0.0)
+    after[:-1] = np.where(louder_after[:-1, None], 0.5 * y[1:], 0.0)
+    # Either sign: a sample corrupted past a right angle from its neighbours is
+    # compared with their other hemisphere (q and −q are one rotation).
+    with np.errstate(invalid="ignore", divide="ignore"):
+        left = np.min([np.max(np.abs(y + a * before + b * after) / scale, axis=1)
+                       for a in (-1.0, 1.0) for b in (-1.0, 1.0)], axis=0)
+    return flags & (louder_before | louder_after) & (left <= 2.0)
+
+
 def _function_value(check: Check, args: np.ndarray) -> np.ndarray:
     n, name = len(args), check.function
     if name == "expression":
@@ -223,8 +255,22 @@ def _function_value(check: Check, args: np.ndarray) -> np.ndarray:
     return functions.FUNCTIONS[name](args)
 
 
+def _continuity_tolerance(check: Check, y: np.ndarray) -> np.ndarray:
+    """The per-sample window ``(N, 4)`` of a continuity residual: the check's Δ where
+    given, else n_sigma local σ (:func:`~boresight.telemetry.rules.local_window`)."""
+    if check.tolerance is not None:
+        return np.full(y.shape, float(check.tolerance))
+    return rules.local_window(y, check.n_sigma)[1]
+
+
 def _rule(check: Check, y: np.ndarray, expected):
-    """The rule A(y) about ``expected``: flags and the tolerance used."""
+    """The rule A(y) about ``expected``: flags and the tolerance used (for a continuity
+    residual without a given Δ, the median of its per-sample windows)."""
+    if check.function == "quaternion_continuity" and check.tolerance is None \
+            and check.filter in (None, "window"):
+        # The residual's scale follows the motion: a window of local σ.
+        flags, tolerance = rules.local_window(y, check.n_sigma)
+        return flags, np.median(tolerance, axis=0).tolist() if len(y) else None
     if check.function == "thrust_axis":  # (4) axis by axis, each on what is left
         flags = np.zeros(len(y), dtype=bool)
         used = []
