@@ -176,9 +176,24 @@ def test_the_cofactor_check_sees_sign_flips_and_swaps_that_no_norm_sees():
     assert np.max(np.abs(restored[rows] - m[rows])) < 10 * NOISE
 
 
+def test_a_zeroed_dcm_record_is_flagged_by_the_cofactor_check():
+    """m = cof(m) holds for rotations and for the zero matrix alone: the check flags a
+    zeroed record (every element invalidated), and no valid one."""
+    n = 2000
+    t, _, m = _slew(n, seed=12)
+    rows = np.random.default_rng(13).choice(n, 20, replace=False)
+    corrupted = m.copy()
+    corrupted[rows] = 0.0
+    result = screen_columns(_columns(m=corrupted),
+                            [Check("cofactor", "dcm_cofactor", tuple(DCM))], time=t)
+    check = result.results[0]
+    assert np.array_equal(np.flatnonzero(check.flags), np.sort(rows))
+    assert all(check.invalidated[name][rows].all() for name in DCM)
+
+
 def test_quaternion_continuity_sees_flipped_components_that_the_norm_cannot():
     """A component whose sign flipped keeps the norm; the continuity of the attitude
-    (beyond the paper) flags it, blames it alone and restores it from the prediction.
+    (beyond the paper) flags it, blames it alone and restores it (by interpolation).
     A swap of two components is flagged and left unattributed.  Under 0.1 % of the
     valid samples are flagged, and a whole-quaternion sign change (the same rotation)
     is not a fault."""

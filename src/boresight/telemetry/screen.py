@@ -160,11 +160,19 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
         expected = functions.expected_value(check.function)
     flags, tolerance = _rule(check, y, expected)
     flags |= ~np.all(np.isfinite(args), axis=1)  # what cannot be checked is not valid
+    degenerate = np.zeros(n, dtype=bool)
+    if check.function == "dcm_cofactor":
+        # m = cof(m) holds for the rotations and for m = 0 alone (m·mᵀ = det(m)·I): a
+        # zeroed record passes the nine residuals, not this; no element is to blame.
+        with np.errstate(invalid="ignore"):
+            degenerate = np.sum(args * args, axis=1) < 1.5
+        flags |= degenerate
     result = CheckResult(check, y, flags, tolerance, expected,
                          before={name: args[:, k] for k, name in enumerate(check.arguments)})
     culprit = np.full(n, -1)
     if check.function == "dcm_cofactor":
         culprit = cofactor_attribution(y, flags, float(np.max(tolerance)), args.reshape(n, 3, 3))
+        culprit[degenerate] = -1
     elif check.function in DCM_FUNCTIONS:
         row_tolerance = float(np.max(tolerance)) if tolerance is not None else 1e-6
         culprit = dcm_attribution(args.reshape(n, 3, 3), flags, row_tolerance)
