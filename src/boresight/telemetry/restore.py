@@ -40,16 +40,21 @@ def dcm_attribution(m: np.ndarray, flagged: np.ndarray, tolerance: float) -> np.
         one row and one column off, meeting at it), −1 where the sample is not
         flagged or no single element explains it.
     """
+    culprit = np.full(len(m), -1)
+    index = np.flatnonzero(flagged)  # only the flagged samples are looked at
+    m = np.asarray(m)[index]
     with np.errstate(invalid="ignore"):
-        rows = np.abs(np.sum(m * m, axis=2) - 1.0) > tolerance
-        columns = np.abs(np.sum(m * m, axis=1) - 1.0) > tolerance
-    single = flagged & (rows.sum(axis=1) == 1) & (columns.sum(axis=1) == 1)
+        square = m * m
+        rows = np.abs(np.sum(square, axis=2) - 1.0) > tolerance
+        columns = np.abs(np.sum(square, axis=1) - 1.0) > tolerance
+    single = (rows.sum(axis=1) == 1) & (columns.sum(axis=1) == 1)
     lost = ~np.isfinite(m.reshape(len(m), 9))
     single &= ~lost.any(axis=1)
     element = np.where(single, 3 * np.argmax(rows, axis=1) + np.argmax(columns, axis=1), -1)
     # One lost (non-finite) element alone: it is the culprit, and its cofactor gives it back.
-    one_lost = flagged & (lost.sum(axis=1) == 1)
-    return np.where(one_lost, np.argmax(lost, axis=1), element)
+    one_lost = lost.sum(axis=1) == 1
+    culprit[index] = np.where(one_lost, np.argmax(lost, axis=1), element)
+    return culprit
 
 
 def cofactor_attribution(residual: np.ndarray, flagged: np.ndarray, tolerance: float,
@@ -152,9 +157,9 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
         return component, predicted
     for k in range(4):  # predictions are needed at the flagged samples only
         predicted[rows, k] = np.interp(time[rows], time[valid_rows], q[valid_rows, k])
-    # The components' sample-to-sample scatter, from (at most) the first million valid
-    # samples: the median of so many steps does not change with more.
-    sample = q[valid_rows[:1_000_001]]
+    # The components' sample-to-sample scatter, from (at most) the first 100,000 valid
+    # samples: the median of 400,000 steps is known to 0.3 %, more do not change it.
+    sample = q[valid_rows[:100_001]]
     steps = np.abs(np.diff(sample, axis=0)).ravel() if len(sample) > 2 else np.zeros(1)
     scatter = max(1.4826 * float(np.median(steps)), 1e-12)
     with np.errstate(invalid="ignore"):  # a lost (non-finite) component is off too

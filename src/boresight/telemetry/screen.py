@@ -140,7 +140,9 @@ def screen_columns(columns: dict, checks: list[Check], time=None) -> ScreenResul
     if len(lengths) > 1:
         raise InputError(f"columns have different lengths {sorted(lengths)}")
     n = lengths.pop() if lengths else 0
-    clean = {name: np.array(values, copy=True) for name, values in columns.items()}
+    # Columns are copied when a check changes them, the others at the end: the input
+    # is never written to.
+    clean = dict(columns)
     time = _time_axis(time, n)
     restored, results = [], []
     rejected = np.zeros(n, dtype=bool)
@@ -148,12 +150,16 @@ def screen_columns(columns: dict, checks: list[Check], time=None) -> ScreenResul
         result = _run_check(check, clean, time, restored, n)
         rejected |= result.flags
         results.append(result)
+    for name, values in columns.items():
+        if clean[name] is values:
+            clean[name] = np.array(values, copy=True)
     return ScreenResult(results, rejected, clean, restored)
 
 
 def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> CheckResult:
-    args = np.column_stack([_numeric(clean, name, check) for name in check.arguments]) \
-        if n else np.zeros((0, len(check.arguments)))
+    args = np.empty((n, len(check.arguments)))
+    for k, name in enumerate(check.arguments):
+        args[:, k] = _numeric(clean, name, check)
     y = _function_value(check, args)
     expected = check.expected
     if expected is None and check.function != "expression":
@@ -208,15 +214,17 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
             for row in np.flatnonzero(invalid & np.isfinite(new)):
                 restored.append((int(row), name, float(clean[name][row]), float(new[row]),
                                  str(how[row])))
-            column = clean[name].astype(np.float64)
-            column[invalid] = new[invalid]
-            clean[name] = column
+            if invalid.any():
+                column = np.array(clean[name], dtype=np.float64, copy=True)
+                column[invalid] = new[invalid]
+                clean[name] = column
     else:
         for name in check.arguments:
-            column = clean[name].astype(np.float64)
-            column[result.invalidated[name]] = np.nan
-            clean[name] = column
-    result.after = {name: clean[name] for name in check.arguments}
+            if result.invalidated[name].any():
+                column = np.array(clean[name], dtype=np.float64, copy=True)
+                column[result.invalidated[name]] = np.nan
+                clean[name] = column
+    result.after = {name: _read_only(clean[name]) for name in check.arguments}
     return result
 
 
@@ -316,10 +324,19 @@ def _numeric(clean: dict, name: str, check: Check) -> np.ndarray:
     if name not in clean:
         raise InputError(f"check {check.name!r}: no column {name!r}; the columns are "
                          f"{sorted(clean)}")
+    values = np.asarray(clean[name])
+    if values.dtype.kind in "biuf":  # converted as it is copied into the arguments
+        return values
     try:
-        return np.asarray(clean[name], dtype=np.float64)
+        return np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"check {check.name!r}: column {name!r} is not numeric") from None
+
+
+def _read_only(values: np.ndarray) -> np.ndarray:
+    view = np.asarray(values).view()
+    view.flags.writeable = False
+    return view
 
 
 def _time_axis(time, n: int) -> np.ndarray:
