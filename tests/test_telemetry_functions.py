@@ -340,10 +340,8 @@ def test_nan_in_gives_nan_out_for_that_sample_only(rng, name):
     y = y.reshape(len(y), -1)
     assert np.all(np.isnan(y[7]))
     assert not np.all(np.isfinite(y[11]))
-    # The continuity of sample k compares it with k ± 1: a bad sample also leaves its
-    # neighbours without a prediction (and the screen flags them; it keeps their values).
-    spread = [6, 7, 8, 10, 11, 12] if name == "quaternion_continuity" else [7, 11]
-    assert np.all(np.isfinite(np.delete(y, spread, axis=0)))
+    # (The continuity of a bad sample's neighbours is taken from their other side.)
+    assert np.all(np.isfinite(np.delete(y, [7, 11], axis=0)))
 
 
 @pytest.mark.parametrize("name", sorted(FUNCTIONS))

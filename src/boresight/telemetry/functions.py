@@ -197,14 +197,14 @@ def quaternion_continuity(q) -> np.ndarray:
     neighbours are taken with the signs that bring them nearest each other and
     their mean with the sign nearest the sample (q and −q are one rotation, so a
     whole sign change is not a fault; the other sign, 2q − y, is what the screen's
-    attribution also tries).  A corrupted sample
-    leaves half its error in each neighbour's residual; the screen keeps the flag
-    of the sample that explains its neighbours' (:mod:`boresight.telemetry.screen`).
-    The first and last samples are compared with the extrapolation from the two
-    next to them, scaled to the same noise (an extrapolation's is twice the
-    mean's).  Samples are taken as evenly spaced; the residual's scale (the noise
-    and the attitude's curvature between samples) is what the estimated window
-    measures from the data.
+    attribution also tries).  A corrupted sample leaves half its error in each
+    neighbour's residual; the screen keeps the flag of the sample that explains
+    its neighbours' (:mod:`boresight.telemetry.screen`).  Where a neighbour is
+    missing (the first and last samples, a lost sample's neighbours) the sample is
+    compared with the extrapolation from the two on its other side, scaled to the
+    same noise (an extrapolation's is twice the mean's).  Samples are taken as
+    evenly spaced; the residual's scale (the noise and the attitude's curvature
+    between samples) is what the screen's window measures from the data, locally.
 
     Parameters
     ----------
@@ -243,10 +243,19 @@ def quaternion_continuity(q) -> np.ndarray:
         # corrupted sample cannot turn one neighbour and not the other.
         mean = 0.5 * (q[:-2] + aligned(q[2:], q[:-2]))
         out[1:-1] = middle - aligned(mean, middle)
-        for end, near, far in ((0, 1, 2), (n - 1, n - 2, n - 3)):
-            edge = q[end:end + 1]
-            guess = 2.0 * aligned(q[near:near + 1], edge) - aligned(q[far:far + 1], edge)
-            out[end] = (edge - guess)[0] * _EXTRAPOLATION_SCALE
+        # Where a neighbour is missing (the ends, a lost sample), the extrapolation
+        # from the two samples on the other side, scaled to the same noise.
+        padded = np.full((n + 4, 4), np.nan)
+        padded[2:-2] = q
+        for near, far in ((1, 2), (-1, -2)):
+            missing = np.flatnonzero(~np.all(np.isfinite(out), axis=1)
+                                     & np.all(np.isfinite(q), axis=1))
+            if not len(missing):
+                break
+            sample = q[missing]
+            guess = (2.0 * aligned(padded[missing + 2 + near], sample)
+                     - aligned(padded[missing + 2 + far], sample))
+            out[missing] = (sample - guess) * _EXTRAPOLATION_SCALE
     return out
 
 
