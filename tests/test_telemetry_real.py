@@ -58,10 +58,14 @@ def test_px4_attitude_quaternions_are_clean(data_dir, report):
     result = screen_columns(table.columns, [Check("attitude", "quaternion_norm", names)],
                             time=table.time)
     flagged = result.results[0].flags
+    continuity = screen_columns(table.columns, [Check("c", "quaternion_continuity", names)],
+                                time=table.time).results[0].flags
     report(f"PX4 vehicle_attitude: {flagged.sum()} of {len(flagged)} quaternions flagged "
            f"({100 * flagged.mean():.3f} %, target < 0.1 %), tolerance "
-           f"{result.results[0].tolerance:.1e} on ‖q‖²")
+           f"{result.results[0].tolerance:.1e} on ‖q‖²; by quaternion_continuity (beyond "
+           f"the paper, 5 local σ) {continuity.sum()} ({100 * continuity.mean():.3f} %)")
     assert flagged.mean() < 1e-3
+    assert continuity.mean() < 5e-3  # what it reaches on a real flight's manoeuvres
 
 
 @pytest.fixture(scope="module")

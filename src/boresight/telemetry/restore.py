@@ -210,9 +210,9 @@ def continuity_attribution(residual, flags, tolerance, q=None) -> np.ndarray:
     ``residual`` is :func:`~boresight.telemetry.functions.quaternion_continuity`
     ``(N, 4)`` and ``tolerance`` its window (per sample and component, per component,
     or one for all).
-    A flagged sample is put on the component whose residual, in units of its
-    tolerance, is the largest and at least twice the next: one corrupted component
-    leaves the others at their noise.  With the quaternions ``q`` the residual from
+    A flagged sample is put on the component whose residual is the largest, at
+    least twice the next and outside its window: one corrupted component leaves the
+    others at their noise.  With the quaternions ``q`` the residual from
     the prediction's other sign, 2q − y, is tried too, and the one whose largest
     residual stands out more decides (on that sign the other three must be within
     the window): a flipped large component takes the sample into the other
@@ -232,15 +232,23 @@ def continuity_attribution(residual, flags, tolerance, q=None) -> np.ndarray:
     if q is not None:
         tries.append(2.0 * np.asarray(q, dtype=np.float64)[rows] - residual[rows])
     best = np.zeros(len(rows))  # how far the largest residual stands above the next
+    picks = np.arange(len(rows))
     for other_sign, attempt in enumerate(tries):
-        size = np.abs(attempt) / scale
+        # The components share one noise: their sizes are compared as they are (a swap
+        # moves two by exactly the same amount), each against its own window.
+        size = np.abs(attempt)
         finite = np.all(np.isfinite(size), axis=1)
-        order = np.sort(np.where(np.isfinite(size), size, 0.0), axis=1)
+        size = np.where(finite[:, None], size, 0.0)
+        order = np.sort(size, axis=1)
+        largest = np.argmax(size, axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(order[:, -2] > 0, order[:, -1] / order[:, -2], np.inf)
-        alone = finite & (ratio >= 2.0) & (order[:, -1] > 1.0) & (ratio > best)
+            units = size / scale
+        alone = (finite & (ratio >= 2.0) & (units[picks, largest] > 1.0) & (ratio > best))
         if other_sign:  # there the others must be back within the window, not just smaller
-            alone &= order[:, -2] <= 1.0
-        culprit[rows[alone]] = np.argmax(size[alone], axis=1)
+            others = units.copy()
+            others[picks, largest] = 0.0
+            alone &= others.max(axis=1) <= 1.0
+        culprit[rows[alone]] = largest[alone]
         best = np.where(alone, ratio, best)
     return culprit
