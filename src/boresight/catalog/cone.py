@@ -57,13 +57,10 @@ class ConeIndex:
         center = _unit(center)
         if not (np.isfinite(radius_rad) and 0.0 < radius_rad <= np.pi):
             raise InputError(f"cone radius {radius_rad!r} rad must lie in (0, π]")
-        # A magnitude limit is served by the KD-tree of the stars brighter than it (the
-        # first rows): the deep list G10 of a G13 catalog reads a tenth of the stars.
-        tree = self._tree if mag_limit is None else self._brighter_tree(mag_limit)
-        if tree is None:
-            return np.zeros(0, dtype=np.intp)
-        rows = np.asarray(tree.query_ball_point(center, float(chord_from_angle(radius_rad))),
-                          dtype=np.intp)
+        rows = self._tree.query_ball_point(center, float(chord_from_angle(radius_rad)))
+        rows = np.asarray(rows, dtype=np.intp)
+        if mag_limit is not None:
+            rows = rows[rows < self.count_brighter(mag_limit)]
         rows.sort()
         return rows
 
