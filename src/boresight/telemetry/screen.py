@@ -164,7 +164,18 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
     expected = check.expected
     if expected is None and check.function != "expression":
         expected = functions.expected_value(check.function)
-    flags, tolerance = _rule(check, y, expected)
+    local = None
+    if check.function == "quaternion_continuity":
+        # The residual's scale follows the motion: a window per sample (the median of
+        # each component's is the tolerance reported).
+        local = (np.full(y.shape, float(check.tolerance)) if check.tolerance is not None
+                 else rules.local_window(y, check.n_sigma)[1])
+    if local is not None and check.filter in (None, "window"):
+        with np.errstate(invalid="ignore"):
+            flags = ~(np.abs(y) <= local).all(axis=1)
+        tolerance = np.median(local, axis=0).tolist() if len(y) else None
+    else:
+        flags, tolerance = _rule(check, y, expected)
     flags |= ~np.all(np.isfinite(args), axis=1)  # what cannot be checked is not valid
     degenerate = np.zeros(n, dtype=bool)
     if check.function == "dcm_cofactor":
@@ -185,7 +196,6 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
     elif check.function == "quaternion_norm":
         culprit, predicted = quaternion_attribution(args, time, flags, check.n_sigma)
     elif check.function == "quaternion_continuity":
-        local = _continuity_tolerance(check, y)
         flags &= ~_explained_by_a_neighbour(y, flags, local)
         result.flags = flags
         culprit = continuity_attribution(y, flags, local, args)
@@ -271,22 +281,8 @@ def _function_value(check: Check, args: np.ndarray) -> np.ndarray:
     return functions.FUNCTIONS[name](args)
 
 
-def _continuity_tolerance(check: Check, y: np.ndarray) -> np.ndarray:
-    """The per-sample window ``(N, 4)`` of a continuity residual: the check's Δ where
-    given, else n_sigma local σ (:func:`~boresight.telemetry.rules.local_window`)."""
-    if check.tolerance is not None:
-        return np.full(y.shape, float(check.tolerance))
-    return rules.local_window(y, check.n_sigma)[1]
-
-
 def _rule(check: Check, y: np.ndarray, expected):
-    """The rule A(y) about ``expected``: flags and the tolerance used (for a continuity
-    residual without a given Δ, the median of its per-sample windows)."""
-    if check.function == "quaternion_continuity" and check.tolerance is None \
-            and check.filter in (None, "window"):
-        # The residual's scale follows the motion: a window of local σ.
-        flags, tolerance = rules.local_window(y, check.n_sigma)
-        return flags, np.median(tolerance, axis=0).tolist() if len(y) else None
+    """The rule A(y) about ``expected``: flags and the tolerance used."""
     if check.function == "thrust_axis":  # (4) axis by axis, each on what is left
         flags = np.zeros(len(y), dtype=bool)
         used = []
