@@ -171,13 +171,14 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
         keep, is_hot = _apart_and_hot(image, px, py, strength, background, noise, 1.2,
                                       measured=False)
         keep = keep[~is_hot]
-        sigma, _ = _psf_core(image, px[keep], py[keep], background[keep], noise[keep],
-                             frame.saturation_level, None)
+        sigma, margin = _psf_core(image, px[keep], py[keep], background[keep], noise[keep],
+                                  frame.saturation_level, None)
     keep, is_hot = _apart_and_hot(image, px, py, strength, background, noise, sigma)
     px, py, background, noise = px[keep], py[keep], background[keep], noise[keep]
     defect_x, defect_y = px[is_hot].astype(float), py[is_hot].astype(float)
     px, py, background, noise = px[~is_hot], py[~is_hot], background[~is_hot], noise[~is_hot]
-    _, margin = _psf_core(image, px, py, background, noise, frame.saturation_level, sigma)
+    if psf_sigma_px is not None:  # the margin from the stars, as the estimate gives it
+        _, margin = _psf_core(image, px, py, background, noise, frame.saturation_level, sigma)
     stars = _measure(image, px, py, background, noise, sigma, margin, threshold_sigma,
                      frame.saturation_level, gain_e_per_adu,
                      None if defects is None else defects.defective)
