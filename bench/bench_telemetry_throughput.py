@@ -18,6 +18,9 @@ reported (samples/s = N / median):
   `screen_columns(columns, [Check("m", "dcm_total", m11..m33)])`: the defaults (the
   tolerance estimated from the data, 5 robust σ; attribution; no restoration); also with
   `tolerance=` given (no estimate) and with `restore=True`;
+- `StreamScreen(checks, block_rows=262144)` fed the same columns: screening in blocks
+  with the scales of the first block, each block's results dropped once counted (its
+  peak memory is what screening a file of any length needs beside the file's reader);
 - the reference: `np.einsum("ij,ij->i", x, x)` on the same samples already stacked as a
   C-contiguous (N, k) float64 array: one pass over the data, the memory-bandwidth floor of
   any norm check; also `np.sum(x * x, axis=1)` and the sum of the squared columns
@@ -33,6 +36,7 @@ kind, beside the input's own size; and the process's peak resident set
 
 import argparse
 import gc
+import itertools
 import json
 import os
 import resource
@@ -49,6 +53,7 @@ SEED = 20240613
 SPIKE_FRACTION = 1e-3
 SPIKE = 1e-3
 PACKAGES = ("boresight", "numpy", "scipy")
+BLOCK_ROWS = 262_144
 
 
 def quaternion_dcm(q: np.ndarray) -> np.ndarray:
@@ -97,6 +102,8 @@ def methods(data: dict) -> dict:
             kind, lambda c=columns, k=given: screen_columns(c, k))
         out[f"{kind}: screen_columns, restore=True"] = (
             kind, lambda c=columns, k=restore: screen_columns(c, k))
+        out[f"{kind}: StreamScreen, blocks of {BLOCK_ROWS:,}"] = (
+            kind, lambda c=columns, k=default: in_blocks(c, k))
         out[f"{kind}: einsum on (N, k) [reference]"] = (
             kind, lambda x=stacked: np.einsum("ij,ij->i", x, x))
         out[f"{kind}: np.sum(x*x, axis=1)"] = (kind, lambda x=stacked: np.sum(x * x, axis=1))
@@ -111,6 +118,15 @@ def methods(data: dict) -> dict:
     return out
 
 
+def in_blocks(columns: dict, checks: list) -> int:
+    """Screen in blocks, each block's results dropped once counted (as a writer would)."""
+    from boresight.telemetry.stream import StreamScreen
+
+    stream = StreamScreen(checks, block_rows=BLOCK_ROWS)
+    blocks = itertools.chain(stream.feed(columns), stream.close())  # one block at a time
+    return sum(int(block.rejected.sum()) for block in blocks)
+
+
 def check_outputs(data: dict) -> dict:
     """What the checks flag (once, untimed): the spikes should be among the flags."""
     from boresight.telemetry.checks import Check
@@ -119,8 +135,10 @@ def check_outputs(data: dict) -> dict:
     found = {}
     for kind, function in (("quaternion", "quaternion_norm"), ("dcm", "dcm_total")):
         d = data[kind]
-        result = screen_columns(d["columns"], [Check(kind, function, d["names"])])
+        checks = [Check(kind, function, d["names"])]
+        result = screen_columns(d["columns"], checks)
         found[kind] = {"flagged": int(result.rejected.sum()),
+                       "flagged_in_blocks": in_blocks(d["columns"], checks),
                        "spiked": int(SPIKE_FRACTION * len(d["stacked"])),
                        "tolerance": float(np.max(result.results[0].tolerance))}
     return found
@@ -161,7 +179,7 @@ def main() -> None:
     for kind, f in found.items():
         print(f"{kind}: {f['flagged']} samples flagged of {f['spiked']} spiked (a spike on a "
               f"component near 0 stays within the window), estimated tolerance "
-              f"{f['tolerance']:.2e}")
+              f"{f['tolerance']:.2e}; in blocks {f['flagged_in_blocks']} flagged")
     table = methods(data)
     for _, call in table.values():  # warm-up
         call()

@@ -655,11 +655,7 @@ def _read_csv(path: Path, time_column) -> Table:
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
-    offset, names, delimiter = _csv_layout(path)
-    if time_column is not None and time_column not in names:
-        raise InputError(_missing_column(time_column, dict.fromkeys(names), path,
-                                         what="time column"))
-    candidate = time_column if time_column is not None else names[0]
+    offset, names, candidate, parse_options = _csv_options(path, time_column)
     as_text = {candidate: pa.string()}
     for _attempt in range(2):
         with open(path, "rb") as file:
@@ -671,7 +667,7 @@ def _read_csv(path: Path, time_column) -> Table:
                 arrow = pcsv.read_csv(
                     file,
                     read_options=pcsv.ReadOptions(column_names=names),
-                    parse_options=pcsv.ParseOptions(delimiter=delimiter),
+                    parse_options=parse_options,
                     convert_options=pcsv.ConvertOptions(column_types=as_text,
                                                         strings_can_be_null=False))
             except pa.ArrowInvalid as error:
@@ -684,14 +680,37 @@ def _read_csv(path: Path, time_column) -> Table:
         as_text.update(dict.fromkeys(temporal, pa.string()))
     if arrow.num_rows == 0:
         raise _no_rows(path)
-    arrays = {name: arrow.column(i).combine_chunks() for i, name in enumerate(names)}
+    return _csv_table(arrow, names, candidate, time_column is not None, path)
+
+
+def _csv_options(path: Path, time_column):
+    """Where the data start, the column names, the time column candidate, and the
+    pyarrow parse options of a CSV file."""
+    import pyarrow.csv as pcsv
+
+    offset, names, delimiter = _csv_layout(path)
+    if time_column is not None and time_column not in names:
+        raise InputError(_missing_column(time_column, dict.fromkeys(names), path,
+                                         what="time column"))
+    candidate = time_column if time_column is not None else names[0]
+    return offset, names, candidate, pcsv.ParseOptions(delimiter=delimiter)
+
+
+def _csv_table(arrow, names, candidate, explicit: bool, path) -> Table:
+    """The :class:`Table` of CSV rows read by pyarrow (a table or a record batch)."""
+    arrays = {name: _whole(arrow.column(i)) for i, name in enumerate(names)}
     columns = {name: None for name in names}
     for name, array in arrays.items():
         if name != candidate:
             columns[name] = _arrow_to_numpy(array)
-    time_name, time_text = _assign_time(columns, arrays, candidate, time_column is not None,
-                                        path, strings_may_be_numbers=True)
+    time_name, time_text = _assign_time(columns, arrays, candidate, explicit, path,
+                                        strings_may_be_numbers=True)
     return Table(columns, time_column=time_name, source=str(path), time_text=time_text)
+
+
+def _whole(column):
+    """One Arrow array of a table's (chunked) or a record batch's column."""
+    return column.combine_chunks() if hasattr(column, "combine_chunks") else column
 
 
 def _csv_error(path, error) -> InputError:
@@ -717,21 +736,28 @@ def _read_parquet(path: Path, time_column) -> Table:
     except (pa.ArrowException, OSError) as error:
         raise InputError(f"{path} is not a readable Parquet file ({error}); give a Parquet "
                          "file or use the extension of its real format") from error
-    metadata = arrow.schema.metadata or {}
+    if arrow.num_rows == 0:
+        raise _no_rows(path)
+    return _parquet_table(arrow, arrow.schema.metadata, time_column, path)
+
+
+def _parquet_table(arrow, metadata, time_column, path) -> Table:
+    """The :class:`Table` of Parquet rows read by pyarrow (a table or a record batch)."""
+    import pyarrow as pa
+
+    metadata = metadata or {}
     arrow = arrow.flatten()
-    names = list(arrow.column_names)
+    names = list(arrow.schema.names)
     _check_names(names, path)
     if not names:
         raise InputError(f"{path}: the Parquet file has no columns; give a file with data")
-    if arrow.num_rows == 0:
-        raise _no_rows(path)
     recorded = metadata.get(_TIME_METADATA, b"").decode() or None
     explicit = time_column is not None
     candidate = time_column or (recorded if recorded in names else names[0])
     if explicit and candidate not in names:
         raise InputError(_missing_column(candidate, dict.fromkeys(names), path,
                                          what="time column"))
-    arrays = {name: arrow.column(i).combine_chunks() for i, name in enumerate(names)}
+    arrays = {name: _whole(arrow.column(i)) for i, name in enumerate(names)}
     columns: dict[str, np.ndarray] = {}
     for name, array in arrays.items():
         if name == candidate:
@@ -770,23 +796,39 @@ def _cells(values: np.ndarray) -> list[str]:
 
 
 def _write_csv(table: Table, temporary) -> None:
-    names = list(table.columns)
+    with open(temporary, "w", newline="", encoding="utf-8") as file:
+        write_csv_header(file, list(table.columns))
+        write_csv_rows(file, table)
+
+
+def write_csv_header(file, names) -> None:
+    """The header line of a table's CSV (the first name quoted when it starts with
+    '#', lest a reader take it for a comment)."""
+    quoting = csv.QUOTE_ALL if names and names[0].startswith("#") else csv.QUOTE_MINIMAL
+    csv.writer(file, lineterminator="\n", quoting=quoting).writerow(names)
+
+
+def write_csv_rows(file, table: Table) -> None:
+    """The rows of a table as CSV lines, as :func:`write_table` writes them."""
     cells = []
     for name, values in table.columns.items():
         if name == table.time_column and table.time_text is not None:
             cells.append(_cells(table.time_text))
         else:
             cells.append(_cells(values))
-    with open(temporary, "w", newline="", encoding="utf-8") as file:
-        # A first name starting with '#' is quoted, lest a reader take it for a comment.
-        quoting = csv.QUOTE_ALL if names and names[0].startswith("#") else csv.QUOTE_MINIMAL
-        csv.writer(file, lineterminator="\n", quoting=quoting).writerow(names)
-        csv.writer(file, lineterminator="\n").writerows(zip(*cells, strict=True))
+    csv.writer(file, lineterminator="\n").writerows(zip(*cells, strict=True))
 
 
 def _write_parquet(table: Table, temporary) -> None:
-    import pyarrow as pa
     import pyarrow.parquet as pq
+
+    pq.write_table(arrow_table(table), temporary)
+
+
+def arrow_table(table: Table):
+    """The pyarrow table :func:`write_table` writes to Parquet (the time column's name
+    in its metadata)."""
+    import pyarrow as pa
 
     arrays = {}
     for name, values in table.columns.items():
@@ -803,4 +845,4 @@ def _write_parquet(table: Table, temporary) -> None:
     metadata = {}
     if table.time_column is not None:
         metadata[_TIME_METADATA] = table.time_column.encode()
-    pq.write_table(pa.table(arrays).replace_schema_metadata(metadata), temporary)
+    return pa.table(arrays).replace_schema_metadata(metadata)

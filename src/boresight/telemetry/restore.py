@@ -130,7 +130,7 @@ def nearest_rotation(m: np.ndarray) -> np.ndarray:
 
 
 def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
-                           n_sigma: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+                           n_sigma: float = 5.0, scatter=None) -> tuple[np.ndarray, np.ndarray]:
     """The single corrupted component of each flagged quaternion sample, or −1, and the
     value continuity predicts for every component.
 
@@ -138,7 +138,8 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     (unflagged, finite) samples on either side.  A component is the culprit when it
     alone departs from its prediction by more than ``n_sigma`` robust sigmas of the
     components' own sample-to-sample scatter; a sample where none or several do is
-    not attributed (−1).
+    not attributed (−1).  ``scatter`` is that scale, :func:`step_scatter` of these
+    samples when not given.
 
     Returns
     -------
@@ -157,16 +158,25 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
         return component, predicted
     for k in range(4):  # predictions are needed at the flagged samples only
         predicted[rows, k] = np.interp(time[rows], time[valid_rows], q[valid_rows, k])
-    # The components' sample-to-sample scatter, from (at most) the first 100,000 valid
-    # samples: the median of 400,000 steps is known to 0.3 %, more do not change it.
-    sample = q[valid_rows[:100_001]]
-    steps = np.abs(np.diff(sample, axis=0)).ravel() if len(sample) > 2 else np.zeros(1)
-    scatter = max(1.4826 * float(np.median(steps)), 1e-12)
+    if scatter is None:
+        scatter = step_scatter(q, valid)
     with np.errstate(invalid="ignore"):  # a lost (non-finite) component is off too
         off = ~np.isfinite(q[rows]) | (np.abs(q[rows] - predicted[rows]) > n_sigma * scatter)
     single = (off.sum(axis=1) == 1) & np.all(np.isfinite(predicted[rows]), axis=1)
     component[rows] = np.where(single, np.argmax(off, axis=1), -1)
     return component, predicted
+
+
+def step_scatter(q: np.ndarray, valid: np.ndarray) -> float:
+    """1.4826 × the median |step| between consecutive valid quaternion samples, all
+    components pooled (at least 1e-12): the scale of their sample-to-sample change.
+
+    From (at most) the first 100,000 valid samples: the median of 400,000 steps is
+    known to 0.3 %, more do not change it.
+    """
+    sample = np.asarray(q, dtype=np.float64)[np.flatnonzero(valid)[:100_001]]
+    steps = np.abs(np.diff(sample, axis=0)).ravel() if len(sample) > 2 else np.zeros(1)
+    return max(1.4826 * float(np.median(steps)), 1e-12)
 
 
 def quaternion_component(q: np.ndarray, component: np.ndarray,

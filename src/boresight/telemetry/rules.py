@@ -49,6 +49,7 @@ __all__ = [
     "local_window",
     "robust_sigma",
     "tolerance_window",
+    "whole_series_scales",
 ]
 
 MAD_TO_SIGMA = 1.482602218505602
@@ -304,7 +305,8 @@ def _smaller_step(x: np.ndarray) -> np.ndarray:
     return step
 
 
-def hampel(y, window: int = 7, n_sigma: float = 3.0, min_sigma=None) -> np.ndarray:
+def hampel(y, window: int = 7, n_sigma: float = 3.0, min_sigma=None, *,
+           sigma_floor=None) -> np.ndarray:
     """Flag outliers from a rolling median (a Hampel identifier) for smooth functions.
 
     A sample is rejected when it is farther from the median of the ``window``
@@ -346,6 +348,10 @@ def hampel(y, window: int = 7, n_sigma: float = 3.0, min_sigma=None) -> np.ndarr
         Threshold in local noise σ.
     min_sigma : float, optional
         Lower bound of σ in the unit of y (one per component not supported).
+    sigma_floor : array_like, optional
+        The whole-series floor of σ, one per component, as
+        :func:`whole_series_scales` measures it; given, the series' own is not
+        measured (to screen a series in pieces with one scale, :mod:`.stream`).
 
     Returns
     -------
@@ -369,14 +375,34 @@ def hampel(y, window: int = 7, n_sigma: float = 3.0, min_sigma=None) -> np.ndarr
         median = _rolling_median(x, window)
         deviation = np.abs(x - median)
         d2 = np.abs(_second_difference(x))
-        noise_window = max(8 * window + 1, 31)
-        local_sigma = _rolling_median(d2, noise_window) * _D2_TO_SIGMA
-        global_sigma = np.median(d2, axis=0) * _D2_TO_SIGMA
-        lowest = _lowest_scale(raw, min_sigma)
-        sigma = np.maximum(local_sigma, np.maximum(0.75 * global_sigma, lowest))
+        local_sigma = _rolling_median(d2, _noise_window(window)) * _D2_TO_SIGMA
+        if sigma_floor is None:
+            sigma_floor = _hampel_floor(raw, d2, min_sigma)
+        sigma = np.maximum(local_sigma, _per_component(sigma_floor, raw, "sigma_floor"))
         step = _rolling_median(_smaller_step(x), window)
         flags = deviation > n_sigma * sigma + step
     return (flags | ~np.isfinite(raw)).any(axis=1)
+
+
+def _noise_window(window: int) -> int:
+    """Samples of the rolling median of |Δ²y| that sets a Hampel filter's noise."""
+    return max(8 * window + 1, 31)
+
+
+def _hampel_floor(raw: np.ndarray, d2: np.ndarray, min_sigma) -> np.ndarray:
+    """3/4 of the whole series' white-noise σ, at least ``min_sigma`` (or the rounding
+    floor): :func:`hampel`'s lower bound of σ, per column."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        global_sigma = np.median(d2, axis=0) * _D2_TO_SIGMA
+    return np.maximum(0.75 * global_sigma, _lowest_scale(raw, min_sigma))
+
+
+def _per_component(value, raw: np.ndarray, name: str) -> np.ndarray:
+    try:
+        return np.broadcast_to(np.asarray(value, dtype=np.float64), (raw.shape[1],))
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a number or one per component ({raw.shape[1]}); "
+                         f"got {value!r}.") from exc
 
 
 def _lowest_scale(raw: np.ndarray, given) -> np.ndarray:
@@ -386,7 +412,8 @@ def _lowest_scale(raw: np.ndarray, given) -> np.ndarray:
     return _per_column(lambda column: _rounding_floor(_median_abs(column)), raw)
 
 
-def difference_filter(y, n_sigma: float = 5.0, floor=None) -> np.ndarray:
+def difference_filter(y, n_sigma: float = 5.0, floor=None, *, trend=None,
+                      threshold=None) -> np.ndarray:
     """Flag single-sample spikes: a jump out and a jump back, both outliers, opposite signs.
 
     The difference algorithm for fast parameters (paper 001 refs. [2–8]).  With
@@ -416,6 +443,10 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None) -> np.ndarray:
         Threshold in robust σ of the first differences.
     floor : float, optional
         Lower bound of T in the unit of y.
+    trend, threshold : array_like, optional
+        The whole series' median(d) and T, one per component, as
+        :func:`whole_series_scales` measures them; given, the series' own are not
+        measured (to screen a series in pieces with one scale, :mod:`.stream`).
 
     Returns
     -------
@@ -436,16 +467,27 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None) -> np.ndarray:
     x = _fill_nearest(raw)
     with np.errstate(invalid="ignore", over="ignore"):
         d = np.diff(x, axis=0)
-        u = d - np.median(d, axis=0)
-        threshold = np.maximum(n_sigma * _per_column(robust_sigma, d), _lowest_scale(raw, floor))
-        big = np.abs(u) > threshold
+        if trend is None or threshold is None:
+            measured = _difference_scales(raw, d, n_sigma, floor)
+            trend = measured["trend"] if trend is None else trend
+            threshold = measured["threshold"] if threshold is None else threshold
+        u = d - _per_component(trend, raw, "trend")
+        big = np.abs(u) > _per_component(threshold, raw, "threshold")
         flags = np.zeros_like(bad)
         flags[1:-1] = big[:-1] & big[1:] & (u[:-1] * u[1:] < 0)
     flags[0], flags[-1] = big[0], big[-1]
     return (flags | bad).any(axis=1)
 
 
-def local_window(y, n_sigma: float = 5.0, window: int = 31):
+def _difference_scales(raw: np.ndarray, d: np.ndarray, n_sigma: float, floor) -> dict:
+    """:func:`difference_filter`'s trend (median difference) and threshold T, per column."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        trend = np.median(d, axis=0) if len(d) else np.zeros(raw.shape[1])
+        threshold = np.maximum(n_sigma * _per_column(robust_sigma, d), _lowest_scale(raw, floor))
+    return {"trend": trend, "threshold": threshold}
+
+
+def local_window(y, n_sigma: float = 5.0, window: int = 31, *, sigma_floor=None):
     """Flag the samples of a zero-mean residual beyond n_sigma of its local scale.
 
     For functions equal to 0 whose noise changes with time, such as a prediction
@@ -464,6 +506,9 @@ def local_window(y, n_sigma: float = 5.0, window: int = 31):
         The window's half-width in local σ.
     window : int
         Odd number of samples of the rolling median, ≥ 3.
+    sigma_floor : array_like, optional
+        The whole-series floor of the scale, one per column, as
+        :func:`whole_series_scales` measures it (to screen a series in pieces).
 
     Returns
     -------
@@ -485,11 +530,73 @@ def local_window(y, n_sigma: float = 5.0, window: int = 31):
         return np.zeros(0, dtype=bool), np.zeros(raw.shape)
     size = np.abs(_fill_nearest(raw))
     local = _rolling_median(size, window) * MAD_TO_SIGMA
-    overall = np.median(size, axis=0) * MAD_TO_SIGMA
-    tolerance = n_sigma * np.maximum(np.maximum(local, 0.75 * overall), _lowest_scale(raw, None))
+    if sigma_floor is None:
+        sigma_floor = _local_floor(raw, size)
+    tolerance = n_sigma * np.maximum(local, _per_component(sigma_floor, raw, "sigma_floor"))
     with np.errstate(invalid="ignore"):
         flags = (np.abs(raw) > tolerance) | ~np.isfinite(raw)
     return flags.any(axis=1), tolerance
+
+
+def _local_floor(raw: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """3/4 of the whole series' scale, at least the rounding floor: :func:`local_window`'s
+    lower bound of the scale, per column."""
+    overall = np.median(size, axis=0) * MAD_TO_SIGMA
+    return np.maximum(0.75 * overall, _lowest_scale(raw, None))
+
+
+def whole_series_scales(method: str, y, **settings) -> dict:
+    """The statistics of the whole series that rule ``method`` measures, as keywords.
+
+    Every rule sets its scale from the whole of y (a median, a MAD) and then looks
+    at each sample alone or in a short window.  ``RULES[method](y2, **settings,
+    **whole_series_scales(method, y1, **settings))`` screens y2 with the scale of
+    y1: how a series too long for memory is screened in pieces with one scale
+    (:mod:`boresight.telemetry.stream`), and how two series are screened alike.
+
+    Parameters
+    ----------
+    method : str
+        A key of :data:`RULES`.
+    y : array_like, shape (N,) or (N, k)
+    **settings
+        The rule's own settings (``n_sigma``, ``window``, ``floor``, …).
+
+    Returns
+    -------
+    dict
+        ``tolerance`` for :func:`tolerance_window` (needs ``expected``);
+        ``sigma_floor`` for :func:`hampel` and :func:`local_window`; ``trend`` and
+        ``threshold`` for :func:`difference_filter`.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> first, second = rng.normal(0, 1, 1000), rng.normal(0, 1, 1000)
+    >>> scales = whole_series_scales("difference_filter", first)
+    >>> sorted(scales)
+    ['threshold', 'trend']
+    >>> bool(difference_filter(second, **scales).sum() <= 2)
+    True
+    """
+    raw = _series(y)
+    if method == "tolerance_window":
+        keep = {k: v for k, v in settings.items()
+                if k in ("expected", "n_sigma", "floor", "shared")}
+        keep.pop("tolerance", None)
+        _, used = tolerance_window(raw if np.ndim(y) != 1 else raw[:, 0], **keep)
+        return {"tolerance": used}
+    if method not in RULES:
+        raise InputError(f"method {method!r} is not a rule; use one of {', '.join(RULES)}.")
+    x = _fill_nearest(raw)
+    with np.errstate(invalid="ignore", over="ignore"):
+        if method == "hampel":
+            return {"sigma_floor": _hampel_floor(raw, np.abs(_second_difference(x)),
+                                                 settings.get("min_sigma"))}
+        if method == "difference_filter":
+            n_sigma = _positive(settings.get("n_sigma", 5.0), "n_sigma")
+            return _difference_scales(raw, np.diff(x, axis=0), n_sigma, settings.get("floor"))
+        return {"sigma_floor": _local_floor(raw, np.abs(x))}
 
 
 RULES: dict[str, Callable[..., object]] = {

@@ -33,6 +33,7 @@ from boresight.telemetry.restore import (
     interpolate,
     quaternion_attribution,
     quaternion_component,
+    step_scatter,
 )
 
 DCM_FUNCTIONS = ("dcm_rows", "dcm_columns", "dcm_total", "dcm_cofactor")
@@ -61,6 +62,13 @@ class CheckResult:
     before, after : dict
         Column name → the argument's values as the check saw them, and as it left
         them (NaN where invalidated, restored values filled).
+    culprit : numpy.ndarray or None
+        int ``(N,)``: the argument each flagged sample was put on alone, −1 for all.
+    scales : dict
+        The whole-series statistics the rule and the attribution used (Δ, a filter's
+        noise floor, the components' scatter): given back to
+        :func:`screen_columns` as ``scales``, they screen another piece of the same
+        series alike (:mod:`boresight.telemetry.stream`).
     """
 
     check: Check
@@ -72,6 +80,8 @@ class CheckResult:
     attributed: dict = field(default_factory=dict)
     before: dict = field(default_factory=dict)
     after: dict = field(default_factory=dict)
+    culprit: np.ndarray | None = None
+    scales: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -117,7 +127,7 @@ class ScreenResult:
                 "checks": checks, "restored": methods}
 
 
-def screen_columns(columns: dict, checks: list[Check], time=None) -> ScreenResult:
+def screen_columns(columns: dict, checks: list[Check], time=None, scales=None) -> ScreenResult:
     """Run ``checks`` in order on named columns.
 
     Parameters
@@ -129,6 +139,10 @@ def screen_columns(columns: dict, checks: list[Check], time=None) -> ScreenResul
     time : array_like, optional
         Sample times (for interpolation and continuity); the sample index when not
         given or not strictly increasing.
+    scales : list of dict, optional
+        One per check, the :attr:`CheckResult.scales` of an earlier screening:
+        the rules then use those whole-series statistics instead of measuring
+        this series' own (a check whose ``tolerance`` is given keeps it).
 
     Returns
     -------
@@ -146,8 +160,12 @@ def screen_columns(columns: dict, checks: list[Check], time=None) -> ScreenResul
     time = _time_axis(time, n)
     restored, results = [], []
     rejected = np.zeros(n, dtype=bool)
-    for check in checks:
-        result = _run_check(check, clean, time, restored, n)
+    if scales is not None and len(scales) != len(checks):
+        raise InputError(f"scales has {len(scales)} entries for {len(checks)} checks; give "
+                         "the scales of a screening with the same checks")
+    for k, check in enumerate(checks):
+        result = _run_check(check, clean, time, restored, n,
+                            None if scales is None else scales[k])
         rejected |= result.flags
         results.append(result)
     for name, values in columns.items():
@@ -156,7 +174,9 @@ def screen_columns(columns: dict, checks: list[Check], time=None) -> ScreenResul
     return ScreenResult(results, rejected, clean, restored)
 
 
-def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> CheckResult:
+def _run_check(check: Check, clean: dict, time, restored: list, n: int,
+               given: dict | None) -> CheckResult:
+    scales = {} if given is None else dict(given)
     args = np.empty((n, len(check.arguments)))
     for k, name in enumerate(check.arguments):
         args[:, k] = _numeric(clean, name, check)
@@ -168,14 +188,18 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
     if check.function == "quaternion_continuity":
         # The residual's scale follows the motion: a window per sample (the median of
         # each component's is the tolerance reported).
-        local = (np.full(y.shape, float(check.tolerance)) if check.tolerance is not None
-                 else rules.local_window(y, check.n_sigma)[1])
+        if check.tolerance is not None:
+            local = np.full(y.shape, float(check.tolerance))
+        else:
+            scales.setdefault("sigma_floor", rules.whole_series_scales("local_window", y)[
+                "sigma_floor"])
+            local = rules.local_window(y, check.n_sigma, sigma_floor=scales["sigma_floor"])[1]
     if local is not None and check.filter in (None, "window"):
         with np.errstate(invalid="ignore"):
             flags = ~(np.abs(y) <= local).all(axis=1)
         tolerance = np.median(local, axis=0).tolist() if len(y) else None
     else:
-        flags, tolerance = _rule(check, y, expected)
+        flags, tolerance = _rule(check, y, expected, scales)
     flags |= ~np.all(np.isfinite(args), axis=1)  # what cannot be checked is not valid
     degenerate = np.zeros(n, dtype=bool)
     if check.function == "dcm_cofactor":
@@ -184,7 +208,7 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
         with np.errstate(invalid="ignore"):
             degenerate = np.sum(args * args, axis=1) < 1.5
         flags |= degenerate
-    result = CheckResult(check, y, flags, tolerance, expected,
+    result = CheckResult(check, y, flags, tolerance, expected, scales=scales,
                          before={name: args[:, k] for k, name in enumerate(check.arguments)})
     culprit = np.full(n, -1)
     if check.function == "dcm_cofactor":
@@ -194,11 +218,15 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int) -> Check
         row_tolerance = float(np.max(tolerance)) if tolerance is not None else 1e-6
         culprit = dcm_attribution(args.reshape(n, 3, 3), flags, row_tolerance)
     elif check.function == "quaternion_norm":
-        culprit, predicted = quaternion_attribution(args, time, flags, check.n_sigma)
+        valid = ~flags & np.all(np.isfinite(args), axis=1)
+        scales.setdefault("scatter", step_scatter(args, valid))
+        culprit, predicted = quaternion_attribution(args, time, flags, check.n_sigma,
+                                                    scatter=scales["scatter"])
     elif check.function == "quaternion_continuity":
         flags &= ~_explained_by_a_neighbour(y, flags, local)
         result.flags = flags
         culprit = continuity_attribution(y, flags, local, args)
+    result.culprit = culprit
     for k, name in enumerate(check.arguments):
         invalid = flags & ((culprit < 0) | (culprit == k))
         result.invalidated[name] = invalid
@@ -281,39 +309,52 @@ def _function_value(check: Check, args: np.ndarray) -> np.ndarray:
     return functions.FUNCTIONS[name](args)
 
 
-def _rule(check: Check, y: np.ndarray, expected):
-    """The rule A(y) about ``expected``: flags and the tolerance used."""
+def _rule(check: Check, y: np.ndarray, expected, scales: dict):
+    """The rule A(y) about ``expected``: flags and the tolerance used.  The whole-series
+    statistics come from ``scales`` when it has them; those measured are put in it."""
     if check.function == "thrust_axis":  # (4) axis by axis, each on what is left
         flags = np.zeros(len(y), dtype=bool)
+        given = scales.get("tolerance")
         used = []
         for axis in range(y.shape[1]):
             remaining = np.where(flags, np.nan, y[:, axis])
-            axis_flags, tolerance = rules.tolerance_window(remaining, expected, check.tolerance,
+            tolerance = check.tolerance if given is None else given[axis]
+            axis_flags, tolerance = rules.tolerance_window(remaining, expected, tolerance,
                                                            check.n_sigma)
             flags |= axis_flags
             used.append(tolerance)
+        scales["tolerance"] = used
         return flags, used
     if expected is not None and check.filter in (None, "window"):
         # The nine cofactor residuals' noise differs by element and changes with the
         # attitude: one window, the widest of the nine measured ones, serves them all.
-        return rules.tolerance_window(y, expected, check.tolerance, check.n_sigma,
-                                      shared=check.function == "dcm_cofactor")
+        tolerance = check.tolerance if check.tolerance is not None else scales.get("tolerance")
+        flags, used = rules.tolerance_window(y, expected, tolerance, check.n_sigma,
+                                             shared=check.function == "dcm_cofactor")
+        scales["tolerance"] = used
+        return flags, used
     if check.filter in (None, "window"):
         raise InputError(f"check {check.name!r}: {check.function} has no known constant "
                          "value; give expected = <value> for a tolerance window, or a filter "
                          "(hampel, difference, slow, fast, signal)")
     series = y if y.ndim == 1 else np.sqrt(np.sum(y * y, axis=1))
-    return _filter(check, series), None
+    method, settings = filter_settings(check)
+    if not scales:
+        scales.update(rules.whole_series_scales(method, series, **settings))
+    return rules.RULES[method](series, **settings, **scales), None
 
 
-def _filter(check: Check, y: np.ndarray) -> np.ndarray:
+def filter_settings(check: Check) -> tuple[str, dict]:
+    """The rule (a key of :data:`~boresight.telemetry.rules.RULES`) and its settings that
+    screen a check with a filter."""
     name = check.filter
     if name in rules.PRESETS:
-        return rules.apply_preset(name, y)
+        preset = rules.PRESETS[name]
+        return preset.method, dict(preset.settings)
     if name == "hampel":
         settings = {} if check.window is None else {"window": check.window}
-        return rules.hampel(y, n_sigma=check.n_sigma, **settings)
-    return rules.difference_filter(y, n_sigma=check.n_sigma)
+        return "hampel", {"n_sigma": check.n_sigma, **settings}
+    return "difference_filter", {"n_sigma": check.n_sigma}
 
 
 def _numeric(clean: dict, name: str, check: Check) -> np.ndarray:
