@@ -66,7 +66,7 @@ def test_screen_writes_flags_clean_values_restorations_and_a_summary(tmp_path, c
     methods = {(int(r["row"]), r["column"]): r["method"] for r in restored}
     for row, k in bad.items():
         assert methods[(row, names[k])] == "quaternion_norm"
-    assert all(methods[(1200, n)] == "interpolation" for n in names)
+    assert all(methods[(1200, n)] == "continuity" for n in names)  # the prediction, unit
     parquet = read_table(out / "clean.parquet")
     assert np.array_equal(parquet.numeric("qw"), clean.numeric("qw"))
 

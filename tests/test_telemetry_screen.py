@@ -96,6 +96,33 @@ def test_one_corrupted_quaternion_component_is_found_by_continuity_and_restored(
     assert np.mean(error < 1e-4) >= 0.95
 
 
+def test_spikes_on_any_component_are_attributed_and_restored_within_the_noise():
+    """Spikes of 30–300 σ on any component of a smoothly slewing, noisy quaternion: the
+    norm flags those it sees, continuity and the norm together name the component
+    (each candidate replaced from the norm, the one that fits its prediction), and the
+    restored value, the norm's and the prediction's weighted by how well each is known,
+    is within the noise: a small component is known from its neighbours, a large one
+    from the norm."""
+    n = 20_000
+    t, q, _ = _slew(n, seed=8)
+    rng = np.random.default_rng(9)
+    rows = np.sort(rng.choice(np.arange(5, n - 5), 200, replace=False))
+    component = rng.integers(0, 4, 200)
+    corrupted = q.copy()
+    corrupted[rows, component] += rng.choice([-1, 1], 200) * rng.uniform(30, 300, 200) * NOISE
+    check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
+    result = screen_columns(_columns(q=corrupted), [check], time=t).results[0]
+    seen = rows[result.flags[rows]]
+    assert len(seen) >= 100
+    culprit = dict(zip(rows, component, strict=True))
+    right = np.mean([result.culprit[row] == culprit[row] for row in seen])
+    assert right >= 0.95  # the issue's attribution target
+    assert result.flags.sum() == len(seen)  # nothing else flagged
+    restored = np.array([result.after[QUATERNION[culprit[row]]][row] for row in seen])
+    error = np.abs(restored - np.array([q[row, culprit[row]] for row in seen])) / NOISE
+    assert np.median(error) <= 1.5 and np.percentile(error, 95) <= 4.0
+
+
 def test_a_flagged_sample_without_attribution_invalidates_every_argument():
     n = 1000
     t, q, _ = _slew(n, seed=5)

@@ -10,14 +10,17 @@ lost value back.
   Its value comes back as its cofactor (a proper rotation is its own cofactor
   matrix, so m_ij = (−1)^(i+j)·det(minor_ij), which does not use m_ij).
 - A unit quaternion has one norm, which says only *that* a sample is corrupt;
-  continuity says *which* component: the one furthest from what its neighbours in
-  time predict.  It comes back from the norm, with the sign of that prediction.
+  continuity says *which* component: the one alone far from what its neighbours in
+  time predict.  It comes back from the norm, with the sign of that prediction,
+  and the two values are weighted by how well each is known; a sample no single
+  component explains comes back whole from the prediction, normalised.
 - Anything else is interpolated linearly in time between the nearest valid samples.
 
 Every function here takes arrays and returns new ones; nothing is modified.
 """
 
 import numpy as np
+from scipy.special import chdtri, ndtr
 
 
 def dcm_attribution(m: np.ndarray, flagged: np.ndarray, tolerance: float) -> np.ndarray:
@@ -130,68 +133,241 @@ def nearest_rotation(m: np.ndarray) -> np.ndarray:
 
 
 def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
-                           n_sigma: float = 5.0, scatter=None) -> tuple[np.ndarray, np.ndarray]:
-    """The single corrupted component of each flagged quaternion sample, or −1, and the
-    value continuity predicts for every component.
+                           n_sigma: float = 5.0,
+                           noise: float | None = None) -> tuple[np.ndarray, np.ndarray,
+                                                               np.ndarray]:
+    """The single corrupted component of each flagged quaternion sample, or −1, what
+    continuity predicts for every component, and how well.
 
-    The prediction is the linear interpolation in time between the nearest valid
-    (unflagged, finite) samples on either side.  A component is the culprit when it
-    alone departs from its prediction by more than ``n_sigma`` robust sigmas of the
-    components' own sample-to-sample scatter; a sample where none or several do is
-    not attributed (−1).  ``scatter`` is that scale, :func:`step_scatter` of these
-    samples when not given.
+    The prediction (:func:`quaternion_prediction`) comes from the nearest valid
+    (unflagged, finite) samples on either side.  Each component in turn is taken as
+    the corrupted one and replaced by its value from the norm; the sample's misfit to
+    its prediction is then Σ ((q_j − p_j)/s_j)² over the four components (s: the
+    prediction's scatter).  The component whose replacement fits (the misfit within
+    the χ² of four components at the probability of ``n_sigma``: 34.6 at 5σ), and
+    better than any other's by at least 9 (a likelihood 90 times higher) is the
+    culprit; otherwise (−1) none is: a swap, two bad components, a zeroed record.
+    A non-finite component, or the one component exactly 0 (a zero-filled dropout),
+    can only be the culprit.
+    ``noise`` is one component's noise σ (:func:`component_noise` of the first valid
+    samples when not given): the value from the norm carries the others' noise
+    divided by |q_k|.
 
     Returns
     -------
     component : numpy.ndarray
         int ``(N,)``.
-    predicted : numpy.ndarray
-        ``(N, 4)``.
+    predicted, scatter : numpy.ndarray
+        ``(N, 4)``, NaN away from the flagged samples: the prediction, in the
+        sample's own hemisphere (q and −q are one rotation), and the σ of
+        sample − prediction about it.
     """
     q = np.asarray(q, dtype=np.float64)
-    valid = ~flagged & np.all(np.isfinite(q), axis=1)
+    n = len(q)
+    component = np.full(n, -1)
     predicted = np.full(q.shape, np.nan)
-    component = np.full(len(q), -1)
+    scatter = np.full(q.shape, np.nan)
     rows = np.flatnonzero(flagged)
+    predicted, scatter = predict_flagged(q, time, flagged)
+    if len(rows) == 0:
+        return component, predicted, scatter
+    sample, guess, spread = q[rows], predicted[rows], scatter[rows]
+    # Each component in turn taken as the corrupted one and replaced from the norm: how
+    # far the sample then is from its prediction (χ² over the four components).
+    if noise is None:
+        head = slice(0, 150_000)
+        noise = component_noise(q[head], ~flagged[head] & np.all(np.isfinite(q[head]), axis=1))
+    misfit = np.full((len(rows), 4), np.inf)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        units = ((sample - guess) / np.where(spread > 0, spread, np.nan)) ** 2
+        for k in range(4):
+            rest = [j for j in range(4) if j != k]
+            others = np.sum(sample[:, rest] ** 2, axis=1)
+            fixed = np.sqrt(np.clip(1.0 - others, 0, None)) * np.where(guess[:, k] < 0, -1, 1)
+            # The value from the norm carries the others' noise over |q_k|.
+            variance = spread[:, k] ** 2 + noise**2 * (1.0 - fixed**2) / fixed**2
+            total = np.sum(units[:, rest], axis=1) + (fixed - guess[:, k]) ** 2 / variance
+            misfit[:, k] = np.where(np.isfinite(total) & (others <= 1.0 + 5.0 * spread.max(
+                axis=1)), total, np.inf)
+        # A component exactly 0 in a flagged sample is a zero-filled dropout, as a NaN is
+        # a lost value: no other can be the culprit (a measured value is never exactly 0).
+        zero = (sample == 0.0) & np.isfinite(sample).all(axis=1)[:, None]
+        alone = zero.sum(axis=1) == 1
+        misfit[alone] = np.where(zero[alone], misfit[alone], np.inf)
+        order = np.sort(misfit, axis=1)
+        # The best replacement must fit (χ² of 4 components within the n_sigma
+        # probability) and fit clearly better than any other, by a χ² of 9 (a likelihood
+        # 90 times higher): a swap or two bad components fit none.
+        limit = float(chdtri(4, 2.0 * ndtr(-n_sigma)))
+        clear = (order[:, 0] <= limit) & (order[:, 1] - order[:, 0] >= _PREFERENCE)
+    component[rows] = np.where(clear, np.argmin(misfit, axis=1), -1)
+    return component, predicted, scatter
+
+
+def predict_flagged(q: np.ndarray, time: np.ndarray,
+                    flagged: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`quaternion_prediction` of every flagged sample from the valid ones, in the
+    sample's own hemisphere: ``(N, 4)`` prediction and scatter, NaN elsewhere."""
+    q = np.asarray(q, dtype=np.float64)
+    predicted = np.full(q.shape, np.nan)
+    scatter = np.full(q.shape, np.nan)
+    rows = np.flatnonzero(flagged)
+    valid = ~flagged & np.all(np.isfinite(q), axis=1)
+    if len(rows) == 0 or not valid.any():
+        return predicted, scatter
+    guess, spread = quaternion_prediction(q, time, valid, rows)
+    sample = q[rows]
+    # The sign that fits the sample's three best components (one may be off).
+    fits = [np.sort(np.nan_to_num(np.abs(sample - sign * guess), nan=np.inf), axis=1)[:, :3]
+            .sum(axis=1) for sign in (1.0, -1.0)]
+    predicted[rows] = np.where((fits[1] < fits[0])[:, None], -guess, guess)
+    scatter[rows] = spread
+    return predicted, scatter
+
+
+_PREFERENCE = 9.0
+"""χ² by which the culprit's replacement must fit better than any other component's."""
+
+_SCALE_WINDOW = 16
+"""Samples on either side whose leave-one-out residuals set a prediction's scatter."""
+_LINEAR = np.array([0.0, 0.5, 0.5, 0.0])  # weights of q(i−2), q(i−1), q(i+1), q(i+2)
+_CUBIC = np.array([-1.0, 4.0, 4.0, -1.0]) / 6.0
+_OFFSETS = np.array([-2, -1, 1, 2])
+
+
+def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
+                          rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What the valid samples about each of ``rows`` predict for it, and the σ of the
+    sample's departure from that prediction.
+
+    About each row, the leave-one-out residuals of its ±16 neighbours under linear
+    interpolation (from one sample on either side) and under cubic interpolation
+    (two on either side) measure how well each predicts there: a cubic follows a
+    fast manoeuvre that a chord cuts, a chord averages more noise.  The one with
+    the smaller residuals (per row) then predicts the row from its nearest valid
+    samples in time (Lagrange polynomial through them), and its residuals' robust σ,
+    per component, is the scatter, grown by the gap when the nearest valid samples
+    are farther than one step.  Neighbours are sign-aligned (q and −q are one
+    rotation); at the ends, where one side has no valid sample, the nearest valid
+    value stands (order 0).  Only the rows given are computed: O(len(rows)).
+
+    Returns
+    -------
+    predicted, scatter : numpy.ndarray
+        ``(len(rows), 4)``.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    time = np.asarray(time, dtype=np.float64)
+    n = len(q)
+    rows = np.asarray(rows, dtype=np.int64)
     valid_rows = np.flatnonzero(valid)
     if len(rows) == 0 or len(valid_rows) == 0:
-        return component, predicted
-    for k in range(4):  # predictions are needed at the flagged samples only
-        predicted[rows, k] = np.interp(time[rows], time[valid_rows], q[valid_rows, k])
-    if scatter is None:
-        scatter = step_scatter(q, valid)
-    with np.errstate(invalid="ignore"):  # a lost (non-finite) component is off too
-        off = ~np.isfinite(q[rows]) | (np.abs(q[rows] - predicted[rows]) > n_sigma * scatter)
-    single = (off.sum(axis=1) == 1) & np.all(np.isfinite(predicted[rows]), axis=1)
-    component[rows] = np.where(single, np.argmax(off, axis=1), -1)
-    return component, predicted
+        return np.full((len(rows), 4), np.nan), np.full((len(rows), 4), np.nan)
+    # Local residuals of both predictors about each row (its own ±2 left out: a fault
+    # there enters their predictions).
+    around = np.concatenate([np.arange(-_SCALE_WINDOW, -2), np.arange(3, _SCALE_WINDOW + 1)])
+    centre = np.clip(rows[:, None] + around[None, :], 0, n - 1)
+    middle = q[centre]
+    others = q[np.clip(centre[:, :, None] + _OFFSETS[None, None, :], 0, n - 1)]
+    with np.errstate(invalid="ignore"):
+        signs = np.where(np.einsum("rwk,rwok->rwo", middle, others) < 0, -1.0, 1.0)
+        others = others * signs[..., None]
+        spreads = []
+        for weights in (_LINEAR, _CUBIC):
+            residual = middle - np.einsum("o,rwok->rwk", weights, others)
+            spreads.append(1.4826 * np.nanmedian(np.abs(residual), axis=1))
+    linear_better = ~(np.nansum(spreads[1] ** 2, axis=1) < np.nansum(spreads[0] ** 2, axis=1))
+    spread = np.where(linear_better[:, None], spreads[0], spreads[1])
+    # The nearest valid samples in time, two on either side.
+    pos = np.searchsorted(valid_rows, rows)
+    slots = pos[:, None] + np.array([-2, -1, 0, 1])[None, :]
+    present = (slots >= 0) & (slots < len(valid_rows))
+    picked = valid_rows[np.clip(slots, 0, len(valid_rows) - 1)]
+    both_sides = present[:, 1] & present[:, 2]
+    cubic = both_sides & ~linear_better
+    use = present.copy()
+    use[:, [0, 3]] &= cubic[:, None]
+    ends = ~both_sides  # one side has no valid sample: the nearest valid value stands
+    use[ends] = False
+    use[ends, 1] = present[ends, 1]
+    use[ends, 2] = ~present[ends, 1]
+    nearest = np.where(present[:, 1], picked[:, 1], picked[:, 2])
+    points = q[picked]
+    with np.errstate(invalid="ignore"):
+        reference = q[nearest]
+        signs = np.where(np.einsum("rk,rok->ro", reference, points) < 0, -1.0, 1.0)
+    points = points * signs[..., None]
+    t = time[rows][:, None]
+    knots = time[picked]
+    weights = np.where(use, 1.0, 0.0)
+    for i in range(4):
+        for j in range(4):
+            if i == j:
+                continue
+            both = use[:, i] & use[:, j]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                factor = (t[:, 0] - knots[:, j]) / (knots[:, i] - knots[:, j])
+            weights[:, i] *= np.where(both, factor, 1.0)
+    predicted = np.einsum("ro,rok->rk", weights, points)
+    # A gap of g steps between the nearest valid samples: a polynomial's error grows
+    # as g^(order + 1); noise does not shrink.
+    gap = np.where(both_sides, (picked[:, 2] - picked[:, 1]) / 2.0, 1.0)
+    growth = gap ** np.where(cubic, 4.0, 2.0)
+    return predicted, spread * np.maximum(growth, 1.0)[:, None]
 
 
-def step_scatter(q: np.ndarray, valid: np.ndarray) -> float:
-    """1.4826 × the median |step| between consecutive valid quaternion samples, all
-    components pooled (at least 1e-12): the scale of their sample-to-sample change.
-
-    From (at most) the first 100,000 valid samples: the median of 400,000 steps is
-    known to 0.3 %, more do not change it.
-    """
-    sample = np.asarray(q, dtype=np.float64)[np.flatnonzero(valid)[:100_001]]
-    steps = np.abs(np.diff(sample, axis=0)).ravel() if len(sample) > 2 else np.zeros(1)
-    return max(1.4826 * float(np.median(steps)), 1e-12)
+def component_noise(q: np.ndarray, valid: np.ndarray) -> float:
+    """σ of one quaternion component's noise, from the norm: robust σ of (‖q‖² − 1)/2
+    over (at most) the first 100,000 valid samples (at least 1e-12)."""
+    sample = np.asarray(q, dtype=np.float64)[np.flatnonzero(valid)[:100_000]]
+    if len(sample) < 2:
+        return 1e-12
+    y = np.einsum("ni,ni->n", sample, sample)
+    return max(1.4826 * float(np.median(np.abs(y - np.median(y)))) / 2.0, 1e-12)
 
 
-def quaternion_component(q: np.ndarray, component: np.ndarray,
-                         predicted: np.ndarray) -> np.ndarray:
+def quaternion_component(q: np.ndarray, component: np.ndarray, predicted: np.ndarray,
+                         scatter=None, noise: float = 0.0) -> np.ndarray:
     """Component ``component`` of each quaternion from the norm, ‖q‖ = 1, with the sign
-    of its predicted value; NaN where ``component`` < 0 or the others exceed 1."""
+    of its predicted value, weighted with that prediction; NaN where ``component`` < 0.
+
+    From the norm, q_k = ±√(1 − Σ_{j≠k} q_j²) carries the others' noise divided by
+    |q_k|: variance ``noise²·(1 − q_k²)/q_k²``, fine for a large component and
+    useless for one near 0.  The prediction's variance is ``scatter² − noise²`` (the
+    scatter includes the sample's own noise), at least ``noise²/2``.  The two are
+    averaged with inverse-variance weights; without ``scatter`` the norm alone
+    decides (the prediction only where the others exceed 1).
+    """
     out = np.full(len(q), np.nan)
     rows = np.flatnonzero(component >= 0)
     k = component[rows]
+    guess = predicted[rows, k]
     others = np.sum(q[rows] ** 2, axis=1) - q[rows, k] ** 2
     with np.errstate(invalid="ignore"):
-        magnitude = np.sqrt(1.0 - others)
-    sign = np.where(predicted[rows, k] < 0, -1.0, 1.0)
-    out[rows] = np.where(others <= 1.0, sign * magnitude, np.nan)
+        magnitude = np.sqrt(np.clip(1.0 - others, 0.0, None))
+    from_norm = np.where(guess < 0, -1.0, 1.0) * magnitude
+    if scatter is None:
+        out[rows] = np.where(others <= 1.0, from_norm, guess)
+        return out
+    spread = np.asarray(scatter, dtype=np.float64)[rows, k]
+    floor = max(float(noise), 1e-15) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        norm_variance = floor * (1.0 - magnitude**2) / np.maximum(magnitude**2, 1e-300)
+        norm_variance = np.where(others <= 1.0, norm_variance, np.inf)
+        prediction_variance = np.maximum(spread**2 - floor, 0.5 * floor)
+        prediction_variance = np.where(np.isfinite(guess), prediction_variance, np.inf)
+        weight = prediction_variance / (prediction_variance + norm_variance)
+        weight = np.where(np.isinf(prediction_variance), 1.0, np.nan_to_num(weight, nan=0.0))
+        value = weight * from_norm + (1.0 - weight) * np.nan_to_num(guess)
+    out[rows] = np.where(np.isfinite(guess) | (others <= 1.0), value, np.nan)
     return out
+
+
+def quaternion_sample(predicted: np.ndarray) -> np.ndarray:
+    """A whole quaternion sample from its prediction, made a unit quaternion (NaN where
+    nothing is predicted): the restoration where no single component is to blame."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return predicted / np.linalg.norm(predicted, axis=1, keepdims=True)
 
 
 def interpolate(values: np.ndarray, time: np.ndarray, valid: np.ndarray) -> np.ndarray:

@@ -27,13 +27,15 @@ from boresight.telemetry import functions, rules
 from boresight.telemetry.checks import Check, compile_expression
 from boresight.telemetry.restore import (
     cofactor_attribution,
+    component_noise,
     continuity_attribution,
     dcm_attribution,
     dcm_cofactor,
     interpolate,
+    predict_flagged,
     quaternion_attribution,
     quaternion_component,
-    step_scatter,
+    quaternion_sample,
 )
 
 DCM_FUNCTIONS = ("dcm_rows", "dcm_columns", "dcm_total", "dcm_cofactor")
@@ -218,14 +220,15 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
         row_tolerance = float(np.max(tolerance)) if tolerance is not None else 1e-6
         culprit = dcm_attribution(args.reshape(n, 3, 3), flags, row_tolerance)
     elif check.function == "quaternion_norm":
-        valid = ~flags & np.all(np.isfinite(args), axis=1)
-        scales.setdefault("scatter", step_scatter(args, valid))
-        culprit, predicted = quaternion_attribution(args, time, flags, check.n_sigma,
-                                                    scatter=scales["scatter"])
+        noise = scales.setdefault("noise", _component_noise(args, flags))
+        culprit, predicted, scatter = quaternion_attribution(args, time, flags, check.n_sigma,
+                                                             noise)
     elif check.function == "quaternion_continuity":
         flags &= ~_explained_by_a_neighbour(y, flags, local)
         result.flags = flags
         culprit = continuity_attribution(y, flags, local, args)
+        if check.restore:
+            predicted, scatter = predict_flagged(args, time, flags)
     result.culprit = culprit
     for k, name in enumerate(check.arguments):
         invalid = flags & ((culprit < 0) | (culprit == k))
@@ -237,10 +240,16 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
             cofactor = dcm_cofactor(args.reshape(n, 3, 3), culprit)
             for k in range(9):
                 values[k] = (np.where(culprit == k, cofactor, np.nan), "dcm_cofactor")
-        elif check.function == "quaternion_norm":
-            component = quaternion_component(args, culprit, predicted)
+        elif check.function in ("quaternion_norm", "quaternion_continuity"):
+            # One component from the norm and the prediction; a whole sample no single
+            # component explains, from the prediction (normalised).
+            noise = scales.setdefault("noise", _component_noise(args, flags))
+            component = quaternion_component(args, culprit, predicted, scatter, noise)
+            whole = quaternion_sample(predicted)
             for k in range(4):
-                values[k] = (np.where(culprit == k, component, np.nan), "quaternion_norm")
+                values[k] = (np.where(culprit == k, component,
+                                      np.where(culprit < 0, whole[:, k], np.nan)),
+                             np.where(culprit == k, "quaternion_norm", "continuity"))
 
         for k, name in enumerate(check.arguments):
             invalid = result.invalidated[name]
@@ -264,6 +273,12 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
                 clean[name] = column
     result.after = {name: _read_only(clean[name]) for name in check.arguments}
     return result
+
+
+def _component_noise(q: np.ndarray, flags: np.ndarray) -> float:
+    """One quaternion component's noise, from the first (at most 150,000) samples' norms."""
+    head = slice(0, 150_000)
+    return component_noise(q[head], ~flags[head] & np.all(np.isfinite(q[head]), axis=1))
 
 
 def _explained_by_a_neighbour(y: np.ndarray, flags: np.ndarray, tolerance) -> np.ndarray:

@@ -87,8 +87,12 @@ class Block:
 def context_rows(check: Check) -> int:
     """How many rows on either side of a sample a check reads to decide it (its
     function, its rule's windows, the neighbours its attribution compares)."""
+    # A quaternion's prediction: its ±16 neighbours' residuals, each from ±2 samples.
+    prediction = 16 + 2 + 2 if check.function.startswith("quaternion") else 0
     if check.function == "quaternion_continuity":
-        return 2 + 15 + 1  # the neighbours, the rolling window of 31, the neighbour test
+        return 2 + 15 + 1 + prediction  # the neighbours, the rolling window, the test
+    if check.function == "quaternion_norm":
+        return prediction
     if check.filter in ("slow", "signal", "hampel"):
         from boresight.telemetry.rules import PRESETS, _noise_window
 
