@@ -158,24 +158,20 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     component : numpy.ndarray
         int ``(N,)``.
     predicted, scatter : numpy.ndarray
-        ``(N, 4)``, NaN away from the flagged samples: the prediction, in the
-        sample's own hemisphere (q and −q are one rotation), and the σ of
-        sample − prediction about it.
+        ``(M, 4)`` for the M flagged samples in order (``np.flatnonzero(flagged)``):
+        the prediction, in the sample's own hemisphere (q and −q are one rotation),
+        and the σ of sample − prediction about it.
     """
     q = np.asarray(q, dtype=np.float64)
-    n = len(q)
-    component = np.full(n, -1)
-    predicted = np.full(q.shape, np.nan)
-    scatter = np.full(q.shape, np.nan)
-    rows = np.flatnonzero(flagged)
-    predicted, scatter = predict_flagged(q, time, flagged)
+    component = np.full(len(q), -1)
+    rows, guess, spread = predict_flagged(q, time, flagged)
     if len(rows) == 0:
-        return component, predicted, scatter
-    sample, guess, spread = q[rows], predicted[rows], scatter[rows]
+        return component, guess, spread
+    sample = q[rows]
     # Each component in turn taken as the corrupted one and replaced from the norm: how
     # far the sample then is from its prediction (χ² over the four components).
     if noise is None:
-        head = slice(0, 150_000)
+        head = slice(0, 100_000)
         noise = component_noise(q[head], ~flagged[head] & np.all(np.isfinite(q[head]), axis=1))
     misfit = np.full((len(rows), 4), np.inf)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
@@ -201,28 +197,27 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
         limit = float(chdtri(4, 2.0 * ndtr(-n_sigma)))
         clear = (order[:, 0] <= limit) & (order[:, 1] - order[:, 0] >= _PREFERENCE)
     component[rows] = np.where(clear, np.argmin(misfit, axis=1), -1)
-    return component, predicted, scatter
+    return component, guess, spread
 
 
 def predict_flagged(q: np.ndarray, time: np.ndarray,
-                    flagged: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                    flagged: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`quaternion_prediction` of every flagged sample from the valid ones, in the
-    sample's own hemisphere: ``(N, 4)`` prediction and scatter, NaN elsewhere."""
+    sample's own hemisphere: the flagged rows, and their ``(M, 4)`` prediction and
+    scatter (NaN where no valid sample is left)."""
     q = np.asarray(q, dtype=np.float64)
-    predicted = np.full(q.shape, np.nan)
-    scatter = np.full(q.shape, np.nan)
     rows = np.flatnonzero(flagged)
-    valid = ~flagged & np.all(np.isfinite(q), axis=1)
+    # One fast pass finds the non-finite samples: NaN and ±inf survive a sum.
+    with np.errstate(invalid="ignore", over="ignore"):
+        valid = ~flagged & np.isfinite(q @ np.ones(q.shape[1]))
     if len(rows) == 0 or not valid.any():
-        return predicted, scatter
+        return rows, np.full((len(rows), 4), np.nan), np.full((len(rows), 4), np.nan)
     guess, spread = quaternion_prediction(q, time, valid, rows)
     sample = q[rows]
     # The sign that fits the sample's three best components (one may be off).
     fits = [np.sort(np.nan_to_num(np.abs(sample - sign * guess), nan=np.inf), axis=1)[:, :3]
             .sum(axis=1) for sign in (1.0, -1.0)]
-    predicted[rows] = np.where((fits[1] < fits[0])[:, None], -guess, guess)
-    scatter[rows] = spread
-    return predicted, scatter
+    return rows, np.where((fits[1] < fits[0])[:, None], -guess, guess), spread
 
 
 _PREFERENCE = 9.0
@@ -266,16 +261,20 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
     # Local residuals of both predictors about each row (its own ±2 left out: a fault
     # there enters their predictions).
     around = np.concatenate([np.arange(-_SCALE_WINDOW, -2), np.arange(3, _SCALE_WINDOW + 1)])
-    centre = np.clip(rows[:, None] + around[None, :], 0, n - 1)
-    middle = q[centre]
-    others = q[np.clip(centre[:, :, None] + _OFFSETS[None, None, :], 0, n - 1)]
+    # One gather of the ±(16 + 2) rows about each row, column by column (the rows of
+    # a column-ordered array are far apart in memory), then the windows are cut from it.
+    reach = _SCALE_WINDOW + 2
+    index = np.clip(rows[:, None] + np.arange(-reach, reach + 1)[None, :], 0, n - 1)
+    block = np.stack([q[:, k][index] for k in range(q.shape[1])], axis=-1)
+    middle = block[:, reach + around]
+    others = block[:, reach + around[:, None] + _OFFSETS[None, :]]
     with np.errstate(invalid="ignore"):
         signs = np.where(np.einsum("rwk,rwok->rwo", middle, others) < 0, -1.0, 1.0)
         others = others * signs[..., None]
         spreads = []
         for weights in (_LINEAR, _CUBIC):
             residual = middle - np.einsum("o,rwok->rwk", weights, others)
-            spreads.append(1.4826 * np.nanmedian(np.abs(residual), axis=1))
+            spreads.append(1.4826 * _median_of_finite(np.abs(residual)))
     linear_better = ~(np.nansum(spreads[1] ** 2, axis=1) < np.nansum(spreads[0] ** 2, axis=1))
     spread = np.where(linear_better[:, None], spreads[0], spreads[1])
     # The nearest valid samples in time, two on either side.
@@ -316,10 +315,21 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
     return predicted, spread * np.maximum(growth, 1.0)[:, None]
 
 
+def _median_of_finite(x: np.ndarray) -> np.ndarray:
+    """The median along axis 1 of the finite values of ``x`` (NaN where there are none);
+    numpy's nanmedian goes through masked arrays for small axes, ten times slower."""
+    ordered = np.sort(np.where(np.isfinite(x), x, np.inf), axis=1)
+    count = np.isfinite(x).sum(axis=1)
+    low = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[:, None], axis=1)[:, 0]
+    high = np.take_along_axis(ordered, np.maximum(count // 2, 0)[:, None], axis=1)[:, 0]
+    with np.errstate(invalid="ignore"):
+        return np.where(count > 0, 0.5 * (low + high), np.nan)
+
+
 def component_noise(q: np.ndarray, valid: np.ndarray) -> float:
     """σ of one quaternion component's noise, from the norm: robust σ of (‖q‖² − 1)/2
-    over (at most) the first 100,000 valid samples (at least 1e-12)."""
-    sample = np.asarray(q, dtype=np.float64)[np.flatnonzero(valid)[:100_000]]
+    over (at most) the first 65,536 valid samples (at least 1e-12)."""
+    sample = np.asarray(q, dtype=np.float64)[np.flatnonzero(valid)[:65_536]]
     if len(sample) < 2:
         return 1e-12
     y = np.einsum("ni,ni->n", sample, sample)
@@ -330,6 +340,8 @@ def quaternion_component(q: np.ndarray, component: np.ndarray, predicted: np.nda
                          scatter=None, noise: float = 0.0) -> np.ndarray:
     """Component ``component`` of each quaternion from the norm, ‖q‖ = 1, with the sign
     of its predicted value, weighted with that prediction; NaN where ``component`` < 0.
+    ``q``, ``component``, ``predicted`` and ``scatter`` are row-aligned (the samples to
+    restore, as :func:`quaternion_attribution` gives them).
 
     From the norm, q_k = ±√(1 − Σ_{j≠k} q_j²) carries the others' noise divided by
     |q_k|: variance ``noise²·(1 − q_k²)/q_k²``, fine for a large component and

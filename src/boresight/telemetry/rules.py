@@ -85,8 +85,17 @@ def robust_sigma(values) -> float:
     return _median_and_sigma(np.asarray(values, dtype=np.float64).ravel())[1]
 
 
+_SAMPLE = 1 << 16
+"""Values a whole-series median is taken from, evenly spaced through longer series: the
+MAD of 65,536 values is known to 0.4 % (a 5σ window's edge to 0.02σ); more change
+nothing but the time."""
+
+
 def _median_and_sigma(x: np.ndarray) -> tuple[float, float]:
-    """Return the median (0.0 if none) and robust σ of the finite values of 1-D x."""
+    """Return the median (0.0 if none) and robust σ of the finite values of 1-D x (of
+    :data:`_SAMPLE` of them, evenly spaced, in a longer series)."""
+    if len(x) > _SAMPLE:
+        x = x[::len(x) // _SAMPLE]
     x = x[np.isfinite(x)]
     if x.size == 0:
         return 0.0, 0.0

@@ -96,7 +96,9 @@ class ScreenResult:
     rejected : numpy.ndarray
         bool ``(N,)``: any check flagged the sample.
     clean : dict
-        Every input column (copies): invalidated values NaN, restored values filled.
+        Every input column: invalidated values NaN, restored values filled (new
+        arrays); a column no check changed is a read-only view of the input (copy it
+        before changing it, as a :class:`~boresight.telemetry.readers.Table`'s).
     restored : list of tuple
         (row, column, old value, new value, method) for every restored value.
     """
@@ -156,8 +158,7 @@ def screen_columns(columns: dict, checks: list[Check], time=None, scales=None) -
     if len(lengths) > 1:
         raise InputError(f"columns have different lengths {sorted(lengths)}")
     n = lengths.pop() if lengths else 0
-    # Columns are copied when a check changes them, the others at the end: the input
-    # is never written to.
+    # Columns are copied when a check changes them; the input is never written to.
     clean = dict(columns)
     time = _time_axis(time, n)
     restored, results = [], []
@@ -171,17 +172,20 @@ def screen_columns(columns: dict, checks: list[Check], time=None, scales=None) -
         rejected |= result.flags
         results.append(result)
     for name, values in columns.items():
-        if clean[name] is values:
-            clean[name] = np.array(values, copy=True)
+        if clean[name] is values:  # unchanged: a view (a copy of 10⁷ samples costs more
+            clean[name] = _read_only(values)  # than screening them)
     return ScreenResult(results, rejected, clean, restored)
 
 
 def _run_check(check: Check, clean: dict, time, restored: list, n: int,
                given: dict | None) -> CheckResult:
     scales = {} if given is None else dict(given)
-    args = np.empty((n, len(check.arguments)))
+    # (N, k) in column order: each column copied whole (a strided fill of a row-major
+    # array cost three times as much), and the functions run faster on it too.
+    columns = np.empty((len(check.arguments), n))
     for k, name in enumerate(check.arguments):
-        args[:, k] = _numeric(clean, name, check)
+        columns[k] = _numeric(clean, name, check)
+    args = columns.T
     y = _function_value(check, args)
     expected = check.expected
     if expected is None and check.function != "expression":
@@ -202,7 +206,9 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
         tolerance = np.median(local, axis=0).tolist() if len(y) else None
     else:
         flags, tolerance = _rule(check, y, expected, scales)
-    flags |= ~np.all(np.isfinite(args), axis=1)  # what cannot be checked is not valid
+    # What cannot be checked is not valid (one fast pass: NaN and ±inf survive a sum).
+    with np.errstate(invalid="ignore", over="ignore"):
+        flags |= ~np.isfinite(args @ np.ones(args.shape[1]))
     degenerate = np.zeros(n, dtype=bool)
     if check.function == "dcm_cofactor":
         # m = cof(m) holds for the rotations and for m = 0 alone (m·mᵀ = det(m)·I): a
@@ -222,18 +228,21 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
     elif check.function == "quaternion_norm":
         noise = scales.setdefault("noise", _component_noise(args, flags))
         culprit, predicted, scatter = quaternion_attribution(args, time, flags, check.n_sigma,
-                                                             noise)
+                                                             noise)  # at the flagged rows
     elif check.function == "quaternion_continuity":
         flags &= ~_explained_by_a_neighbour(y, flags, local)
         result.flags = flags
         culprit = continuity_attribution(y, flags, local, args)
         if check.restore:
-            predicted, scatter = predict_flagged(args, time, flags)
+            _, predicted, scatter = predict_flagged(args, time, flags)
     result.culprit = culprit
+    flagged = np.flatnonzero(flags)  # the bookkeeping below on the flagged rows alone
+    blamed = culprit[flagged]
     for k, name in enumerate(check.arguments):
-        invalid = flags & ((culprit < 0) | (culprit == k))
+        invalid = flags.copy()
+        invalid[flagged[(blamed >= 0) & (blamed != k)]] = False
         result.invalidated[name] = invalid
-        result.attributed[name] = int(np.sum(flags & (culprit == k)))
+        result.attributed[name] = int(np.sum(blamed == k))
     if check.restore:
         values = {}
         if check.function in DCM_FUNCTIONS:
@@ -244,12 +253,15 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
             # One component from the norm and the prediction; a whole sample no single
             # component explains, from the prediction (normalised).
             noise = scales.setdefault("noise", _component_noise(args, flags))
-            component = quaternion_component(args, culprit, predicted, scatter, noise)
+            rows = np.flatnonzero(flags)
+            blamed = culprit[rows]
+            component = quaternion_component(args[rows], blamed, predicted, scatter, noise)
             whole = quaternion_sample(predicted)
             for k in range(4):
-                values[k] = (np.where(culprit == k, component,
-                                      np.where(culprit < 0, whole[:, k], np.nan)),
-                             np.where(culprit == k, "quaternion_norm", "continuity"))
+                value = np.full(n, np.nan)
+                value[rows] = np.where(blamed == k, component,
+                                       np.where(blamed < 0, whole[:, k], np.nan))
+                values[k] = (value, np.where(culprit == k, "quaternion_norm", "continuity"))
 
         for k, name in enumerate(check.arguments):
             invalid = result.invalidated[name]
@@ -276,8 +288,8 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
 
 
 def _component_noise(q: np.ndarray, flags: np.ndarray) -> float:
-    """One quaternion component's noise, from the first (at most 150,000) samples' norms."""
-    head = slice(0, 150_000)
+    """One quaternion component's noise, from the first (at most 100,000) samples' norms."""
+    head = slice(0, 100_000)
     return component_noise(q[head], ~flags[head] & np.all(np.isfinite(q[head]), axis=1))
 
 
