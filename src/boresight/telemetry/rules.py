@@ -18,6 +18,8 @@ invalid.  Conventions shared by all rules:
 - a NaN or infinite y is flagged and is left out of every statistic;
 - inputs are never modified; memory is a few arrays of N, there is no Python
   loop over samples (only over the k components, for the robust statistics);
+- a whole-series median or MAD of more than 65,536 values is taken from 65,536 of
+  them, evenly spaced (known to 0.4 %: a 5σ window's edge moves by 0.02σ);
 - a *rounding floor* keeps a noiseless series from flagging its last-bit jitter
   when more than half of its values are identical and the MAD is exactly 0:
   no scale falls below ``1e-12 + 1e-9·|reference|`` (the expected value, or the
