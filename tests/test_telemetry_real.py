@@ -84,8 +84,9 @@ HEDY_CLEAN = ((10.0, 36.0), (60.0, 244.0))
 def test_hedy_rocket_imu_clean_segments(hedy, sensor, report):
     """The magnitude of the accelerometer and of the gyro of the real 100 Hz flight,
     screened as the paper's fast parameters (the "fast" preset: a spike must jump out
-    and back by 5 typical differences), on its clean segments: under 0.1 % flagged is
-    the target.  (Detection on this flight is measured by the fault benchmark, with the
+    and back by 5 local typical differences), on its clean segments: under 0.1 %
+    flagged is the target (0.39 % with one σ for the whole flight: the vibration
+    bursts).  (Detection on this flight is measured by the fault benchmark, with the
     paper's function (4) in the boost.)"""
     time = hedy.numeric("ts")
     clean = np.zeros(len(time), bool)
@@ -100,7 +101,4 @@ def test_hedy_rocket_imu_clean_segments(hedy, sensor, report):
            f"samples): {100 * shares['fast']:.3f} % flagged with the 'fast' preset (target "
            f"< 0.1 %; 'slow' {100 * shares['slow']:.3f} %, 'signal' "
            f"{100 * shares['signal']:.3f} %)")
-    assert shares["fast"] < 0.01  # what is reached; the target is below
-    if shares["fast"] >= 1e-3:
-        pytest.xfail(f"target < 0.1 % flagged on the clean segments; "
-                     f"{100 * shares['fast']:.2f} % (no corruption is known there)")
+    assert shares["fast"] < 1e-3  # the issue's target

@@ -235,6 +235,24 @@ def test_difference_filter_keeps_a_step_and_a_trend(rng):
     np.testing.assert_array_equal(np.flatnonzero(difference_filter(y)), [250])
 
 
+def test_difference_filter_follows_the_noise_of_a_fast_parameter(rng):
+    """An accelerometer whose vibration noise is ten times louder for a while (a rocket
+    in a burst): the threshold follows the local size of the differences, so the loud
+    stretch is not rejected (one σ for the whole series rejected 2 % of it), and spikes
+    of 8·√2 local σ (8 σ of the differences) are found in both stretches."""
+    n = 20_000
+    t = np.arange(n)
+    sigma = np.where((t > 8_000) & (t < 12_000), 0.1, 0.01)
+    y = 9.8 + 0.1 * np.sin(2 * np.pi * t / 5000) + rng.normal(0.0, 1.0, n) * sigma
+    rows = np.sort(rng.choice(np.arange(100, n - 100, 50), 120, replace=False))
+    y[rows] += rng.choice([-1.0, 1.0], len(rows)) * 8.0 * sigma[rows] * np.sqrt(2.0)
+    flags = difference_filter(y)
+    assert flags[rows].mean() >= 0.95
+    clean = np.ones(n, dtype=bool)
+    clean[rows] = False
+    assert flags[clean].mean() < 1e-4
+
+
 def test_difference_filter_ends_nan_and_short_series(rng):
     y = rng.normal(0.0, 1e-3, 500)
     y[0] += 1.0  # an end sample: only one difference to judge it

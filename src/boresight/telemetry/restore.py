@@ -117,10 +117,11 @@ def dcm_cofactor(m: np.ndarray, element: np.ndarray) -> np.ndarray:
     -1.0
     """
     out = np.full(len(m), np.nan)
-    for k in np.flatnonzero(element >= 0):
-        i, j = divmod(int(element[k]), 3)
-        minor = np.delete(np.delete(m[k], i, axis=0), j, axis=1)
-        out[k] = (-1) ** (i + j) * (minor[0, 0] * minor[1, 1] - minor[0, 1] * minor[1, 0])
+    rows = np.flatnonzero(element >= 0)
+    i, j = np.divmod(np.asarray(element)[rows], 3)
+    # With the other rows and columns taken cyclically the sign (−1)^(i+j) is built in.
+    i1, i2, j1, j2 = (i + 1) % 3, (i + 2) % 3, (j + 1) % 3, (j + 2) % 3
+    out[rows] = m[rows, i1, j1] * m[rows, i2, j2] - m[rows, i1, j2] * m[rows, i2, j1]
     return out
 
 
@@ -380,6 +381,38 @@ def quaternion_sample(predicted: np.ndarray) -> np.ndarray:
     nothing is predicted): the restoration where no single component is to blame."""
     with np.errstate(invalid="ignore", divide="ignore"):
         return predicted / np.linalg.norm(predicted, axis=1, keepdims=True)
+
+
+def interpolate_at(values: np.ndarray, time: np.ndarray, invalid_rows: np.ndarray,
+                   rows: np.ndarray) -> np.ndarray:
+    """:func:`interpolate` at ``rows`` (some of the sorted ``invalid_rows``) alone, from
+    the samples neither invalid nor non-finite: O(invalid) work beyond one pass that
+    finds the non-finite values, where :func:`interpolate` gathers every valid sample.
+
+    Examples
+    --------
+    >>> interpolate_at(np.array([0.0, 9.0, 9.0, 3.0]), np.arange(4.0), np.array([1, 2]),
+    ...                np.array([1, 2]))
+    array([1., 2.])
+    """
+    values = np.asarray(values, dtype=np.float64)
+    n = len(values)
+    bad = np.union1d(np.asarray(invalid_rows, dtype=np.int64),
+                     np.flatnonzero(~np.isfinite(values)))
+    rows = np.asarray(rows, dtype=np.int64)
+    if len(bad) >= n:
+        return np.full(len(rows), np.nan)
+    starts_run = np.r_[True, np.diff(bad) != 1]
+    run = np.cumsum(starts_run)[np.searchsorted(bad, rows)] - 1
+    before = bad[starts_run][run] - 1
+    after = bad[np.r_[starts_run[1:], True]][run] + 1
+    has_before, has_after = before >= 0, after < n
+    before, after = np.clip(before, 0, n - 1), np.clip(after, 0, n - 1)
+    low, high = values[before], values[after]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fraction = (time[rows] - time[before]) / (time[after] - time[before])
+        between = low + (high - low) * fraction
+    return np.where(has_before & has_after, between, np.where(has_before, low, high))
 
 
 def interpolate(values: np.ndarray, time: np.ndarray, valid: np.ndarray) -> np.ndarray:

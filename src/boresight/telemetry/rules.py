@@ -285,15 +285,18 @@ def _expected_like(expected, x: np.ndarray, y_ndim: int) -> np.ndarray:
     return e
 
 
-def _rolling_median(x: np.ndarray, window: int) -> np.ndarray:
-    """Return the centred rolling median of each column of (N, k) x, ends repeating.
+def _rolling_median(x: np.ndarray, window: int, mode: str = "nearest") -> np.ndarray:
+    """Return the centred rolling median of each column of (N, k) x, the ends repeating
+    (``mode="mirror"``: mirrored, x[1], x[2], … before x[0], for a scale, so that an
+    outlier at an end does not fill half its own window).
 
     Column by column: scipy's median_filter has a fast path for 1-D input only
     (a (N, 1) array with size (w, 1) is 5–15 times slower).
     """
     out = np.empty_like(x)
+    mode = mode if len(x) > 1 else "nearest"
     for j in range(x.shape[1]):
-        out[:, j] = median_filter(np.ascontiguousarray(x[:, j]), size=window, mode="nearest")
+        out[:, j] = median_filter(np.ascontiguousarray(x[:, j]), size=window, mode=mode)
     return out
 
 
@@ -423,20 +426,28 @@ def _lowest_scale(raw: np.ndarray, given) -> np.ndarray:
     return _per_column(lambda column: _rounding_floor(_median_abs(column)), raw)
 
 
-def difference_filter(y, n_sigma: float = 5.0, floor=None, *, trend=None,
+def difference_filter(y, n_sigma: float = 5.0, floor=None, window: int = 101, *, trend=None,
                       threshold=None) -> np.ndarray:
     """Flag single-sample spikes: a jump out and a jump back, both outliers, opposite signs.
 
     The difference algorithm for fast parameters (paper 001 refs. [2–8]).  With
     the first differences d_i = y_{i+1} − y_i taken about their median,
-    u_i = d_i − median(d) (so that a steady trend is not a jump), and
-    T = n_sigma · robust_sigma(d), sample i is rejected when |u_{i−1}| > T,
+    u_i = d_i − median(d) (so that a steady trend is not a jump), and the
+    threshold T_i = n_sigma · σ_i, sample i is rejected when |u_{i−1}| > T,
     |u_i| > T and u_{i−1}·u_i < 0: the spike must jump out and back by more
     than n_sigma typical differences, which for a fast parameter include its
     own sample-to-sample change.  A genuine step (one large difference) is
-    kept.  (A rolling median of the differences would follow a varying slope,
-    but on a smooth stretch it equals the centre difference, leaving exact
-    zeros and a scale of 0.)
+    kept.  σ_i is the local size of the differences, 1.4826 × the rolling median
+    of |u| over ``window`` of them, floored at 3/4 of the whole series' robust
+    σ of d: a fast parameter's differences swell and shrink (a rocket's
+    accelerometer in its vibration bursts), and a single σ for the whole flight
+    rejected 0.39 % of the real Hedy IMU's clean samples, the local one none.
+    A spike raises the median of its window by two differences of ``window``; 101
+    differences (1 s at 100 Hz) follow a burst and know σ_i to about 12 %, so that
+    spikes of 8 σ of the differences are still found 97 % of the time (31: 89 %).
+    (A rolling median of the differences themselves would follow a varying
+    slope, but on a smooth stretch it equals the centre difference, leaving exact
+    zeros; it is only the trend's scale that is taken locally.)
 
     At the two ends only one difference exists, and a large one rejects the end
     sample: a spike and a step cannot be told apart there.  Series shorter than
@@ -454,8 +465,11 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None, *, trend=None,
         Threshold in robust σ of the first differences.
     floor : float, optional
         Lower bound of T in the unit of y.
+    window : int
+        Odd number of differences of the rolling median that sets σ_i, ≥ 3.
     trend, threshold : array_like, optional
-        The whole series' median(d) and T, one per component, as
+        The whole series' median(d) and the lowest T (n_sigma × 3/4 of its robust
+        σ of d, at least ``floor``), one per component, as
         :func:`whole_series_scales` measures them; given, the series' own are not
         measured (to screen a series in pieces with one scale, :mod:`.stream`).
 
@@ -471,6 +485,7 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None, *, trend=None,
     array([3])
     """
     n_sigma = _positive(n_sigma, "n_sigma")
+    window = _odd_window(window)
     raw = _series(y)
     bad = ~np.isfinite(raw)
     if len(raw) < 3:
@@ -483,7 +498,8 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None, *, trend=None,
             trend = measured["trend"] if trend is None else trend
             threshold = measured["threshold"] if threshold is None else threshold
         u = d - _per_component(trend, raw, "trend")
-        big = np.abs(u) > _per_component(threshold, raw, "threshold")
+        local = n_sigma * MAD_TO_SIGMA * _rolling_median(np.abs(u), window, mode="mirror")
+        big = np.abs(u) > np.maximum(local, _per_component(threshold, raw, "threshold"))
         flags = np.zeros_like(bad)
         flags[1:-1] = big[:-1] & big[1:] & (u[:-1] * u[1:] < 0)
     flags[0], flags[-1] = big[0], big[-1]
@@ -491,10 +507,12 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None, *, trend=None,
 
 
 def _difference_scales(raw: np.ndarray, d: np.ndarray, n_sigma: float, floor) -> dict:
-    """:func:`difference_filter`'s trend (median difference) and threshold T, per column."""
+    """:func:`difference_filter`'s trend (median difference) and lowest threshold T (3/4
+    of the whole series' n_sigma robust σ of the differences), per column."""
     with np.errstate(invalid="ignore", over="ignore"):
         trend = np.median(d, axis=0) if len(d) else np.zeros(raw.shape[1])
-        threshold = np.maximum(n_sigma * _per_column(robust_sigma, d), _lowest_scale(raw, floor))
+        threshold = np.maximum(0.75 * n_sigma * _per_column(robust_sigma, d),
+                               _lowest_scale(raw, floor))
     return {"trend": trend, "threshold": threshold}
 
 

@@ -31,7 +31,7 @@ from boresight.telemetry.restore import (
     continuity_attribution,
     dcm_attribution,
     dcm_cofactor,
-    interpolate,
+    interpolate_at,
     predict_flagged,
     quaternion_attribution,
     quaternion_component,
@@ -244,39 +244,8 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
         result.invalidated[name] = invalid
         result.attributed[name] = int(np.sum(blamed == k))
     if check.restore:
-        values = {}
-        if check.function in DCM_FUNCTIONS:
-            cofactor = dcm_cofactor(args.reshape(n, 3, 3), culprit)
-            for k in range(9):
-                values[k] = (np.where(culprit == k, cofactor, np.nan), "dcm_cofactor")
-        elif check.function in ("quaternion_norm", "quaternion_continuity"):
-            # One component from the norm and the prediction; a whole sample no single
-            # component explains, from the prediction (normalised).
-            noise = scales.setdefault("noise", _component_noise(args, flags))
-            rows = np.flatnonzero(flags)
-            blamed = culprit[rows]
-            component = quaternion_component(args[rows], blamed, predicted, scatter, noise)
-            whole = quaternion_sample(predicted)
-            for k in range(4):
-                value = np.full(n, np.nan)
-                value[rows] = np.where(blamed == k, component,
-                                       np.where(blamed < 0, whole[:, k], np.nan))
-                values[k] = (value, np.where(culprit == k, "quaternion_norm", "continuity"))
-
-        for k, name in enumerate(check.arguments):
-            invalid = result.invalidated[name]
-            own, method = values.get(k, (np.full(n, np.nan), ""))
-            interpolated = (interpolate(args[:, k], time, ~invalid) if invalid.any()
-                            else args[:, k])
-            new = np.where(np.isfinite(own), own, interpolated)
-            how = np.where(np.isfinite(own), method, "interpolation")
-            for row in np.flatnonzero(invalid & np.isfinite(new)):
-                restored.append((int(row), name, float(clean[name][row]), float(new[row]),
-                                 str(how[row])))
-            if invalid.any():
-                column = np.array(clean[name], dtype=np.float64, copy=True)
-                column[invalid] = new[invalid]
-                clean[name] = column
+        _restore(check, args, time, flags, culprit, result, clean, restored, scales,
+                 (predicted, scatter) if check.function.startswith("quaternion") else None)
     else:
         for name in check.arguments:
             if result.invalidated[name].any():
@@ -285,6 +254,50 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
                 clean[name] = column
     result.after = {name: _read_only(clean[name]) for name in check.arguments}
     return result
+
+
+def _restore(check, args, time, flags, culprit, result, clean, restored, scales,
+             prediction) -> None:
+    """Restore the invalidated arguments of the flagged rows: by the function's own
+    property (a DCM element's cofactor; a quaternion component from the norm and its
+    prediction, a whole quaternion from its prediction), else by interpolation; each
+    value recorded.  Work on the flagged rows only, beyond one pass per column."""
+    rows = np.flatnonzero(flags)
+    blamed = culprit[rows]
+    own = np.full((len(rows), args.shape[1]), np.nan)  # the function's own values
+    how = np.full(own.shape, "interpolation", dtype=object)
+    alone = np.flatnonzero(blamed >= 0)
+    if check.function in DCM_FUNCTIONS:
+        own[alone, blamed[alone]] = dcm_cofactor(args[rows[alone]].reshape(-1, 3, 3),
+                                                 blamed[alone])
+        how[alone, blamed[alone]] = "dcm_cofactor"
+    elif prediction is not None:
+        predicted, scatter = prediction
+        noise = scales.setdefault("noise", _component_noise(args, flags))
+        component = quaternion_component(args[rows], blamed, predicted, scatter, noise)
+        own[alone, blamed[alone]] = component[alone]
+        how[alone, blamed[alone]] = "quaternion_norm"
+        whole = blamed < 0  # no single component to blame: the prediction, normalised
+        own[whole] = quaternion_sample(predicted[whole])
+        how[whole] = "continuity"
+    for k, name in enumerate(check.arguments):
+        bad = np.flatnonzero(result.invalidated[name])
+        if not len(bad):
+            continue
+        at = np.searchsorted(rows, bad)
+        new, method = own[at, k], how[at, k]
+        lacking = ~np.isfinite(new)
+        method = np.where(lacking, "interpolation", method)
+        new[lacking] = interpolate_at(args[:, k], time, bad, bad[lacking])
+        column = np.array(clean[name], dtype=np.float64, copy=True)
+        old = column[bad]
+        column[bad] = new
+        clean[name] = column
+        for row, was, value, by in zip(bad.tolist(), old.tolist(), new.tolist(),
+                                       method.tolist(), strict=True):
+            if np.isfinite(value):
+                restored.append((row, name, was, value, by))
+        column[bad[~np.isfinite(new)]] = np.nan
 
 
 def _component_noise(q: np.ndarray, flags: np.ndarray) -> float:

@@ -100,7 +100,7 @@ def context_rows(check: Check) -> int:
                   else check.window or 7)
         return _noise_window(int(window)) // 2 + 2
     if check.filter in ("fast", "difference"):
-        return 2
+        return 101 // 2 + 2  # the rolling median of 101 differences, a spike's two
     return 1
 
 
