@@ -123,6 +123,28 @@ def test_spikes_on_any_component_are_attributed_and_restored_within_the_noise():
     assert np.median(error) <= 1.5 and np.percentile(error, 95) <= 4.0
 
 
+def test_a_lost_component_comes_back_from_the_norm():
+    """A component lost as NaN is the culprit by itself, and the norm (with the sign of
+    its prediction) gives it back: within the noise where it is large, where the norm
+    knows it best."""
+    n = 20_000
+    t, q, _ = _slew(n, seed=10)
+    rng = np.random.default_rng(11)
+    rows = np.sort(rng.choice(np.arange(5, n - 5), 100, replace=False))
+    component = rng.integers(0, 4, 100)
+    corrupted = q.copy()
+    corrupted[rows, component] = np.nan
+    check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
+    result = screen_columns(_columns(q=corrupted), [check], time=t).results[0]
+    assert np.array_equal(np.flatnonzero(result.flags), rows)
+    assert np.array_equal(result.culprit[rows], component)
+    large = np.abs(q[rows, component]) > 0.3
+    restored = np.array([result.after[QUATERNION[k]][row] for row, k in
+                         zip(rows, component, strict=True)])
+    error = np.abs(restored - q[rows, component]) / NOISE
+    assert large.sum() >= 30 and np.percentile(error[large], 95) <= 3.0
+
+
 def test_a_flagged_sample_without_attribution_invalidates_every_argument():
     n = 1000
     t, q, _ = _slew(n, seed=5)

@@ -355,7 +355,9 @@ def quaternion_component(q: np.ndarray, component: np.ndarray, predicted: np.nda
     rows = np.flatnonzero(component >= 0)
     k = component[rows]
     guess = predicted[rows, k]
-    others = np.sum(q[rows] ** 2, axis=1) - q[rows, k] ** 2
+    # The others' squares without the component itself (which may be NaN: a lost one).
+    squares = np.asarray(q, dtype=np.float64)[rows] ** 2
+    others = np.sum(np.where(np.arange(4)[None, :] == k[:, None], 0.0, squares), axis=1)
     with np.errstate(invalid="ignore"):
         magnitude = np.sqrt(np.clip(1.0 - others, 0.0, None))
     from_norm = np.where(guess < 0, -1.0, 1.0) * magnitude
