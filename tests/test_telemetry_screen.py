@@ -96,6 +96,21 @@ def test_one_corrupted_quaternion_component_is_found_by_continuity_and_restored(
     assert np.mean(error < 1e-4) >= 0.95
 
 
+def _corrupted_quaternions(seed, count, fault, replace=False, n=20_000):
+    """A noisy slew with ``count`` components corrupted by ``fault(rows, component, rng)``
+    (added, or put in their place with ``replace``), screened by the norm with restore."""
+    t, q, _ = _slew(n, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    rows = np.sort(rng.choice(np.arange(5, n - 5), count, replace=False))
+    component = rng.integers(0, 4, count)
+    corrupted = q.copy()
+    value = fault(rows, component, rng)
+    corrupted[rows, component] = value if replace else corrupted[rows, component] + value
+    check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
+    return q, rows, component, screen_columns(_columns(q=corrupted), [check],
+                                              time=t).results[0]
+
+
 def test_spikes_on_any_component_are_attributed_and_restored_within_the_noise():
     """Spikes of 30–300 σ on any component of a smoothly slewing, noisy quaternion: the
     norm flags those it sees, continuity and the norm together name the component
@@ -103,15 +118,10 @@ def test_spikes_on_any_component_are_attributed_and_restored_within_the_noise():
     restored value, the norm's and the prediction's weighted by how well each is known,
     is within the noise: a small component is known from its neighbours, a large one
     from the norm."""
-    n = 20_000
-    t, q, _ = _slew(n, seed=8)
-    rng = np.random.default_rng(9)
-    rows = np.sort(rng.choice(np.arange(5, n - 5), 200, replace=False))
-    component = rng.integers(0, 4, 200)
-    corrupted = q.copy()
-    corrupted[rows, component] += rng.choice([-1, 1], 200) * rng.uniform(30, 300, 200) * NOISE
-    check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
-    result = screen_columns(_columns(q=corrupted), [check], time=t).results[0]
+    def spike(rows, component, rng):
+        return rng.choice([-1, 1], len(rows)) * rng.uniform(30, 300, len(rows)) * NOISE
+
+    q, rows, component, result = _corrupted_quaternions(8, 200, spike)
     seen = rows[result.flags[rows]]
     assert len(seen) >= 100
     culprit = dict(zip(rows, component, strict=True))
@@ -127,15 +137,8 @@ def test_a_lost_component_comes_back_from_the_norm():
     """A component lost as NaN is the culprit by itself, and the norm (with the sign of
     its prediction) gives it back: within the noise where it is large, where the norm
     knows it best."""
-    n = 20_000
-    t, q, _ = _slew(n, seed=10)
-    rng = np.random.default_rng(11)
-    rows = np.sort(rng.choice(np.arange(5, n - 5), 100, replace=False))
-    component = rng.integers(0, 4, 100)
-    corrupted = q.copy()
-    corrupted[rows, component] = np.nan
-    check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
-    result = screen_columns(_columns(q=corrupted), [check], time=t).results[0]
+    q, rows, component, result = _corrupted_quaternions(10, 100, lambda *_: np.nan,
+                                                        replace=True)
     assert np.array_equal(np.flatnonzero(result.flags), rows)
     assert np.array_equal(result.culprit[rows], component)
     large = np.abs(q[rows, component]) > 0.3
