@@ -284,3 +284,26 @@ def test_quaternion_continuity_sees_flipped_components_that_the_norm_cannot():
     fixed = flipped[visible_flip][np.array(right)]
     error = np.abs(restored[fixed] - sign[fixed] * q[fixed]).max(axis=1)
     assert np.median(error) < 20 * NOISE
+
+
+def test_a_zeroed_position_and_gravity_record_is_flagged_by_the_meridian_check():
+    """Formula (3) is r_x·g_y − r_y·g_x = 0, which a zeroed record (r = g = 0, or either
+    alone) satisfies exactly: such a record is flagged as one the invariant cannot see,
+    and nothing else is."""
+    rng = np.random.default_rng(12)
+    n = 5_000
+    angle = np.linspace(0.0, 4.0 * np.pi, n)
+    r = 6.9e6 * np.column_stack([np.cos(angle), np.sin(angle), 0.3 * np.sin(angle / 2)])
+    g = -3.986e14 * r / np.linalg.norm(r, axis=1, keepdims=True) ** 3
+    r += rng.normal(0.0, 5.0, r.shape)
+    g += rng.normal(0.0, 1e-5, g.shape)
+    zeroed = np.array([100, 2_000, 4_321])
+    r[zeroed[:2]] = 0.0
+    g[zeroed[1:]] = 0.0
+    names = ("rx", "ry", "rz", "gx", "gy", "gz")
+    columns = {name: values for name, values in zip(names, np.column_stack([r, g]).T,
+                                                     strict=True)}
+    check = Check("meridian", "gravity_meridian", names)
+    result = screen_columns(columns, [check]).results[0]
+    assert np.array_equal(np.flatnonzero(result.flags), zeroed)
+    assert all(result.invalidated[name][zeroed].all() for name in names)

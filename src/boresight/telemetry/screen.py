@@ -216,6 +216,18 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
         with np.errstate(invalid="ignore"):
             degenerate = np.sum(args * args, axis=1) < 1.5
         flags |= degenerate
+    elif check.function == "gravity_meridian":
+        # y = 0 also where r or g is 0 (a zeroed record): there the invariant sees
+        # nothing, so a sample whose |r|·|g| is a thousandth of the series' is flagged.
+        with np.errstate(invalid="ignore", over="ignore"):
+            size = np.sqrt(np.einsum("ni,ni->n", args[:, :3], args[:, :3])
+                           * np.einsum("ni,ni->n", args[:, 3:], args[:, 3:]))
+            if "magnitude" not in scales:
+                sample = size[::max(1, n // 65_536)]
+                sample = sample[np.isfinite(sample)]
+                scales["magnitude"] = float(np.median(sample)) if len(sample) else 0.0
+            degenerate = size < 1e-3 * scales["magnitude"]
+        flags |= degenerate
     result = CheckResult(check, y, flags, tolerance, expected, scales=scales,
                          before={name: args[:, k] for k, name in enumerate(check.arguments)})
     culprit = np.full(n, -1)
