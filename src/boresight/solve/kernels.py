@@ -228,6 +228,36 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
 
 
 @numba.njit(cache=True, nogil=True)
+def pinhole(R, focal, cx, cy, parity, e, width, height):
+    """Pixel positions (18) of sky directions ``e`` (N, 3): ``(N, 2)``, NaN behind the
+    camera; and the indices of those that fall in a ``width`` × ``height`` frame
+    (−0.5 ≤ x ≤ width − 0.5, the same in y), or of all in front when ``width`` ≤ 0.
+
+    ``refine.project`` and the solve's predicted positions in one pass (numpy took a
+    matrix product, a division, a comparison and a column stack, each a pass)."""
+    n = e.shape[0]
+    xy = np.empty((n, 2))
+    inside = np.empty(n, dtype=np.int64)
+    count = 0
+    for k in range(n):
+        fz = R[2, 0] * e[k, 0] + R[2, 1] * e[k, 1] + R[2, 2] * e[k, 2]
+        if not fz > 0.0:
+            xy[k, 0] = np.nan
+            xy[k, 1] = np.nan
+            continue
+        fx = R[0, 0] * e[k, 0] + R[0, 1] * e[k, 1] + R[0, 2] * e[k, 2]
+        fy = R[1, 0] * e[k, 0] + R[1, 1] * e[k, 1] + R[1, 2] * e[k, 2]
+        x = parity * focal * fx / fz + cx
+        y = focal * fy / fz + cy
+        xy[k, 0] = x
+        xy[k, 1] = y
+        if width <= 0 or (-0.5 <= x <= width - 0.5 and -0.5 <= y <= height - 0.5):
+            inside[count] = k
+            count += 1
+    return xy, inside[:count]
+
+
+@numba.njit(cache=True, nogil=True)
 def normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre):
     """JᵀJ, Jᵀr and rᵀr of the weighted pinhole fit (:mod:`boresight.solve.refine`).
 

@@ -61,7 +61,7 @@ from boresight.camera import CameraModel
 from boresight.errors import InputError
 from boresight.geometry import pointing_from_camera
 from boresight.solve.attitude import is_rotation, wahba_rotation
-from boresight.solve.refine import project, refine_camera
+from boresight.solve.refine import project, project_in_frame, refine_camera
 from boresight.solve.verify import (
     MatchCounts,
     false_match_probability,
@@ -556,10 +556,9 @@ def _predicted(catalog, camera, R, parity, rows, vectors=None):
     """Pixel positions (18) of the deep-list ``rows`` that fall in the frame, and
     those rows; stars beyond the frame's edges are left out.  ``vectors`` are the
     rows' unit vectors when already gathered."""
-    xy = project(R, camera.focal_length_px, camera.principal_point_px, parity,
-                 catalog.stars.vectors[rows] if vectors is None else vectors)
-    inside = ((xy[:, 0] >= -0.5) & (xy[:, 0] <= camera.width - 0.5)
-              & (xy[:, 1] >= -0.5) & (xy[:, 1] <= camera.height - 0.5))
+    xy, inside = project_in_frame(R, camera.focal_length_px, camera.principal_point_px,
+                                  parity, catalog.stars.vectors[rows] if vectors is None
+                                  else vectors, (camera.width, camera.height))
     return xy[inside], rows[inside]
 
 

@@ -44,13 +44,20 @@ class Refinement:
 
 
 def project(R, focal_length_px, principal_point_px, parity, e):
-    """Pixel positions ``(N, 2)`` of sky directions ``e`` (18); NaN behind the camera."""
-    f = np.asarray(e, float) @ np.asarray(R, float).T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.where(f[:, 2] > 0, f[:, 2], np.nan)
-        x = parity * focal_length_px * f[:, 0] / z + principal_point_px[0]
-        y = focal_length_px * f[:, 1] / z + principal_point_px[1]
-    return np.column_stack([x, y])
+    """Pixel positions ``(N, 2)`` of sky directions ``e`` (18); NaN behind the camera
+    (:func:`~boresight.solve.kernels.pinhole`, compiled)."""
+    return project_in_frame(R, focal_length_px, principal_point_px, parity, e)[0]
+
+
+def project_in_frame(R, focal_length_px, principal_point_px, parity, e, size=(0, 0)):
+    """:func:`project`, and the indices of the directions that fall in a frame of
+    ``size`` (width, height) pixels (all in front of the camera when not given)."""
+    from boresight.solve import kernels  # numba, imported when needed
+
+    return kernels.pinhole(np.ascontiguousarray(R, dtype=np.float64), float(focal_length_px),
+                           float(principal_point_px[0]), float(principal_point_px[1]),
+                           float(parity), np.ascontiguousarray(e, dtype=np.float64).reshape(-1, 3),
+                           float(size[0]), float(size[1]))
 
 
 def refine_camera(R, focal_length_px: float, principal_point_px, parity: int, e, xy, *,
