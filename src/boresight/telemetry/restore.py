@@ -146,7 +146,7 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     its prediction is then Σ ((q_j − p_j)/s_j)² over the four components (s: the
     prediction's scatter).  The component whose replacement fits (the misfit within
     the χ² of four components at the probability of ``n_sigma``: 34.6 at 5σ), and
-    better than any other's by at least 9 (a likelihood 90 times higher) is the
+    better than any other's by at least 16 (a likelihood 3000 times higher) is the
     culprit; otherwise (−1) none is: a swap, two bad components, a zeroed record.
     A non-finite component, or the one component exactly 0 (a zero-filled dropout),
     can only be the culprit.
@@ -193,8 +193,9 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
         misfit[alone] = np.where(zero[alone], misfit[alone], np.inf)
         order = np.sort(misfit, axis=1)
         # The best replacement must fit (χ² of 4 components within the n_sigma
-        # probability) and fit clearly better than any other, by a χ² of 9 (a likelihood
-        # 90 times higher): a swap or two bad components fit none.
+        # probability) and fit clearly better than any other, by a χ² of 16 (a likelihood
+        # 3000 times higher; at 9, 0.5 % of PX4's attributed faults went to a good
+        # component, which then keeps the bad one): a swap or two bad components fit none.
         limit = float(chdtri(4, 2.0 * ndtr(-n_sigma)))
         clear = (order[:, 0] <= limit) & (order[:, 1] - order[:, 0] >= _PREFERENCE)
     component[rows] = np.where(clear, np.argmin(misfit, axis=1), -1)
@@ -221,7 +222,7 @@ def predict_flagged(q: np.ndarray, time: np.ndarray,
     return rows, np.where((fits[1] < fits[0])[:, None], -guess, guess), spread
 
 
-_PREFERENCE = 9.0
+_PREFERENCE = 16.0
 """χ² by which the culprit's replacement must fit better than any other component's."""
 
 _SCALE_WINDOW = 16
