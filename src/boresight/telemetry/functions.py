@@ -35,6 +35,7 @@ from boresight.errors import InputError
 
 __all__ = [
     "FUNCTIONS",
+    "blind_records",
     "dcm_columns",
     "dcm_rows",
     "dcm_cofactor",
@@ -630,3 +631,48 @@ def expected_value(name: str) -> float | None:
     except (KeyError, TypeError):
         raise InputError(f"name {name!r} is not a characteristic function; use one of "
                          f"{', '.join(sorted(_EXPECTED))}.") from None
+
+
+def _zero_matrix(args: np.ndarray, scales: dict) -> np.ndarray:
+    """m = cof(m) holds for the rotations and for m = 0 alone (m·mᵀ = det(m)·I): a
+    zeroed record passes the nine cofactor residuals."""
+    return np.einsum("ni,ni->n", args, args) < 1.5
+
+
+def _zero_radius_or_gravity(args: np.ndarray, scales: dict) -> np.ndarray:
+    """r_x·g_y − r_y·g_x = 0 holds wherever r or g is 0: a record whose |r|·|g| is a
+    thousandth of the series' typical one (``scales["magnitude"]``, the median of at
+    most 65,536 evenly spaced records, measured here when absent)."""
+    size = np.sqrt(np.einsum("ni,ni->n", args[:, :3], args[:, :3])
+                   * np.einsum("ni,ni->n", args[:, 3:], args[:, 3:]))
+    if "magnitude" not in scales:
+        sample = size[::max(1, len(size) // 65_536)]
+        sample = sample[np.isfinite(sample)]
+        scales["magnitude"] = float(np.median(sample)) if len(sample) else 0.0
+    return size < 1e-3 * scales["magnitude"]
+
+
+_BLIND = {"dcm_cofactor": _zero_matrix, "gravity_meridian": _zero_radius_or_gravity}
+
+
+def blind_records(name: str, args: np.ndarray, scales: dict) -> np.ndarray | None:
+    """The records on which function ``name`` equals its constant whatever its arguments
+    are worth (a zeroed record), or None for a function without such a blind spot.
+
+    ``args`` is the ``(N, k)`` argument array as :mod:`.screen` gathers it; a statistic
+    of the whole series that the test needs is taken from ``scales`` or put there, so
+    that pieces of one series are judged alike (:mod:`.stream`).  No argument is to
+    blame on such a record: all are invalid.
+
+    Examples
+    --------
+    >>> blind_records("dcm_cofactor", np.zeros((1, 9)), {}).tolist()
+    [True]
+    >>> blind_records("quaternion_norm", np.zeros((1, 4)), {}) is None
+    True
+    """
+    test = _BLIND.get(name)
+    if test is None:
+        return None
+    with np.errstate(**_QUIET):
+        return test(np.asarray(args, dtype=np.float64), scales)

@@ -150,9 +150,8 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     culprit; otherwise (−1) none is: a swap, two bad components, a zeroed record.
     A non-finite component, or the one component exactly 0 (a zero-filled dropout),
     can only be the culprit.
-    ``noise`` is one component's noise σ (:func:`component_noise` of the first valid
-    samples when not given): the value from the norm carries the others' noise
-    divided by |q_k|.
+    ``noise`` is one component's noise σ (:func:`component_noise` when not given):
+    the value from the norm carries the others' noise divided by |q_k|.
 
     Returns
     -------
@@ -172,8 +171,7 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     # Each component in turn taken as the corrupted one and replaced from the norm: how
     # far the sample then is from its prediction (χ² over the four components).
     if noise is None:
-        head = slice(0, 100_000)
-        noise = component_noise(q[head], ~flagged[head] & np.all(np.isfinite(q[head]), axis=1))
+        noise = component_noise(q, flagged)
     misfit = np.full((len(rows), 4), np.inf)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         units = ((sample - guess) / np.where(spread > 0, spread, np.nan)) ** 2
@@ -227,6 +225,10 @@ _PREFERENCE = 16.0
 
 _SCALE_WINDOW = 16
 """Samples on either side whose leave-one-out residuals set a prediction's scatter."""
+PREDICTION_REACH = _SCALE_WINDOW + 2
+"""Rows on either side of a sample that its prediction's scatter reads (each residual of
+the window is predicted from ±2 samples); the prediction itself reads the nearest two
+valid samples on either side."""
 _LINEAR = np.array([0.0, 0.5, 0.5, 0.0])  # weights of q(i−2), q(i−1), q(i+1), q(i+2)
 _CUBIC = np.array([-1.0, 4.0, 4.0, -1.0]) / 6.0
 _OFFSETS = np.array([-2, -1, 1, 2])
@@ -265,7 +267,7 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
     around = np.concatenate([np.arange(-_SCALE_WINDOW, -2), np.arange(3, _SCALE_WINDOW + 1)])
     # One gather of the ±(16 + 2) rows about each row, column by column (the rows of
     # a column-ordered array are far apart in memory), then the windows are cut from it.
-    reach = _SCALE_WINDOW + 2
+    reach = PREDICTION_REACH
     index = np.clip(rows[:, None] + np.arange(-reach, reach + 1)[None, :], 0, n - 1)
     block = np.stack([q[:, k][index] for k in range(q.shape[1])], axis=-1)
     middle = block[:, reach + around]
@@ -320,18 +322,23 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
 def _median_of_finite(x: np.ndarray) -> np.ndarray:
     """The median along axis 1 of the finite values of ``x`` (NaN where there are none);
     numpy's nanmedian goes through masked arrays for small axes, ten times slower."""
-    ordered = np.sort(np.where(np.isfinite(x), x, np.inf), axis=1)
-    count = np.isfinite(x).sum(axis=1)
+    finite = np.isfinite(x)
+    ordered = np.sort(np.where(finite, x, np.inf), axis=1)
+    count = finite.sum(axis=1)
     low = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[:, None], axis=1)[:, 0]
     high = np.take_along_axis(ordered, np.maximum(count // 2, 0)[:, None], axis=1)[:, 0]
     with np.errstate(invalid="ignore"):
         return np.where(count > 0, 0.5 * (low + high), np.nan)
 
 
-def component_noise(q: np.ndarray, valid: np.ndarray) -> float:
+def component_noise(q: np.ndarray, flagged: np.ndarray) -> float:
     """σ of one quaternion component's noise, from the norm: robust σ of (‖q‖² − 1)/2
-    over (at most) the first 65,536 valid samples (at least 1e-12)."""
-    sample = np.asarray(q, dtype=np.float64)[np.flatnonzero(valid)[:65_536]]
+    over the valid (unflagged, finite) samples among the first 100,000, at most 65,536
+    of them (at least 1e-12)."""
+    head = np.asarray(q, dtype=np.float64)[:100_000]
+    with np.errstate(invalid="ignore", over="ignore"):
+        valid = ~np.asarray(flagged)[:100_000] & np.isfinite(head @ np.ones(head.shape[1]))
+    sample = head[np.flatnonzero(valid)[:65_536]]
     if len(sample) < 2:
         return 1e-12
     y = np.einsum("ni,ni->n", sample, sample)
@@ -388,9 +395,10 @@ def quaternion_sample(predicted: np.ndarray) -> np.ndarray:
 
 def interpolate_at(values: np.ndarray, time: np.ndarray, invalid_rows: np.ndarray,
                    rows: np.ndarray) -> np.ndarray:
-    """:func:`interpolate` at ``rows`` (some of the sorted ``invalid_rows``) alone, from
-    the samples neither invalid nor non-finite: O(invalid) work beyond one pass that
-    finds the non-finite values, where :func:`interpolate` gathers every valid sample.
+    """Linear interpolation in time of ``values`` at ``rows`` (some of the sorted
+    ``invalid_rows``) from the nearest samples on either side that are neither invalid
+    nor non-finite, the nearest one beyond the ends; NaN with none at all.  O(invalid)
+    work beyond one pass that finds the non-finite values.
 
     Examples
     --------
@@ -416,26 +424,6 @@ def interpolate_at(values: np.ndarray, time: np.ndarray, invalid_rows: np.ndarra
         fraction = (time[rows] - time[before]) / (time[after] - time[before])
         between = low + (high - low) * fraction
     return np.where(has_before & has_after, between, np.where(has_before, low, high))
-
-
-def interpolate(values: np.ndarray, time: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Linear interpolation in time of ``values`` from the ``valid`` samples, at every
-    sample (the valid ones keep their own value); NaN with no valid sample at all,
-    and the nearest valid value beyond the ends.
-
-    Examples
-    --------
-    >>> interpolate(np.array([0.0, 9.0, 2.0]), np.arange(3.0), np.array([True, False, True]))
-    array([0., 1., 2.])
-    """
-    values = np.asarray(values, dtype=np.float64)
-    valid = valid & np.isfinite(values)
-    if not valid.any():
-        return np.full(len(values), np.nan)
-    out = values.copy()
-    wanted = np.flatnonzero(~valid)  # only the invalid samples need interpolating
-    out[wanted] = np.interp(time[wanted], time[valid], values[valid])
-    return out
 
 
 def continuity_attribution(residual, flags, tolerance, q=None) -> np.ndarray:

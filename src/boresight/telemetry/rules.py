@@ -87,6 +87,13 @@ def robust_sigma(values) -> float:
     return _median_and_sigma(np.asarray(values, dtype=np.float64).ravel())[1]
 
 
+HAMPEL_WINDOW = 7
+"""Default samples of :func:`hampel`'s rolling median."""
+DIFFERENCE_WINDOW = 101
+"""Default differences of the rolling median that sets :func:`difference_filter`'s σ."""
+LOCAL_WINDOW = 31
+"""Default samples of the rolling median that sets :func:`local_window`'s scale."""
+
 _SAMPLE = 1 << 16
 """Values a whole-series median is taken from, evenly spaced through longer series: the
 MAD of 65,536 values is known to 0.4 % (a 5σ window's edge to 0.02σ); more change
@@ -319,7 +326,7 @@ def _smaller_step(x: np.ndarray) -> np.ndarray:
     return step
 
 
-def hampel(y, window: int = 7, n_sigma: float = 3.0, min_sigma=None, *,
+def hampel(y, window: int = HAMPEL_WINDOW, n_sigma: float = 3.0, min_sigma=None, *,
            sigma_floor=None) -> np.ndarray:
     """Flag outliers from a rolling median (a Hampel identifier) for smooth functions.
 
@@ -426,7 +433,8 @@ def _lowest_scale(raw: np.ndarray, given) -> np.ndarray:
     return _per_column(lambda column: _rounding_floor(_median_abs(column)), raw)
 
 
-def difference_filter(y, n_sigma: float = 5.0, floor=None, window: int = 101, *, trend=None,
+def difference_filter(y, n_sigma: float = 5.0, floor=None, window: int = DIFFERENCE_WINDOW,
+                      *, trend=None,
                       threshold=None) -> np.ndarray:
     """Flag single-sample spikes: a jump out and a jump back, both outliers, opposite signs.
 
@@ -516,7 +524,7 @@ def _difference_scales(raw: np.ndarray, d: np.ndarray, n_sigma: float, floor) ->
     return {"trend": trend, "threshold": threshold}
 
 
-def local_window(y, n_sigma: float = 5.0, window: int = 31, *, sigma_floor=None):
+def local_window(y, n_sigma: float = 5.0, window: int = LOCAL_WINDOW, *, sigma_floor=None):
     """Flag the samples of a zero-mean residual beyond n_sigma of its local scale.
 
     For functions equal to 0 whose noise changes with time, such as a prediction
@@ -612,7 +620,6 @@ def whole_series_scales(method: str, y, **settings) -> dict:
     if method == "tolerance_window":
         keep = {k: v for k, v in settings.items()
                 if k in ("expected", "n_sigma", "floor", "shared")}
-        keep.pop("tolerance", None)
         _, used = tolerance_window(raw if np.ndim(y) != 1 else raw[:, 0], **keep)
         return {"tolerance": used}
     if method not in RULES:

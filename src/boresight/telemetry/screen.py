@@ -197,8 +197,8 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
         if check.tolerance is not None:
             local = np.full(y.shape, float(check.tolerance))
         else:
-            scales.setdefault("sigma_floor", rules.whole_series_scales("local_window", y)[
-                "sigma_floor"])
+            if "sigma_floor" not in scales:  # measured once, kept for the other pieces
+                scales.update(rules.whole_series_scales("local_window", y))
             local = rules.local_window(y, check.n_sigma, sigma_floor=scales["sigma_floor"])[1]
     if local is not None and check.filter in (None, "window"):
         with np.errstate(invalid="ignore"):
@@ -209,44 +209,29 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
     # What cannot be checked is not valid (one fast pass: NaN and ±inf survive a sum).
     with np.errstate(invalid="ignore", over="ignore"):
         flags |= ~np.isfinite(args @ np.ones(args.shape[1]))
-    degenerate = np.zeros(n, dtype=bool)
-    if check.function == "dcm_cofactor":
-        # m = cof(m) holds for the rotations and for m = 0 alone (m·mᵀ = det(m)·I): a
-        # zeroed record passes the nine residuals, not this; no element is to blame.
-        with np.errstate(invalid="ignore"):
-            degenerate = np.sum(args * args, axis=1) < 1.5
-        flags |= degenerate
-    elif check.function == "gravity_meridian":
-        # y = 0 also where r or g is 0 (a zeroed record): there the invariant sees
-        # nothing, so a sample whose |r|·|g| is a thousandth of the series' is flagged.
-        with np.errstate(invalid="ignore", over="ignore"):
-            size = np.sqrt(np.einsum("ni,ni->n", args[:, :3], args[:, :3])
-                           * np.einsum("ni,ni->n", args[:, 3:], args[:, 3:]))
-            if "magnitude" not in scales:
-                sample = size[::max(1, n // 65_536)]
-                sample = sample[np.isfinite(sample)]
-                scales["magnitude"] = float(np.median(sample)) if len(sample) else 0.0
-            degenerate = size < 1e-3 * scales["magnitude"]
-        flags |= degenerate
+    blind = functions.blind_records(check.function, args, scales)
+    if blind is not None:  # the invariant holds whatever these are worth: all invalid
+        flags |= blind
     result = CheckResult(check, y, flags, tolerance, expected, scales=scales,
                          before={name: args[:, k] for k, name in enumerate(check.arguments)})
     culprit = np.full(n, -1)
     if check.function == "dcm_cofactor":
         culprit = cofactor_attribution(y, flags, float(np.max(tolerance)), args.reshape(n, 3, 3))
-        culprit[degenerate] = -1
     elif check.function in DCM_FUNCTIONS:
         row_tolerance = float(np.max(tolerance)) if tolerance is not None else 1e-6
         culprit = dcm_attribution(args.reshape(n, 3, 3), flags, row_tolerance)
     elif check.function == "quaternion_norm":
-        noise = scales.setdefault("noise", _component_noise(args, flags))
+        _measure_noise(scales, args, flags)
         culprit, predicted, scatter = quaternion_attribution(args, time, flags, check.n_sigma,
-                                                             noise)  # at the flagged rows
+                                                             scales["noise"])  # flagged rows
     elif check.function == "quaternion_continuity":
         flags &= ~_explained_by_a_neighbour(y, flags, local)
         result.flags = flags
         culprit = continuity_attribution(y, flags, local, args)
         if check.restore:
             _, predicted, scatter = predict_flagged(args, time, flags)
+    if blind is not None:
+        culprit[blind] = -1
     result.culprit = culprit
     flagged = np.flatnonzero(flags)  # the bookkeeping below on the flagged rows alone
     blamed = culprit[flagged]
@@ -285,8 +270,9 @@ def _restore(check, args, time, flags, culprit, result, clean, restored, scales,
         how[alone, blamed[alone]] = "dcm_cofactor"
     elif prediction is not None:
         predicted, scatter = prediction
-        noise = scales.setdefault("noise", _component_noise(args, flags))
-        component = quaternion_component(args[rows], blamed, predicted, scatter, noise)
+        _measure_noise(scales, args, flags)
+        component = quaternion_component(args[rows], blamed, predicted, scatter,
+                                         scales["noise"])
         own[alone, blamed[alone]] = component[alone]
         how[alone, blamed[alone]] = "quaternion_norm"
         whole = blamed < 0  # no single component to blame: the prediction, normalised
@@ -303,19 +289,18 @@ def _restore(check, args, time, flags, culprit, result, clean, restored, scales,
         new[lacking] = interpolate_at(args[:, k], time, bad, bad[lacking])
         column = np.array(clean[name], dtype=np.float64, copy=True)
         old = column[bad]
-        column[bad] = new
+        column[bad] = np.where(np.isfinite(new), new, np.nan)  # not restored: empty
         clean[name] = column
         for row, was, value, by in zip(bad.tolist(), old.tolist(), new.tolist(),
                                        method.tolist(), strict=True):
             if np.isfinite(value):
                 restored.append((row, name, was, value, by))
-        column[bad[~np.isfinite(new)]] = np.nan
 
 
-def _component_noise(q: np.ndarray, flags: np.ndarray) -> float:
-    """One quaternion component's noise, from the first (at most 100,000) samples' norms."""
-    head = slice(0, 100_000)
-    return component_noise(q[head], ~flags[head] & np.all(np.isfinite(q[head]), axis=1))
+def _measure_noise(scales: dict, q: np.ndarray, flags: np.ndarray) -> None:
+    """Put one quaternion component's noise in ``scales`` unless it is there."""
+    if "noise" not in scales:
+        scales["noise"] = component_noise(q, flags)
 
 
 def _explained_by_a_neighbour(y: np.ndarray, flags: np.ndarray, tolerance) -> np.ndarray:

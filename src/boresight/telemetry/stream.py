@@ -46,7 +46,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from boresight.errors import InputError
+from boresight.telemetry import rules
 from boresight.telemetry.checks import Check
+from boresight.telemetry.restore import PREDICTION_REACH
 from boresight.telemetry.screen import screen_columns
 
 __all__ = ["Block", "StreamScreen", "context_rows", "screen_stream"]
@@ -87,20 +89,19 @@ class Block:
 def context_rows(check: Check) -> int:
     """How many rows on either side of a sample a check reads to decide it (its
     function, its rule's windows, the neighbours its attribution compares)."""
-    # A quaternion's prediction: its ±16 neighbours' residuals, each from ±2 samples.
-    prediction = 16 + 2 + 2 if check.function.startswith("quaternion") else 0
+    # A quaternion's prediction, and the two valid samples on either side it is made of.
+    prediction = PREDICTION_REACH + 2 if check.function.startswith("quaternion") else 0
     if check.function == "quaternion_continuity":
-        return 2 + 15 + 1 + prediction  # the neighbours, the rolling window, the test
+        # Its ±1 neighbours (±2 where one is lost), the rolling window, the neighbour test.
+        return 2 + rules.LOCAL_WINDOW // 2 + 1 + prediction
     if check.function == "quaternion_norm":
         return prediction
     if check.filter in ("slow", "signal", "hampel"):
-        from boresight.telemetry.rules import PRESETS, _noise_window
-
-        window = (PRESETS[check.filter].settings["window"] if check.filter in PRESETS
-                  else check.window or 7)
-        return _noise_window(int(window)) // 2 + 2
+        window = (rules.PRESETS[check.filter].settings["window"]
+                  if check.filter in rules.PRESETS else check.window or rules.HAMPEL_WINDOW)
+        return rules._noise_window(int(window)) // 2 + 2
     if check.filter in ("fast", "difference"):
-        return 101 // 2 + 2  # the rolling median of 101 differences, a spike's two
+        return rules.DIFFERENCE_WINDOW // 2 + 2  # the rolling median, a spike's two
     return 1
 
 
