@@ -189,7 +189,7 @@ def test_screen_in_blocks_writes_what_the_stream_api_gives(tmp_path, capsys):
 def test_screen_in_blocks_reads_parquet_and_refuses_what_it_cannot_do(tmp_path, capsys):
     path, checks, _ = _long_telemetry(tmp_path, n=9_000)
     parquet = tmp_path / "long.parquet"
-    from boresight.telemetry.readers import write_table
+    from boresight.telemetry.writers import write_table
 
     write_table(read_table(path), parquet)
     out_csv, out_parquet = tmp_path / "a", tmp_path / "b"

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from boresight.errors import BoresightWarning, InputError
-from boresight.telemetry.readers import Table, read_table, write_table
+from boresight.telemetry.readers import Table, read_table
+from boresight.telemetry.writers import write_table
 
 OPSSAT_Q = ["CADC1002 - AVG - 1 Non [OPSSAT]", "CADC1003 - AVG - 1 Non [OPSSAT]",
             "CADC1004 - AVG - 1 Non [OPSSAT]", "CADC1005 - AVG - 1 Non [OPSSAT]"]

@@ -11,8 +11,9 @@ import numpy as np
 from boresight.errors import InputError
 from boresight.fileio import atomic_path
 from boresight.telemetry.checks import read_checks
-from boresight.telemetry.readers import read_table, write_table
+from boresight.telemetry.readers import read_table
 from boresight.telemetry.screen import screen_columns
+from boresight.telemetry.writers import write_table
 
 
 def register(commands) -> None:
@@ -109,9 +110,10 @@ def _report(summary: dict, restored: int, out: Path) -> int:
 
 def _run_in_blocks(args, checks, out: Path) -> int:
     """Screen block by block: each block read, screened and written before the next."""
-    from boresight.telemetry.blockio import TableWriter, iter_tables
+    from boresight.telemetry.blockio import iter_tables
     from boresight.telemetry.readers import Table
     from boresight.telemetry.stream import StreamScreen
+    from boresight.telemetry.writers import TableWriter
 
     settings = {k: v for k, v in (("packet_definition", args.packet_definition),
                                   ("topics", args.topic)) if v is not None}

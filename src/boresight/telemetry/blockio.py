@@ -1,19 +1,16 @@
-"""Telemetry tables read and written a block of rows at a time (bounded memory).
+"""Telemetry tables read a block of rows at a time (bounded memory).
 
 :func:`iter_tables` reads CSV and Parquet files in pieces of about ``rows``
 rows, each a :class:`~boresight.telemetry.readers.Table` exactly as
 :func:`~boresight.telemetry.readers.read_table` would give those rows (PX4 ULog
 logs and CCSDS packet files are read whole: their libraries load them whole).
-:class:`TableWriter` writes pieces one after the other to CSV or Parquet, the
-file appearing whole, or not at all, when it is closed.
+:class:`~boresight.telemetry.writers.TableWriter` writes them back block by block.
 """
 
 from collections.abc import Iterator
-from contextlib import ExitStack
 from pathlib import Path
 
 from boresight.errors import InputError
-from boresight.fileio import atomic_path
 from boresight.telemetry.readers import (
     CSV_SUFFIXES,
     PARQUET_SUFFIXES,
@@ -24,13 +21,10 @@ from boresight.telemetry.readers import (
     _csv_table,
     _no_rows,
     _parquet_table,
-    arrow_table,
     read_table,
-    write_csv_header,
-    write_csv_rows,
 )
 
-__all__ = ["TableWriter", "iter_tables"]
+__all__ = ["iter_tables"]
 
 _BYTES_PER_ROW_GUESS = 64
 
@@ -130,79 +124,3 @@ def _parquet_pieces(path: Path, time_column, rows: int) -> Iterator[Table]:
     for batch in file.iter_batches(batch_size=rows):
         if batch.num_rows:
             yield _parquet_table(pa.Table.from_batches([batch]), metadata, time_column, path)
-
-
-class TableWriter:
-    """Write tables of the same columns one after another to one CSV or Parquet file.
-
-    The file is written beside its final path and renamed onto it by
-    :meth:`close`; if the writer is left by an exception, nothing appears.
-
-    Examples
-    --------
-    >>> import pathlib, tempfile
-    >>> import numpy as np
-    >>> path = pathlib.Path(tempfile.mkdtemp()) / "out.csv"
-    >>> with TableWriter(path) as writer:
-    ...     writer.write(Table({"t": np.array([0.0]), "x": np.array([1.5])}))
-    ...     writer.write(Table({"t": np.array([1.0]), "x": np.array([np.nan])}))
-    >>> print(path.read_text(), end="")
-    t,x
-    0.0,1.5
-    1.0,
-    """
-
-    def __init__(self, path):
-        self.path = Path(path)
-        suffix = self.path.suffix.lower()
-        if suffix not in CSV_SUFFIXES + PARQUET_SUFFIXES:
-            raise InputError(f"{self.path}: cannot write a table as {suffix or '(none)'!r}; "
-                             "use .csv or .parquet")
-        self._csv = suffix in CSV_SUFFIXES
-        self._stack = ExitStack()
-        self._temporary = self._stack.enter_context(atomic_path(self.path))
-        self._file = None
-        self._parquet = None
-        self._names = None
-
-    def write(self, table: Table) -> None:
-        """Append the rows of ``table`` (the same columns every time)."""
-        names = list(table.columns)
-        if self._names is None:
-            self._names = names
-        elif names != self._names:
-            raise InputError(f"{self.path}: the columns changed from {self._names} to {names}")
-        if self._csv:
-            if self._file is None:
-                self._file = self._stack.enter_context(
-                    open(self._temporary, "w", newline="", encoding="utf-8"))
-                write_csv_header(self._file, names)
-            write_csv_rows(self._file, table)
-            return
-        import pyarrow.parquet as pq
-
-        arrow = arrow_table(table)
-        if self._parquet is None:
-            self._schema = arrow.schema
-            self._parquet = pq.ParquetWriter(self._temporary, self._schema)
-            self._stack.callback(self._parquet.close)
-        self._parquet.write_table(arrow.cast(self._schema))
-
-    def close(self, ok: bool = True) -> None:
-        """Finish the file: renamed onto its path when ``ok``, else removed."""
-        if not ok:
-            self._stack.__exit__(RuntimeError, RuntimeError("abandoned"), None)
-            return
-        if self._names is None and self._csv:
-            open(self._temporary, "w").close()
-        self._stack.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, kind, value, traceback):
-        if kind is None:
-            self.close()
-        else:
-            self._stack.__exit__(kind, value, traceback)
-        return False

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from boresight.errors import BoresightWarning, InputError
-from boresight.telemetry.readers import Table, _missing_column
+from boresight.telemetry.table import Table, _missing_column
 
 _CCSDS_HEADER_BITS = 48
 

@@ -18,8 +18,8 @@ Column names are kept exactly as the file spells them, so that a checks file
 names them as the user sees them.  A time column given as ISO 8601 date-times
 (``2020-11-15 00:34:04.529``; UTC unless the text carries an offset) becomes
 float64 seconds since the Unix epoch, and its original text is kept in
-:attr:`Table.time_text` for outputs to echo.  :func:`write_table` writes a
-table back to CSV or Parquet atomically, so that values round-trip exactly.
+:attr:`Table.time_text` for outputs to echo.  :mod:`.writers` writes a table
+back to CSV or Parquet atomically, so that values round-trip exactly.
 
 Everything a user can get wrong (a missing, empty or truncated file, a file of
 another type, ragged rows, an unknown column) raises
@@ -61,19 +61,16 @@ array([0.5 , 0.25])
 """
 
 import csv
-import difflib
-import math
 import re
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
 from boresight.errors import InputError
-from boresight.fileio import atomic_path
+from boresight.telemetry.table import Table, _missing_column
 
-__all__ = ["Table", "read_table", "write_table", "CSV_SUFFIXES", "PARQUET_SUFFIXES",
+__all__ = ["Table", "read_table", "CSV_SUFFIXES", "PARQUET_SUFFIXES",
            "ULOG_SUFFIXES", "CCSDS_SUFFIXES"]
 
 CSV_SUFFIXES = (".csv", ".txt")
@@ -90,137 +87,6 @@ _DATE_START = re.compile(r"\s*[+-]?\d{4}-\d{2}-\d{2}")
 # The head of a CSV file searched for the header: at most this many bytes and lines.
 _HEAD_BYTES = 1 << 20
 _PREAMBLE_LINES = 200
-_MAX_LISTED = 60
-
-
-@dataclass(frozen=True, eq=False)
-class Table:
-    """Named 1-D columns of equal length, in the input's order, and the time column.
-
-    Parameters
-    ----------
-    columns : dict of str to numpy.ndarray
-        Name to 1-D array; all of the same length.  The arrays are stored as
-        read-only views: copy one before changing it.  Numbers keep their
-        dtype (``float32`` from a ULog stays ``float32``); text is an object array
-        of ``str``, an empty field being ``""``.
-    time_column : str or None
-        The name of the time column, which holds float64 seconds, or None.
-    source : str
-        The path the table was read from (or ``"<memory>"``).
-    time_text : numpy.ndarray or None
-        The time column's original text (object array of ``str``) when the input
-        gave date-times, so that outputs can echo it; None otherwise.
-
-    Examples
-    --------
-    >>> table = Table({"t": np.array([0.0, 1.0]), "mode": np.array(["A", "B"], dtype=object)},
-    ...               time_column="t")
-    >>> len(table), table.time
-    (2, array([0., 1.]))
-    >>> table.numeric("mode")
-    Traceback (most recent call last):
-    ...
-    boresight.errors.InputError: <memory>: column 'mode' holds text (first value 'A'), \
-not numbers; name a numeric column
-    """
-
-    columns: dict[str, np.ndarray]
-    time_column: str | None = None
-    source: str = "<memory>"
-    time_text: np.ndarray | None = None
-
-    def __post_init__(self):
-        if not isinstance(self.columns, Mapping):
-            raise InputError(f"{self.source}: columns must be a mapping of name to array, "
-                             f"not {type(self.columns).__name__}")
-        columns: dict[str, np.ndarray] = {}
-        length = None
-        for name, values in self.columns.items():
-            if not isinstance(name, str):
-                raise InputError(f"{self.source}: column names must be str, not {name!r}")
-            array = np.asarray(values)
-            if array.ndim != 1:
-                raise InputError(f"{self.source}: column {name!r} has shape {array.shape}; "
-                                 "every column must be 1-D (split arrays into name[0], ...)")
-            if length is None:
-                length = len(array)
-            elif len(array) != length:
-                raise InputError(f"{self.source}: column {name!r} has {len(array)} values but "
-                                 f"the columns before it have {length}; give equal lengths")
-            columns[name] = _read_only(array)
-        object.__setattr__(self, "columns", columns)
-        if self.time_column is not None:
-            if self.time_column not in columns:
-                raise InputError(_missing_column(self.time_column, columns, self.source,
-                                                 what="time column"))
-            if columns[self.time_column].dtype.kind not in "iuf":
-                raise InputError(f"{self.source}: time column {self.time_column!r} must hold "
-                                 "numbers (seconds)")
-        if self.time_text is not None:
-            if self.time_column is None:
-                raise InputError(f"{self.source}: time_text given without a time_column")
-            text = np.asarray(self.time_text, dtype=object)
-            if text.shape != (length or 0,):
-                raise InputError(f"{self.source}: time_text has shape {text.shape}; it needs "
-                                 f"one entry per row ({length or 0})")
-            object.__setattr__(self, "time_text", _read_only(text))
-
-    def __len__(self) -> int:
-        """The number of rows."""
-        for values in self.columns.values():
-            return len(values)
-        return 0
-
-    def __repr__(self) -> str:
-        return (f"Table({len(self)} rows, {len(self.columns)} columns, "
-                f"time_column={self.time_column!r}, source={self.source!r})")
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        """The column names, in the input's order."""
-        return tuple(self.columns)
-
-    @property
-    def time(self) -> np.ndarray | None:
-        """The time column as float64 seconds, or None when there is none."""
-        return None if self.time_column is None else self.numeric(self.time_column)
-
-    def column(self, name: str) -> np.ndarray:
-        """The column ``name`` as stored (read-only).
-
-        Raises
-        ------
-        InputError
-            When there is no such column; the message lists the columns there are.
-        """
-        try:
-            return self.columns[name]
-        except KeyError:
-            raise InputError(_missing_column(name, self.columns, self.source)) from None
-
-    def numeric(self, name: str) -> np.ndarray:
-        """The column ``name`` as float64 (read-only; a view when already float64).
-
-        Integers and booleans convert; NaN marks a missing value.
-
-        Raises
-        ------
-        InputError
-            When there is no such column, or it holds text or date-times.
-        """
-        values = self.column(name)
-        if values.dtype == np.float64:
-            return values
-        if values.dtype.kind in "iufb":
-            return _read_only(values.astype(np.float64))
-        if values.dtype.kind == "O":
-            first = next((v for v in values if v is not None and v != ""), None)
-            what = f"text (first value {first!r})" if first is not None else "only empty text"
-        else:
-            what = f"values of type {values.dtype}"
-        raise InputError(f"{self.source}: column {name!r} holds {what}, not numbers; "
-                         "name a numeric column")
 
 
 def read_table(path, *, time_column: str | None = None, packet_definition=None,
@@ -296,72 +162,7 @@ def read_table(path, *, time_column: str | None = None, packet_definition=None,
                      "extension")
 
 
-def write_table(table_or_columns, path) -> Path:
-    """Write a table (or a mapping of name to 1-D array) to CSV or Parquet, atomically.
-
-    The format follows the extension (``.csv``/``.txt`` or ``.parquet``); the file
-    appears whole or not at all.  CSV gets a header row; floats are written in
-    Python's ``repr`` (shortest text that round-trips, at most 17 significant
-    digits), NaN as an empty field.  A time column read from date-times is
-    written as its original text (:attr:`Table.time_text`), in Parquet too, so
-    reading the file back gives the same table.  Parquet records the time
-    column's name in its metadata.
-
-    Returns
-    -------
-    pathlib.Path
-        The path written.
-
-    Examples
-    --------
-    >>> import pathlib, tempfile
-    >>> path = pathlib.Path(tempfile.mkdtemp()) / "out.csv"
-    >>> _ = write_table({"t": [0.0, 0.1], "x": [1.0, float("nan")]}, path)
-    >>> print(path.read_text(), end="")
-    t,x
-    0.0,1.0
-    0.1,
-    """
-    if isinstance(table_or_columns, Table):
-        table = table_or_columns
-    elif isinstance(table_or_columns, Mapping):
-        table = Table({name: np.asarray(values) for name, values in table_or_columns.items()})
-    else:
-        raise InputError("write_table needs a Table or a mapping of column name to array, "
-                         f"not {type(table_or_columns).__name__}")
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in CSV_SUFFIXES + PARQUET_SUFFIXES:
-        raise InputError(f"{path}: cannot write a table as {path.suffix or '(no extension)'!r}; "
-                         "use .csv or .parquet")
-    if not (path.parent if str(path.parent) else Path(".")).is_dir():
-        raise InputError(f"{path}: the folder {path.parent} does not exist; create it first")
-    with atomic_path(path) as temporary:
-        if suffix in CSV_SUFFIXES:
-            _write_csv(table, temporary)
-        else:
-            _write_parquet(table, temporary)
-    return path
-
-
 # --------------------------------------------------------------------------- helpers
-
-
-def _read_only(array: np.ndarray) -> np.ndarray:
-    view = array.view()
-    view.flags.writeable = False
-    return view
-
-
-def _missing_column(name, columns, source, what="column") -> str:
-    names = list(columns)
-    close = difflib.get_close_matches(str(name), names, n=3)
-    hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
-    listed = ", ".join(map(repr, names[:_MAX_LISTED]))
-    if len(names) > _MAX_LISTED:
-        listed += f", ... and {len(names) - _MAX_LISTED} more"
-    return (f"{source}: no {what} {name!r}{hint}; the columns are: {listed or '(none)'}; "
-            "names must match the file exactly")
 
 
 def _check_readable(path: Path) -> None:
@@ -774,75 +575,3 @@ def _parquet_table(arrow, metadata, time_column, path) -> Table:
                                         strings_may_be_numbers=False)
     _check_names(columns, path)
     return Table(columns, time_column=time_name, source=str(path), time_text=time_text)
-
-
-# --------------------------------------------------------------------------- writing
-
-
-def _cells(values: np.ndarray) -> list[str]:
-    kind = values.dtype.kind
-    if kind == "f":
-        return ["" if math.isnan(v) else repr(v) for v in values.astype(np.float64).tolist()]
-    if kind in "iu":
-        return [str(v) for v in values.tolist()]
-    if kind == "b":
-        return ["true" if v else "false" for v in values.tolist()]
-    if kind == "M":
-        return ["" if missing else str(text) for text, missing
-                in zip(np.datetime_as_string(values).tolist(), np.isnat(values).tolist(),
-                       strict=True)]
-    return ["" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
-            for v in values.tolist()]
-
-
-def _write_csv(table: Table, temporary) -> None:
-    with open(temporary, "w", newline="", encoding="utf-8") as file:
-        write_csv_header(file, list(table.columns))
-        write_csv_rows(file, table)
-
-
-def write_csv_header(file, names) -> None:
-    """The header line of a table's CSV (the first name quoted when it starts with
-    '#', lest a reader take it for a comment)."""
-    quoting = csv.QUOTE_ALL if names and names[0].startswith("#") else csv.QUOTE_MINIMAL
-    csv.writer(file, lineterminator="\n", quoting=quoting).writerow(names)
-
-
-def write_csv_rows(file, table: Table) -> None:
-    """The rows of a table as CSV lines, as :func:`write_table` writes them."""
-    cells = []
-    for name, values in table.columns.items():
-        if name == table.time_column and table.time_text is not None:
-            cells.append(_cells(table.time_text))
-        else:
-            cells.append(_cells(values))
-    csv.writer(file, lineterminator="\n").writerows(zip(*cells, strict=True))
-
-
-def _write_parquet(table: Table, temporary) -> None:
-    import pyarrow.parquet as pq
-
-    pq.write_table(arrow_table(table), temporary)
-
-
-def arrow_table(table: Table):
-    """The pyarrow table :func:`write_table` writes to Parquet (the time column's name
-    in its metadata)."""
-    import pyarrow as pa
-
-    arrays = {}
-    for name, values in table.columns.items():
-        if name == table.time_column and table.time_text is not None:
-            arrays[name] = pa.array(table.time_text.tolist(), type=pa.string())
-        elif values.dtype.kind == "O":
-            try:
-                arrays[name] = pa.array(values.tolist())
-            except (pa.ArrowInvalid, pa.ArrowTypeError) as error:
-                raise InputError(f"column {name!r} mixes kinds of values ({error}); give one "
-                                 "kind per column") from error
-        else:
-            arrays[name] = pa.array(values)
-    metadata = {}
-    if table.time_column is not None:
-        metadata[_TIME_METADATA] = table.time_column.encode()
-    return pa.table(arrays).replace_schema_metadata(metadata)
