@@ -5,6 +5,7 @@ import pytest
 from scipy.special import ndtr
 
 from boresight.frames import kernels
+from boresight.frames.background import median3
 from boresight.frames.centroid import windowed_centroids
 from boresight.frames.detect import MIN_WINDOW_PX
 
@@ -164,3 +165,17 @@ def test_has_stronger_neighbour_is_the_weaker_of_each_close_pair():
         expected[pairs.max(axis=1)] = True
         got = kernels.has_stronger_neighbour(points[:, 0].copy(), points[:, 1].copy(), radius)
         assert np.array_equal(got, expected)
+
+
+@pytest.mark.parametrize("shape", [(3, 24, 32), (5, 7), (2, 3, 3), (1, 9, 3)])
+def test_median3_is_the_3x3_median_of_the_mesh_continued_linearly(shape):
+    """Against numpy: odd reflection at the edges, then the middle of the nine sorted
+    values; small integers so that ties occur."""
+    mesh = np.random.default_rng(2).integers(0, 6, shape).astype(np.float32)
+    pad = [(0, 0)] * (mesh.ndim - 2) + [(1, 1), (1, 1)]
+    padded = np.pad(mesh.astype(np.float64), pad, mode="reflect", reflect_type="odd")
+    ny, nx = shape[-2:]
+    stack = np.stack([padded[..., j:j + ny, i:i + nx] for j in range(3) for i in range(3)],
+                     axis=-1)
+    expected = np.sort(stack, axis=-1)[..., 4].astype(np.float32)
+    np.testing.assert_array_equal(median3(mesh), expected)

@@ -153,13 +153,14 @@ def robust_statistics(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     numpy's sort, run across all cells at once, is several times faster here than
     a compiled loop per cell.
     """
-    mean = samples.mean(axis=-1, dtype=np.float64)
     median = _median_last_axis(samples)
-    np.abs(samples - median[..., None], out=samples)
+    deviations = samples - median[..., None]
+    np.abs(deviations, out=samples)
     sigma = MAD_TO_SIGMA * _median_last_axis(samples)
     flat = sigma <= 0
     if flat.any():  # quantised frames (8-bit, few counts): a clipped std stands in
-        sigma[flat] = _clipped_deviation(samples[flat], mean[flat] - median[flat])
+        offset = deviations[flat].mean(axis=-1, dtype=np.float64)  # mean − median
+        sigma[flat] = _clipped_deviation(samples[flat], offset)
     return median.astype(np.float32), np.maximum(sigma, 1e-6).astype(np.float32)
 
 
@@ -220,20 +221,18 @@ def _cell_pixels(n_pixels: int, cell_px: int) -> np.ndarray:
 
 def median3(mesh: np.ndarray) -> np.ndarray:
     """3×3 median filter of a small mesh, or of each of a stack of meshes ``(..., ny, nx)``
-    (scipy's is slow on tiny arrays).
+    (compiled: scipy's, and numpy's sort of the nine shifted copies, take 0.2-0.4 ms
+    on a 32×24 mesh where this takes 0.01 ms).
 
     Beyond the edges the mesh is continued linearly (odd reflection), so a
     gradient keeps its slope up to the outer cells instead of being flattened.
     """
+    from boresight.frames import kernels  # numba is imported only when needed
+
     if min(mesh.shape[-2:]) < 3:
         return mesh
-    pad = [(0, 0)] * (mesh.ndim - 2) + [(1, 1), (1, 1)]
-    padded = np.pad(mesh.astype(np.float64), pad, mode="reflect", reflect_type="odd")
-    ny, nx = mesh.shape[-2:]
-    stack = np.stack([padded[..., j:j + ny, i:i + nx] for j in range(3) for i in range(3)],
-                     axis=-1)
-    stack.sort(axis=-1)
-    return stack[..., 4].astype(mesh.dtype)
+    flat = np.ascontiguousarray(mesh).reshape((-1, *mesh.shape[-2:]))
+    return kernels.median3_meshes(flat).reshape(mesh.shape)
 
 
 @functools.lru_cache(maxsize=16)

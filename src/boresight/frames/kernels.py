@@ -12,26 +12,50 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
+def _column_sums(image, y, out):
+    """``out[x]`` = the sum of rows y − 1, y, y + 1 (those that exist) of column x;
+    returns how many rows entered."""
+    height, width = image.shape
+    middle = image[y]
+    if 0 < y < height - 1:
+        above, below = image[y - 1], image[y + 1]
+        for x in range(width):
+            out[x] = above[x] + middle[x] + below[x]
+        return 3
+    for x in range(width):
+        out[x] = middle[x]
+    rows = 1
+    if y > 0:
+        above = image[y - 1]
+        for x in range(width):
+            out[x] += above[x]
+        rows += 1
+    if y < height - 1:
+        below = image[y + 1]
+        for x in range(width):
+            out[x] += below[x]
+        rows += 1
+    return rows
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def _box3_row(image, y, row, out):
     """Row ``y`` of the 3×3 sum into ``out``; at the edges, the sum of the neighbours
     that exist scaled to nine pixels.  ``row`` is scratch of width W."""
-    height, width = image.shape
-    rows = 1 + (y > 0) + (y < height - 1)
-    for x in range(width):
-        value = image[y, x]
-        if y > 0:
-            value += image[y - 1, x]
-        if y < height - 1:
-            value += image[y + 1, x]
-        row[x] = value
-    full = np.float32(9.0 / (rows * 3))
+    width = image.shape[1]
+    rows = _column_sums(image, y, row)
     edge = np.float32(9.0 / (rows * 2)) if width > 1 else np.float32(9.0 / rows)
     if width == 1:
         out[0] = row[0] * edge
         return
     out[0] = (row[0] + row[1]) * edge
-    for x in range(1, width - 1):
-        out[x] = (row[x] + row[x - 1] + row[x + 1]) * full
+    if rows == 3:
+        for x in range(1, width - 1):
+            out[x] = row[x] + row[x - 1] + row[x + 1]
+    else:
+        full = np.float32(9.0 / (rows * 3))
+        for x in range(1, width - 1):
+            out[x] = (row[x] + row[x - 1] + row[x + 1]) * full
     out[width - 1] = (row[width - 1] + row[width - 2]) * edge
 
 
@@ -53,31 +77,34 @@ def cell_samples(image, rows, cols):
     cell samples: ``out[0, j, i]`` holds ``image[rows[j, a], cols[i, b]]`` for all
     (a, b) of cell (j, i), raster order; ``out[1]`` the same of ``box3_sum(image)``.
 
-    ``rows`` is ``(ny, p)`` and ``cols`` ``(nx, q)``: pixel indices per cell.
+    ``rows`` is ``(ny, p)`` and ``cols`` ``(nx, q)``: pixel indices per cell.  Each
+    sampled row's three-row column sums are made once, in a loop the compiler
+    vectorises, and the samples' 3×3 sums read from them.
     """
     height, width = image.shape
     ny, p = rows.shape
     nx, q = cols.shape
     out = np.empty((2, ny, nx, p * q), dtype=np.float32)
+    columns = np.empty(width, dtype=np.float32)
     for j in range(ny):
         for a in range(p):
             y = rows[j, a]
-            y0, y1 = max(y - 1, 0), min(y + 1, height - 1)
+            row = image[y]
+            n_rows = _column_sums(image, y, columns)
             for i in range(nx):
                 for b in range(q):
                     x = cols[i, b]
-                    x0, x1 = max(x - 1, 0), min(x + 1, width - 1)
-                    total = np.float32(0.0)
-                    for xx in range(x0, x1 + 1):
-                        column = image[y, xx]
-                        if y > 0:
-                            column += image[y - 1, xx]
-                        if y < height - 1:
-                            column += image[y + 1, xx]
-                        total += column
                     k = a * q + b
-                    out[0, j, i, k] = image[y, x]
-                    out[1, j, i, k] = total * np.float32(9.0 / ((y1 - y0 + 1) * (x1 - x0 + 1)))
+                    out[0, j, i, k] = row[x]
+                    if 0 < x < width - 1:
+                        total = columns[x - 1] + columns[x] + columns[x + 1]
+                        out[1, j, i, k] = total * np.float32(9.0 / (n_rows * 3))
+                    else:
+                        x0, x1 = max(x - 1, 0), min(x + 1, width - 1)
+                        total = np.float32(0.0)
+                        for xx in range(x0, x1 + 1):
+                            total += columns[xx]
+                        out[1, j, i, k] = total * np.float32(9.0 / (n_rows * (x1 - x0 + 1)))
     return out
 
 
@@ -121,11 +148,11 @@ def find_peaks(image, along_x, row_lower, row_fraction, first_row, stop_row):
         upper = along_x[min(row_lower[y] + 1, last)]
         t = np.float32(row_fraction[y])
         u = np.float32(1.0) - t
-        above = 0
-        for x in range(width):  # a loop the compiler vectorises
-            flag = here[x] > lower[x] * u + upper[x] * t
-            flags[x] = flag
-            above += flag
+        for x in range(width):  # a loop the compiler vectorises (not with a count in it)
+            flags[x] = here[x] > lower[x] * u + upper[x] * t
+        above = np.uint64(0)
+        for word in range(words):
+            above |= flag_words[word]
         if above == 0:
             continue
         before = ring[(y + 2) % 3]  # row y - 1 (unused in the first row)
@@ -535,3 +562,54 @@ def has_stronger_neighbour(x, y, radius):
                 break
     return out
 
+
+
+@numba.njit(cache=True, nogil=True)
+def median3_meshes(meshes):
+    """The 3×3 median of each ``(ny, nx)`` mesh of a stack ``(k, ny, nx)``, the meshes
+    continued linearly beyond their edges (odd reflection: ``2·m[0] − m[1]``), in float64
+    as :func:`boresight.frames.background.median3` describes."""
+    k, ny, nx = meshes.shape
+    out = np.empty((k, ny, nx), dtype=meshes.dtype)
+    padded = np.empty((ny + 2, nx + 2))
+    for m in range(k):
+        for j in range(ny):
+            for i in range(nx):
+                padded[j + 1, i + 1] = meshes[m, j, i]
+        for j in range(1, ny + 1):
+            padded[j, 0] = 2.0 * padded[j, 1] - padded[j, 2]
+            padded[j, nx + 1] = 2.0 * padded[j, nx] - padded[j, nx - 1]
+        for i in range(nx + 2):
+            padded[0, i] = 2.0 * padded[1, i] - padded[2, i]
+            padded[ny + 1, i] = 2.0 * padded[ny, i] - padded[ny - 1, i]
+        for j in range(ny):
+            for i in range(nx):
+                out[m, j, i] = _median9(padded[j, i], padded[j, i + 1], padded[j, i + 2],
+                                        padded[j + 1, i], padded[j + 1, i + 1],
+                                        padded[j + 1, i + 2], padded[j + 2, i],
+                                        padded[j + 2, i + 1], padded[j + 2, i + 2])
+    return out
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _median9(p0, p1, p2, p3, p4, p5, p6, p7, p8):
+    """The median of nine values by the 19 compare-exchanges of Paeth's network."""
+    p1, p2 = min(p1, p2), max(p1, p2)
+    p4, p5 = min(p4, p5), max(p4, p5)
+    p7, p8 = min(p7, p8), max(p7, p8)
+    p0, p1 = min(p0, p1), max(p0, p1)
+    p3, p4 = min(p3, p4), max(p3, p4)
+    p6, p7 = min(p6, p7), max(p6, p7)
+    p1, p2 = min(p1, p2), max(p1, p2)
+    p4, p5 = min(p4, p5), max(p4, p5)
+    p7, p8 = min(p7, p8), max(p7, p8)
+    p3 = max(p0, p3)
+    p5 = min(p5, p8)
+    p4, p7 = min(p4, p7), max(p4, p7)
+    p6 = max(p3, p6)
+    p4 = max(p1, p4)
+    p2 = min(p2, p5)
+    p4 = min(p4, p7)
+    p4, p2 = min(p4, p2), max(p4, p2)
+    p4 = max(p6, p4)
+    return min(p4, p2)
