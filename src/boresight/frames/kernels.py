@@ -241,7 +241,7 @@ def _gaussian_row(out, start, inverse):
         ratio *= step
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def _centroid_one(stamp, usable, sigma, iterations, tolerance, wander, values, wx, wy):
     m = stamp.shape[0]
     radius = m // 2
@@ -366,15 +366,16 @@ def measure_stars(image, px, py, background, noise, known_bad, radius, window, a
                     count += 1
                 if count == 0:
                     continue
-                low, high = around[0], around[0]
+                low, high, total = around[0], around[0], around[0]
                 for c in range(1, count):
                     low, high = min(low, around[c]), max(high, around[c])
+                    total += around[c]
                 # The median lies between the extremes: no test can fire when the
                 # pixel is within 5 sigmas of both and too faint for the curvature test.
                 if value - low <= level and high - value <= level and value <= level:
                     continue
-                _sort_small(around, count)
-                median = 0.5 * (around[(count - 1) // 2] + around[count // 2])
+                # Of at most four values, the median from their sum and extremes.
+                median = total / count if count < 3 else (total - low - high) / (count - 2)
                 excess = value - median
                 if (excess > allowed * max(value, 0.0) + level
                         or excess < -(0.5 * max(median, 0.0) + level)
@@ -422,18 +423,6 @@ def _above_curvature(stamp, inside, j, i, gain, margin, noise):
     if best < 0.0:
         return False
     return stamp[j, i] - best > margin * best + 5.0 * np.sqrt(noise * noise + spread * spread)
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _sort_small(values, count):
-    """Sort the first ``count`` entries of ``values`` in place (insertion sort)."""
-    for a in range(1, count):
-        value = values[a]
-        at = a
-        while at > 0 and values[at - 1] > value:
-            values[at] = values[at - 1]
-            at -= 1
-        values[at] = value
 
 
 @numba.njit(cache=True, nogil=True)
@@ -504,16 +493,13 @@ def lone_peaks(image, px, py, background, noise, limit_ratio, star_ratio):
     signature."""
     height, width = image.shape
     out = np.zeros(px.shape[0], dtype=np.bool_)
-    around = np.empty(4)
     spread = 3.0 * np.sqrt(0.36 + star_ratio * star_ratio)
     for k in range(px.shape[0]):
         x, y = px[k], py[k]
-        around[0] = image[max(y - 1, 0), x]
-        around[1] = image[min(y + 1, height - 1), x]
-        around[2] = image[y, max(x - 1, 0)]
-        around[3] = image[y, min(x + 1, width - 1)]
-        around.sort()
-        neighbours = 0.5 * (around[1] + around[2]) - background[k]
+        a, b = image[max(y - 1, 0), x], image[min(y + 1, height - 1), x]
+        c, d = image[y, max(x - 1, 0)], image[y, min(x + 1, width - 1)]
+        middle_two = a + b + c + d - min(min(a, b), min(c, d)) - max(max(a, b), max(c, d))
+        neighbours = 0.5 * middle_two - background[k]
         peak = image[y, x] - background[k]
         unlike_a_star = neighbours < limit_ratio * peak or (
             star_ratio > 0.0 and neighbours - star_ratio * peak < -spread * noise[k])
