@@ -318,3 +318,28 @@ def test_the_compiled_normal_equations_are_the_jacobians(fit_focal, fit_centre):
     np.testing.assert_allclose(A, (J * rows).T @ (J * rows), rtol=1e-12, atol=1e-6)
     np.testing.assert_allclose(b, (J * rows).T @ (r * rows[:, 0]), rtol=1e-10, atol=1e-6)
     assert rr == pytest.approx(float((r * rows[:, 0]) @ (r * rows[:, 0])), rel=1e-12)
+
+
+def test_neighbours_are_every_pair_closer_than_the_radius():
+    """The grid search of verify.neighbours against all pairs, on clustered and spread
+    points, with points beyond the grid and a NaN (a star behind the camera)."""
+    from boresight.solve.verify import neighbours
+
+    rng = np.random.default_rng(8)
+    for n_t, n_g, spread, radius in [(30, 3000, 1000.0, 3.0), (5, 50, 10.0, 2.0),
+                                     (200, 400, 100.0, 7.5), (1, 10, 0.0, 1.0)]:
+        t = rng.uniform(0, spread, (n_t, 2))
+        g = np.r_[rng.uniform(-50, spread + 50, (n_g, 2)),
+                  t[: n_t // 2] + rng.normal(0, radius / 2, (n_t // 2, 2)), [[np.nan, 1.0]]]
+        d = np.hypot(t[:, None, 0] - g[None, :, 0], t[:, None, 1] - g[None, :, 1])
+        close = d < radius
+        found = neighbours(t, g, radius)
+        np.testing.assert_array_equal(found.per_t, close.sum(axis=1))
+        np.testing.assert_array_equal(found.per_g, close.sum(axis=0))
+        d_t = np.where(close, d, np.inf)
+        has = close.any(axis=1)
+        np.testing.assert_array_equal(found.nearest_g, np.where(has, d_t.argmin(axis=1), -1))
+        np.testing.assert_allclose(found.distance_t, d_t.min(axis=1), rtol=1e-12)
+        np.testing.assert_array_equal(found.brightest_g, np.where(has, close.argmax(axis=1), -1))
+        has_g = close.any(axis=0)
+        np.testing.assert_array_equal(found.nearest_t, np.where(has_g, d_t.argmin(axis=0), -1))

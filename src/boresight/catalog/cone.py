@@ -3,8 +3,11 @@
 The paper's deep list G (§4) is "all stars from the catalog G13 which lie on the
 celestial sphere inside the circle with the center pointed by the unit vector
 E_C and with the angular diameter W", optionally limited to ``m_G < G_max``.
-A KD-tree of unit vectors answers it by chord length; because the list is
-sorted by magnitude, the magnitude limit is a cut on the row number.
+Cones up to :data:`GRID_MAX_RADIUS_RAD` are answered by a compiled scan of a
+:class:`~boresight.catalog.skygrid.SkyGrid` of 1° cells (the identification asks
+one for every candidate it verifies: 0.05 ms where the KD-tree's list of rows took
+0.3 ms); wider ones by a KD-tree of the unit vectors, by chord length.  Because the
+list is sorted by magnitude, the magnitude limit is a cut on the row number.
 """
 
 import numpy as np
@@ -12,6 +15,13 @@ from scipy.spatial import cKDTree
 
 from boresight.errors import InputError
 from boresight.geometry import chord_from_angle
+
+GRID_CELL_RAD = np.radians(1.0)
+"""Band height of the grid that serves cone searches."""
+
+GRID_MAX_RADIUS_RAD = np.radians(30.0)
+"""The widest cone the grid serves; wider ones scan most of the sky, where the
+KD-tree is as fast."""
 
 
 class ConeIndex:
@@ -41,6 +51,7 @@ class ConeIndex:
         self._tree = cKDTree(vectors)
         self._magnitudes = np.asarray(magnitudes, dtype=np.float64)
         self._trees = {}
+        self._sky_grid = None
 
     def query(self, center, radius_rad: float, mag_limit: float | None = None) -> np.ndarray:
         """Return the rows within ``radius_rad`` of ``center``, ascending.
@@ -54,15 +65,29 @@ class ConeIndex:
         mag_limit : float, optional
             Keep only stars with magnitude strictly below it.
         """
+        return self.query_stars(center, radius_rad, mag_limit)[0]
+
+    def query_stars(self, center, radius_rad: float, mag_limit: float | None = None):
+        """:meth:`query`'s rows and their unit vectors ``(N, 3)``."""
         center = _unit(center)
         if not (np.isfinite(radius_rad) and 0.0 < radius_rad <= np.pi):
             raise InputError(f"cone radius {radius_rad!r} rad must lie in (0, π]")
+        limit = len(self._magnitudes) if mag_limit is None else self.count_brighter(mag_limit)
+        if radius_rad <= GRID_MAX_RADIUS_RAD:
+            rows, vectors = self._grid().cone(center, radius_rad, limit)
+            return rows.astype(np.intp, copy=False), vectors
         rows = self._tree.query_ball_point(center, float(chord_from_angle(radius_rad)))
         rows = np.asarray(rows, dtype=np.intp)
-        if mag_limit is not None:
-            rows = rows[rows < self.count_brighter(mag_limit)]
+        rows = rows[rows < limit]
         rows.sort()
-        return rows
+        return rows, self._tree.data[rows]
+
+    def _grid(self):
+        if self._sky_grid is None:
+            from boresight.catalog.skygrid import SkyGrid  # numba, imported when needed
+
+            self._sky_grid = SkyGrid(self._tree.data, GRID_CELL_RAD)
+        return self._sky_grid
 
     def nearest(self, directions, radius_rad: float, mag_limit: float | None = None):
         """Return, for each direction ``(N, 3)``, the nearest row within ``radius_rad``

@@ -83,6 +83,27 @@ class SkyGrid:
         out = _nearest_many(directions, np.cos(radius_rad), *self.arrays())
         return np.where(out >= 0, self.rows[np.maximum(out, 0)], -1)
 
+    def cone(self, direction, radius_rad: float, row_limit: int | None = None):
+        """The rows within ``radius_rad`` of ``direction`` (a unit vector), ascending,
+        only those below ``row_limit`` when given (:func:`cone_rows`), and their unit
+        vectors (read from the grid's own copy, where a cell's stars lie together: a
+        gather from the catalog's rows, which lie all over memory, took as long as
+        the search)."""
+        x, y, z = (float(v) for v in direction)
+        limit = len(self.rows) if row_limit is None else int(row_limit)
+        found = cone_rows(x, y, z, float(radius_rad), self.vectors, self.rows, self.cell_start,
+                          self.band_offset, self.n_ra, self.band_height, limit)
+        rows = self.rows[found]
+        # Ordered by row with numpy's vectorised sort of (row, position) packed in one
+        # integer: half the time of an argsort (rows fit in 42 bits, positions in 21).
+        bits = max(int(len(found)).bit_length(), 1)
+        if bits <= 21:
+            order = np.sort((rows << bits) | np.arange(len(found))) & ((1 << bits) - 1)
+        else:
+            order = np.argsort(rows, kind="stable")
+        # np.take: a third of the time of fancy indexing for (N, 3) rows.
+        return rows[order], np.take(self.vectors, found[order], axis=0)
+
     def arrays(self) -> tuple:
         """The arrays :func:`grid_nearest` takes after the direction and cos(radius)."""
         return (self.vectors, self.cell_start, self.band_offset, self.n_ra, self.band_height)
@@ -132,3 +153,57 @@ def _nearest_many(directions, cos_radius, vectors, cell_start, band_offset, n_ra
         out[k] = grid_nearest(directions[k, 0], directions[k, 1], directions[k, 2], cos_radius,
                               vectors, cell_start, band_offset, n_ra, band_height)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def cone_rows(x, y, z, radius, vectors, rows, cell_start, band_offset, n_ra, band_height,
+              row_limit):
+    """Indices into the grid's ``vectors`` of those within ``radius`` (inclusive, by
+    the dot product against cos radius) of the unit direction (x, y, z), among those
+    whose ``rows`` are below ``row_limit``, in the grid's order.
+
+    The bands are those the cone's declinations reach; in each, the cells within the
+    cone's half-width in right ascension at the band's edge nearest a pole,
+    arcsin(sin r / cos δ), or the whole band when the cone reaches that pole.
+    """
+    cos_radius = np.cos(radius)
+    sin_radius = np.sin(radius)
+    dec = np.arcsin(min(1.0, max(-1.0, z)))
+    ra = np.arctan2(y, x)
+    if ra < 0:
+        ra += 2 * np.pi
+    n_bands = n_ra.shape[0]
+    reach = radius + 1e-9  # the cells looked at reach a little beyond the cone's edge
+    first_band = min(max(int((dec - reach + np.pi / 2) / band_height), 0), n_bands - 1)
+    last_band = min(max(int((dec + reach + np.pi / 2) / band_height), 0), n_bands - 1)
+    out = np.empty(1024, dtype=np.int64)
+    count = 0
+    for b in range(first_band, last_band + 1):
+        cells = n_ra[b]
+        low = -np.pi / 2 + b * band_height
+        high = low + band_height
+        # The band's declination farthest from the equator within the cone's reach.
+        farthest = max(abs(max(low, dec - reach)), abs(min(high, dec + reach)))
+        cos_far = np.cos(farthest)
+        whole = cells <= 3 or farthest >= np.pi / 2 or sin_radius >= cos_far
+        if whole:
+            first, last = 0, cells - 1
+        else:
+            half = np.arcsin(sin_radius / cos_far) + 1e-9
+            width = 2 * np.pi / cells
+            first = int(np.floor((ra - half) / width))
+            last = int(np.floor((ra + half) / width))
+            if last - first + 1 >= cells:
+                first, last = 0, cells - 1
+        for c in range(first, last + 1):
+            cell = band_offset[b] + (c % cells)
+            start, stop = cell_start[cell], cell_start[cell + 1]
+            if count + stop - start > out.shape[0]:
+                grown = np.empty(2 * (count + stop - start), dtype=np.int64)
+                grown[:count] = out[:count]
+                out = grown
+            for k in range(start, stop):  # branch-free: every row written, kept or not
+                out[count] = k
+                dot = vectors[k, 0] * x + vectors[k, 1] * y + vectors[k, 2] * z
+                count += (dot >= cos_radius) & (rows[k] < row_limit)
+    return out[:count]

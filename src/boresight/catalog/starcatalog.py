@@ -137,6 +137,11 @@ class StarCatalog:
         """
         return self._cone_index.query(center, radius_rad, mag_limit)
 
+    def cone_stars(self, center, radius_rad: float, mag_limit: float | None = None):
+        """:meth:`cone`'s rows and their unit vectors ``(N, 3)`` (the same as
+        ``stars.vectors[rows]``, gathered faster)."""
+        return self._cone_index.query_stars(center, radius_rad, mag_limit)
+
     def count_brighter(self, mag_limit: float) -> int:
         """How many deep-list stars have G strictly below ``mag_limit`` (the first rows)."""
         return self._cone_index.count_brighter(mag_limit)

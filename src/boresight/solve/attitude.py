@@ -59,5 +59,10 @@ def wahba_rotation(e: np.ndarray, f: np.ndarray, weights=None) -> np.ndarray:
 def is_rotation(R: np.ndarray, tolerance: float = 1e-9) -> bool:
     """Whether ``R`` is orthonormal with determinant +1 (the paper's checks)."""
     R = np.asarray(R, float)
-    return bool(np.allclose(R @ R.T, np.eye(3), atol=tolerance)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        return False
+    return bool(np.abs(R @ R.T - _IDENTITY).max() <= tolerance
                 and abs(np.linalg.det(R) - 1.0) < tolerance)
+
+
+_IDENTITY = np.eye(3)

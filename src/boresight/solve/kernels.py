@@ -85,20 +85,22 @@ def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_
 
 
 @numba.njit(cache=True, nogil=True)
-def neighbours_within(t_xy, g_xy, g_by_x, radius):
+def neighbours_within(t_xy, g_xy, radius):
     """Every pair of a frame star t and a predicted star g closer than ``radius``.
 
-    ``g_by_x`` is ``argsort(g_xy[:, 0])``: each t looks only at the g whose x lies
-    within ``radius`` of its own (two binary searches), so the cost is
-    O((n_t + n_g)·log n_g + pairs) rather than n_t·n_g.  The distance test is
-    strict (``d < radius``), as the paper's ΔR window (20).
+    The predicted stars (thousands) are binned, by a counting sort, in square cells
+    no smaller than ``radius`` over the frame stars' extent; each t (tens) looks only
+    at the g of its own and the eight neighbouring cells.  The cost is
+    O(n_t + n_g + pairs) with no comparison sort, and the loops whose trip counts
+    the data decide are the few per t, not one per g.  The distance test is strict
+    (``d < radius``), as the paper's ΔR window (20).
 
     Returns
     -------
     per_t, per_g : int64 arrays
         How many partners each t and each g has.
     nearest_g, nearest_t : int64 arrays
-        The nearest partner's index, −1 where there is none.
+        The nearest partner's index (the lowest of equals), −1 where there is none.
     distance_t : float64 array
         The distance of each t to its nearest g (inf where none).
     brightest_g : int64 array
@@ -111,31 +113,58 @@ def neighbours_within(t_xy, g_xy, g_by_x, radius):
     nearest_g = np.full(n_t, -1, dtype=np.int64)
     nearest_t = np.full(n_g, -1, dtype=np.int64)
     distance_t = np.full(n_t, np.inf)
-    distance_g = np.full(n_g, np.inf)
     brightest_g = np.full(n_t, -1, dtype=np.int64)
-    sorted_x = np.empty(n_g)
-    for j in range(n_g):
-        sorted_x[j] = g_xy[g_by_x[j], 0]
+    if n_t == 0 or n_g == 0 or not radius > 0:
+        return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
+    distance_g = np.full(n_g, np.inf)
+    x0, y0 = t_xy[0, 0], t_xy[0, 1]
+    x1, y1 = x0, y0
     for i in range(n_t):
-        tx, ty = t_xy[i, 0], t_xy[i, 1]
-        start = np.searchsorted(sorted_x, tx - radius)
-        for j in range(start, n_g):
-            if sorted_x[j] > tx + radius:
-                break
-            g = g_by_x[j]
-            dx, dy = g_xy[g, 0] - tx, g_xy[g, 1] - ty
-            d = np.sqrt(dx * dx + dy * dy)
-            if d < radius:
-                per_t[i] += 1
-                per_g[g] += 1
-                if d < distance_t[i]:
-                    distance_t[i] = d
-                    nearest_g[i] = g
-                if d < distance_g[g]:
-                    distance_g[g] = d
-                    nearest_t[g] = i
-                if brightest_g[i] < 0 or g < brightest_g[i]:
-                    brightest_g[i] = g
+        x0, x1 = min(x0, t_xy[i, 0]), max(x1, t_xy[i, 0])
+        y0, y1 = min(y0, t_xy[i, 1]), max(y1, t_xy[i, 1])
+    # A margin of one cell around the frame stars; cells of at least the radius and
+    # about four predicted stars each.
+    size = max(radius, np.sqrt((x1 - x0 + 2 * radius) * (y1 - y0 + 2 * radius)
+                               / (0.25 * n_g + 1.0)))
+    x0, y0 = x0 - size, y0 - size
+    nx = int((x1 - x0) / size) + 2
+    ny = int((y1 - y0) / size) + 2
+    outside = nx * ny  # the bin of the g beyond the margin (and NaN)
+    cell = np.empty(n_g, dtype=np.int64)
+    start = np.zeros(outside + 2, dtype=np.int64)
+    for g in range(n_g):
+        u, v = (g_xy[g, 0] - x0) / size, (g_xy[g, 1] - y0) / size
+        inside = u >= 0.0 and v >= 0.0 and u < nx and v < ny  # False for NaN
+        cell[g] = int(v) * nx + int(u) if inside else outside
+        start[cell[g] + 1] += 1
+    for c in range(outside + 1):
+        start[c + 1] += start[c]
+    members = np.empty(n_g, dtype=np.int64)
+    filled = start[:-1].copy()
+    for g in range(n_g):  # ascending within each cell
+        members[filled[cell[g]]] = g
+        filled[cell[g]] += 1
+    for t in range(n_t):
+        tx, ty = t_xy[t, 0], t_xy[t, 1]
+        cx, cy = int((tx - x0) / size), int((ty - y0) / size)
+        for j in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for i in range(max(cx - 1, 0), min(cx + 2, nx)):
+                c = j * nx + i
+                for s in range(start[c], start[c + 1]):
+                    g = members[s]
+                    dx, dy = g_xy[g, 0] - tx, g_xy[g, 1] - ty
+                    d = np.sqrt(dx * dx + dy * dy)
+                    if d < radius:
+                        per_t[t] += 1
+                        per_g[g] += 1
+                        if d < distance_t[t] or (d == distance_t[t] and g < nearest_g[t]):
+                            distance_t[t] = d
+                            nearest_g[t] = g
+                        if d < distance_g[g]:  # t ascends: the lowest of equals stays
+                            distance_g[g] = d
+                            nearest_t[g] = t
+                        if brightest_g[t] < 0 or g < brightest_g[t]:
+                            brightest_g[t] = g
     return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
 
 

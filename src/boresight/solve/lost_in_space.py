@@ -62,12 +62,7 @@ from boresight.errors import InputError
 from boresight.geometry import pointing_from_camera
 from boresight.solve.attitude import is_rotation, wahba_rotation
 from boresight.solve.refine import project, project_in_frame, refine_camera
-from boresight.solve.verify import (
-    MatchCounts,
-    false_match_probability,
-    match_counts,
-    mutual_matches,
-)
+from boresight.solve.verify import MatchCounts, chance_of_ranks, mutual_matches, neighbours
 
 CRITERIA = ("probability", "paper")
 
@@ -451,7 +446,7 @@ class _Search:
             self.camera.focal_length_px, float(angles[triple[0], triple[1]]
                                                + angles[triple[0], triple[2]]
                                                + angles[triple[1], triple[2]]),
-            float(np.dot(f[0], np.cross(f[1], f[2]))), self.settings.parity or 0,
+            float(np.linalg.det(f)), self.settings.parity or 0,  # f0 · (f1 × f2)
             self.radius_px, QUICK_FIRST, *self.grid.arrays())
         order = np.lexsort((np.arange(len(d3)), -hits))
         needed = self._quick_needed(len(d3), len(stars) - 3)
@@ -490,14 +485,11 @@ class _Search:
         enough = np.flatnonzero(tails <= 0.5)
         return int(min(max(2, enough[0] + 2 if len(enough) else others), others))
 
-    def _camera_vectors(self, stars, focal, parity):
-        """Unit vectors (7)-(9) of frame stars for each candidate's Φ and parity."""
+    def _camera_vector(self, star, focal, parity):
+        """The unit vector (7)-(9) of one frame star for a candidate's Φ and parity."""
         cx, cy = self.camera.principal_point_px
-        shape = (len(focal), len(stars))
-        dx = np.broadcast_to(self.x[stars][None, :] - cx, shape) * parity[:, None]
-        dy = np.broadcast_to(self.y[stars][None, :] - cy, shape)
-        f = np.stack([dx, dy, np.broadcast_to(focal[:, None], shape)], axis=-1)
-        return f / np.linalg.norm(f, axis=-1, keepdims=True)
+        f = np.array([parity * (self.x[star] - cx), self.y[star] - cy, focal])
+        return f / np.sqrt(f @ f)
 
     def _verify(self, triple, R, parity, focal):
         """The paper's verification of one candidate, and the false-match probability.
@@ -509,20 +501,20 @@ class _Search:
         """
         if not is_rotation(R, 1e-9):
             return None
-        f0 = self._camera_vectors([triple[0]], np.array([focal]), np.array([parity]))[0, 0]
-        if not np.allclose(R @ (R.T @ f0), f0, atol=1e-12):  # (16)-(17) both ways
+        f0 = self._camera_vector(triple[0], focal, parity)
+        if np.abs(R @ (R.T @ f0) - f0).max() > 1e-12:  # (16)-(17) both ways
             return None
         t_xy = np.column_stack([self.x, self.y])[:self.settings.verify_stars]
-        others = np.delete(t_xy, [i for i in triple if i < len(t_xy)], axis=0)
+        # The stars that made the candidate match by construction: not chance's to explain.
+        others = np.delete(np.arange(len(t_xy)), [i for i in triple if i < len(t_xy)])
         camera = replace(self.camera, focal_length_px=focal)
-        deep = _deep_rows(self.catalog, camera, R, parity, self.mag_limit, margin=1.05)
-        deep_e = self.catalog.stars.vectors[deep]
+        deep, deep_e = _deep_list(self.catalog, camera, R, parity, self.mag_limit, margin=1.05)
         for attempt in range(2):
             g_xy, rows = _predicted(self.catalog, camera, R, parity, deep, deep_e)
-            counts = match_counts(t_xy, g_xy, self.radius_px)
-            probability = false_match_probability(
-                others, g_xy, self.radius_px, float(camera.width * camera.height),
-                self.candidates)
+            pairs = neighbours(t_xy, g_xy, self.radius_px)
+            counts = pairs.counts()
+            probability = chance_of_ranks(pairs.brightest_g[others], len(g_xy), self.radius_px,
+                                          float(camera.width * camera.height), self.candidates)
             accepted = (probability <= self.settings.false_match_threshold
                         if self.settings.criterion == "probability" else counts.paper_criterion)
             if self.best is None or probability < self.best[0]:
@@ -530,7 +522,7 @@ class _Search:
             if accepted:
                 return _Candidate(R, parity, triple, probability, counts,
                                   camera.focal_length_px, deep, deep_e)
-            t, g, _ = mutual_matches(t_xy, g_xy, self.radius_px)
+            t, g, _ = pairs.mutual()
             if attempt or len(t) < 4:
                 return None
             refined = refine_camera(R, camera.focal_length_px, camera.principal_point_px,
@@ -541,15 +533,16 @@ class _Search:
         return None
 
 
-def _deep_rows(catalog, camera, R, parity, mag_limit, margin=1.02):
-    """Rows of the deep list G: the cone of diameter W (the frame's diagonal field,
-    times ``margin``) around the direction of the frame's centre (19)."""
+def _deep_list(catalog, camera, R, parity, mag_limit, margin=1.02):
+    """Rows of the deep list G, and their unit vectors: the cone of diameter W (the
+    frame's diagonal field, times ``margin``) around the direction of the frame's
+    centre (19)."""
     cx, cy = camera.principal_point_px
     centre_f = np.array([parity * ((camera.width - 1) / 2 - cx) / camera.focal_length_px,
                          ((camera.height - 1) / 2 - cy) / camera.focal_length_px, 1.0])
     centre = R.T @ (centre_f / np.linalg.norm(centre_f))  # (19)
     radius = 0.5 * camera.fov_rad()[2] * margin
-    return catalog.cone(centre, min(radius, np.pi / 2), mag_limit=mag_limit)
+    return catalog.cone_stars(centre, min(radius, np.pi / 2), mag_limit=mag_limit)
 
 
 def _predicted(catalog, camera, R, parity, rows, vectors=None):
@@ -586,17 +579,16 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     # every round.
     deep, deep_e = candidate.deep, candidate.deep_e
     if deep is None:
-        deep = _deep_rows(search.catalog, camera, R, camera.parity, search.mag_limit,
-                          margin=1.05)
-        deep_e = search.catalog.stars.vectors[deep]
+        deep, deep_e = _deep_list(search.catalog, camera, R, camera.parity, search.mag_limit,
+                                  margin=1.05)
     # Of the cone (a circle) only the stars near the frame (a rectangle) can match in
     # any round: the rounds project those alone.
     xy_deep = project(R, camera.focal_length_px, camera.principal_point_px, camera.parity,
                       deep_e)
     slack = 2.0 * radius + 0.01 * max(camera.width, camera.height)
-    near = ((xy_deep[:, 0] >= -slack) & (xy_deep[:, 0] <= camera.width + slack)
-            & (xy_deep[:, 1] >= -slack) & (xy_deep[:, 1] <= camera.height + slack))
-    deep, deep_e = deep[near], deep_e[near]
+    near = np.flatnonzero((xy_deep[:, 0] >= -slack) & (xy_deep[:, 0] <= camera.width + slack)
+                          & (xy_deep[:, 1] >= -slack) & (xy_deep[:, 1] <= camera.height + slack))
+    deep, deep_e = deep[near], np.take(deep_e, near, axis=0)
     previous = None
     for round_ in range(FINISH_ROUNDS if settings.refine else 0):
         g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)
@@ -621,7 +613,7 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
             predicted = project(refined.camera_from_icrs, refined.focal_length_px,
                                 refined.principal_point_px, camera.parity, e)
             error = np.linalg.norm(predicted - xy[t], axis=1) / sigma_t
-            scale = 1.4826 * np.median(error[keep]) / np.sqrt(np.log(4.0))  # Rayleigh σ
+            scale = 1.4826 * _median(error[keep]) / np.sqrt(np.log(4.0))  # Rayleigh σ
             clipped = error * sigma_t <= np.maximum(3.0 * scale * sigma_t, 0.1 * radius)
             if np.array_equal(clipped, keep):
                 break
@@ -631,9 +623,10 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
                          principal_point_px=refined.principal_point_px)
         sigma = refined.sigma
     g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)
-    t, g, _ = mutual_matches(xy, g_xy, radius)
+    pairs = neighbours(xy, g_xy, radius)  # T: every star of the frame
+    t, g, _ = pairs.mutual()
     residual = xy[t] - g_xy[g]
-    counts = match_counts(xy, g_xy, radius)  # T: every star of the frame
+    counts = pairs.counts()
     rmse = float(np.sqrt(np.mean(np.sum(residual**2, axis=1)))) if len(t) else float("nan")
     search.timing["refine_ms"] += 1e3 * (time.perf_counter() - start)
     matches = {"star": t, "row": rows[g], "x": xy[t, 0], "y": xy[t, 1],
@@ -642,6 +635,13 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     return Solution("solved", camera, R, counts, matches, rmse, rmse / np.sqrt(2.0),
                     candidate.probability, sigma, search.triangles, search.candidates,
                     _total(search.timing, search.started), candidate.counts.paper_criterion)
+
+
+def _median(values: np.ndarray) -> float:
+    """np.median of a short array, without its overhead (a tenth of a millisecond)."""
+    ordered = np.sort(values)
+    n = len(ordered)
+    return float(0.5 * (ordered[(n - 1) // 2] + ordered[n // 2])) if n else float("nan")
 
 
 def _checked_positions(x, y):

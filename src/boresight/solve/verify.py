@@ -43,25 +43,47 @@ class MatchCounts:
                                                            "G2", "GT")}
 
 
-def neighbours(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float):
-    """The pairs of frame and predicted stars closer than ``radius_px``
+@dataclass(frozen=True, eq=False)
+class Neighbours:
+    """The pairs of frame stars t and predicted stars g closer than a radius, found once
+    and read by the counts, the mutual matches and the false-match probability
     (:func:`~boresight.solve.kernels.neighbours_within`)."""
+
+    per_t: np.ndarray
+    per_g: np.ndarray
+    nearest_g: np.ndarray
+    nearest_t: np.ndarray
+    distance_t: np.ndarray
+    brightest_g: np.ndarray
+
+    def counts(self) -> MatchCounts:
+        """The paper's T0/T1/T2, G0/G1/G2 and GT."""
+        t0, t1, t2 = np.bincount(np.minimum(self.per_t, 2), minlength=3).tolist()
+        g0, g1, g2 = np.bincount(np.minimum(self.per_g, 2), minlength=3).tolist()
+        return MatchCounts(t0, t1, t2, g0, g1, g2, int(self.per_t.sum()))
+
+    def mutual(self):
+        """Pairs (t, g) that are each other's nearest neighbour: index arrays into the
+        two lists and the distances."""
+        t = np.flatnonzero(self.nearest_g >= 0)
+        t = t[self.nearest_t[self.nearest_g[t]] == t]
+        return t, self.nearest_g[t].astype(np.intp), self.distance_t[t]
+
+
+def neighbours(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float) -> Neighbours:
+    """The pairs of frame and predicted stars closer than ``radius_px``."""
     from boresight.solve.kernels import neighbours_within  # numba, imported when needed
 
     t_xy = np.ascontiguousarray(t_xy, dtype=np.float64).reshape(-1, 2)
     g_xy = np.ascontiguousarray(g_xy, dtype=np.float64).reshape(-1, 2)
-    return neighbours_within(t_xy, g_xy, np.argsort(g_xy[:, 0]),
-                             float(radius_px))
+    return Neighbours(*neighbours_within(t_xy, g_xy, float(radius_px)))
 
 
 def match_counts(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float) -> MatchCounts:
     """Count the paper's T0/T1/T2, G0/G1/G2 and GT between two lists of positions."""
     if len(t_xy) == 0 or len(g_xy) == 0:
         return MatchCounts(len(t_xy), 0, 0, len(g_xy), 0, 0, 0)
-    per_t, per_g, *_ = neighbours(t_xy, g_xy, radius_px)
-    return MatchCounts(int(np.sum(per_t == 0)), int(np.sum(per_t == 1)), int(np.sum(per_t > 1)),
-                       int(np.sum(per_g == 0)), int(np.sum(per_g == 1)), int(np.sum(per_g > 1)),
-                       int(per_t.sum()))
+    return neighbours(t_xy, g_xy, radius_px).counts()
 
 
 def mutual_matches(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float):
@@ -72,10 +94,7 @@ def mutual_matches(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float):
     empty = np.zeros(0, dtype=np.intp)
     if len(t_xy) == 0 or len(g_xy) == 0:
         return empty, empty, np.zeros(0)
-    _, _, g_of_t, t_of_g, distance, _ = neighbours(t_xy, g_xy, radius_px)
-    t = np.flatnonzero(g_of_t >= 0)
-    t = t[t_of_g[g_of_t[t]] == t]
-    return t, g_of_t[t].astype(np.intp), distance[t]
+    return neighbours(t_xy, g_xy, radius_px).mutual()
 
 
 BRIGHTEST_CUTS = (8, 16, 32, 64, 128, 256, 512, 1024, 2048)
@@ -102,13 +121,23 @@ def false_match_probability(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float
     chance to find a coincidence), is returned, capped at 1 (a Bonferroni bound).
     """
     t_xy, g_xy = np.asarray(t_xy, float), np.asarray(g_xy, float)
-    n_t = len(t_xy)
-    if n_t == 0 or len(g_xy) == 0:
+    if len(t_xy) == 0 or len(g_xy) == 0:
+        return 1.0
+    return chance_of_ranks(neighbours(t_xy, g_xy, radius_px).brightest_g, len(g_xy),
+                           radius_px, area_px2, trials)
+
+
+def chance_of_ranks(brightest_g: np.ndarray, n_g: int, radius_px: float, area_px2: float,
+                    trials: int) -> float:
+    """:func:`false_match_probability` from each frame star's brightest partner (its
+    index among the ``n_g`` predicted stars, −1 where none:
+    :attr:`Neighbours.brightest_g`)."""
+    n_t = len(brightest_g)
+    if n_t == 0 or n_g == 0:
         return 1.0
     # The rank of the brightest predicted star within reach of each frame star.
-    brightest = neighbours(t_xy, g_xy, radius_px)[5]
-    nearest_rank = np.where(brightest >= 0, brightest, len(g_xy))
-    g_cuts = np.array([m for m in BRIGHTEST_CUTS if m < len(g_xy)] + [len(g_xy)])
+    nearest_rank = np.where(brightest_g >= 0, brightest_g, n_g)
+    g_cuts = np.array([m for m in BRIGHTEST_CUTS if m < n_g] + [n_g])
     t_cuts = np.array([n for n in BRIGHTEST_CUTS if n < n_t] + [n_t])
     # k[a, b]: frame stars among the first t_cuts[b] within reach of the first g_cuts[a].
     matched = np.cumsum(nearest_rank[None, :] < g_cuts[:, None], axis=1)[:, t_cuts - 1]
