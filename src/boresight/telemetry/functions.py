@@ -35,6 +35,7 @@ from boresight.errors import InputError
 
 __all__ = [
     "FUNCTIONS",
+    "SQUARE_SUMS",
     "blind_records",
     "dcm_columns",
     "dcm_rows",
@@ -54,6 +55,11 @@ __all__ = [
 # Bad samples must come back as NaN/inf, silently: 0/0 for a zero vector, inf - inf
 # and overflow of huge corrupted values are data, not errors.
 _QUIET = {"divide": "ignore", "invalid": "ignore", "over": "ignore"}
+
+SQUARE_SUMS = frozenset({"sum_of_squares", "quaternion_norm", "sin_cos", "dcm_rows",
+                         "dcm_columns", "dcm_total"})
+"""Functions whose value is a sum of squares of the arguments: non-finite (NaN or +inf)
+wherever an argument is, so a window about their constant rejects those samples."""
 
 
 def _as_samples(value, name: str, trailing: tuple[int, ...], fix: str) -> np.ndarray:

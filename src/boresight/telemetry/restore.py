@@ -43,7 +43,7 @@ def dcm_attribution(m: np.ndarray, flagged: np.ndarray, tolerance: float) -> np.
         one row and one column off, meeting at it), −1 where the sample is not
         flagged or no single element explains it.
     """
-    culprit = np.full(len(m), -1)
+    culprit = np.full(len(m), -1, dtype=np.int16)
     index = np.flatnonzero(flagged)  # only the flagged samples are looked at
     m = np.asarray(m)[index]
     with np.errstate(invalid="ignore"):
@@ -134,9 +134,9 @@ def nearest_rotation(m: np.ndarray) -> np.ndarray:
 
 
 def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
-                           n_sigma: float = 5.0,
-                           noise: float | None = None) -> tuple[np.ndarray, np.ndarray,
-                                                               np.ndarray]:
+                           n_sigma: float = 5.0, noise: float | None = None,
+                           covers_non_finite: bool = False) -> tuple[np.ndarray, np.ndarray,
+                                                                     np.ndarray]:
     """The single corrupted component of each flagged quaternion sample, or −1, what
     continuity predicts for every component, and how well.
 
@@ -152,6 +152,7 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     can only be the culprit.
     ``noise`` is one component's noise σ (:func:`component_noise` when not given):
     the value from the norm carries the others' noise divided by |q_k|.
+    ``covers_non_finite``: as for :func:`predict_flagged`.
 
     Returns
     -------
@@ -163,8 +164,8 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
         and the σ of sample − prediction about it.
     """
     q = np.asarray(q, dtype=np.float64)
-    component = np.full(len(q), -1)
-    rows, guess, spread = predict_flagged(q, time, flagged)
+    component = np.full(len(q), -1, dtype=np.int16)
+    rows, guess, spread = predict_flagged(q, time, flagged, covers_non_finite)
     if len(rows) == 0:
         return component, guess, spread
     sample = q[rows]
@@ -200,16 +201,21 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     return component, guess, spread
 
 
-def predict_flagged(q: np.ndarray, time: np.ndarray,
-                    flagged: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def predict_flagged(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
+                    covers_non_finite: bool = False) -> tuple[np.ndarray, np.ndarray,
+                                                              np.ndarray]:
     """:func:`quaternion_prediction` of every flagged sample from the valid ones, in the
     sample's own hemisphere: the flagged rows, and their ``(M, 4)`` prediction and
-    scatter (NaN where no valid sample is left)."""
+    scatter (NaN where no valid sample is left).  With ``covers_non_finite`` the
+    caller vouches that every non-finite sample is flagged (a screening's flags are),
+    which spares a pass over the series."""
     q = np.asarray(q, dtype=np.float64)
     rows = np.flatnonzero(flagged)
-    # One fast pass finds the non-finite samples: NaN and ±inf survive a sum.
-    with np.errstate(invalid="ignore", over="ignore"):
-        valid = ~flagged & np.isfinite(q @ np.ones(q.shape[1]))
+    if covers_non_finite:
+        valid = ~flagged
+    else:  # one fast pass finds the non-finite samples: NaN and ±inf survive a sum
+        with np.errstate(invalid="ignore", over="ignore"):
+            valid = ~flagged & np.isfinite(q @ np.ones(q.shape[1]))
     if len(rows) == 0 or not valid.any():
         return rows, np.full((len(rows), 4), np.nan), np.full((len(rows), 4), np.nan)
     guess, spread = quaternion_prediction(q, time, valid, rows)
@@ -444,7 +450,7 @@ def continuity_attribution(residual, flags, tolerance, q=None) -> np.ndarray:
     compared.
     """
     residual = np.asarray(residual, dtype=np.float64)
-    culprit = np.full(len(residual), -1)
+    culprit = np.full(len(residual), -1, dtype=np.int16)
     rows = np.flatnonzero(flags)
     if not len(rows):
         return culprit

@@ -267,8 +267,11 @@ def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=No
             raise InputError(f"tolerance must be ≥ 0 (scalar or one per component); got "
                              f"{tolerance!r}.")
     with np.errstate(invalid="ignore"):
-        accepted = np.abs(residual) < delta
-    flags = ~accepted.all(axis=1)
+        if x.shape[1] == 1:  # one component: no (N, 1) temporaries, no reduction
+            distance = np.abs(residual[:, 0], out=residual[:, 0])
+            flags = ~(distance < delta[0])
+        else:
+            flags = ~(np.abs(residual) < delta).all(axis=1)
     used = float(delta[0]) if np.ndim(y) == 1 else delta.copy()
     return flags, used
 

@@ -65,7 +65,7 @@ class CheckResult:
         Column name → the argument's values as the check saw them, and as it left
         them (NaN where invalidated, restored values filled).
     culprit : numpy.ndarray or None
-        int ``(N,)``: the argument each flagged sample was put on alone, −1 for all.
+        int16 ``(N,)``: the argument each flagged sample was put on alone, −1 for all.
     scales : dict
         The whole-series statistics the rule and the attribution used (Δ, a filter's
         noise floor, the components' scatter): given back to
@@ -207,14 +207,18 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
     else:
         flags, tolerance = _rule(check, y, expected, scales)
     # What cannot be checked is not valid (one fast pass: NaN and ±inf survive a sum).
-    with np.errstate(invalid="ignore", over="ignore"):
-        flags |= ~np.isfinite(args @ np.ones(args.shape[1]))
+    # A sum of squares is itself non-finite where an argument is, and a window rejects
+    # it: no pass needed.
+    if not (check.function in functions.SQUARE_SUMS and expected is not None
+            and check.filter in (None, "window") and local is None):
+        with np.errstate(invalid="ignore", over="ignore"):
+            flags |= ~np.isfinite(args @ np.ones(args.shape[1]))
     blind = functions.blind_records(check.function, args, scales)
     if blind is not None:  # the invariant holds whatever these are worth: all invalid
         flags |= blind
     result = CheckResult(check, y, flags, tolerance, expected, scales=scales,
                          before={name: args[:, k] for k, name in enumerate(check.arguments)})
-    culprit = np.full(n, -1)
+    culprit = None
     if check.function == "dcm_cofactor":
         culprit = cofactor_attribution(y, flags, float(np.max(tolerance)), args.reshape(n, 3, 3))
     elif check.function in DCM_FUNCTIONS:
@@ -222,14 +226,16 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
         culprit = dcm_attribution(args.reshape(n, 3, 3), flags, row_tolerance)
     elif check.function == "quaternion_norm":
         _measure_noise(scales, args, flags)
-        culprit, predicted, scatter = quaternion_attribution(args, time, flags, check.n_sigma,
-                                                             scales["noise"])  # flagged rows
+        culprit, predicted, scatter = quaternion_attribution(  # on the flagged rows
+            args, time, flags, check.n_sigma, scales["noise"], covers_non_finite=True)
     elif check.function == "quaternion_continuity":
         flags &= ~_explained_by_a_neighbour(y, flags, local)
         result.flags = flags
         culprit = continuity_attribution(y, flags, local, args)
         if check.restore:
-            _, predicted, scatter = predict_flagged(args, time, flags)
+            _, predicted, scatter = predict_flagged(args, time, flags, covers_non_finite=True)
+    if culprit is None:
+        culprit = np.full(n, -1, dtype=np.int16)
     if blind is not None:
         culprit[blind] = -1
     result.culprit = culprit
