@@ -26,7 +26,8 @@ def random_cones(count):
             ra, dec = np.radians(CENTRES_DEG[k])
         else:
             ra, dec = rng.uniform(0, 2 * np.pi), np.arcsin(rng.uniform(-1, 1))
-        radius = 10 ** rng.uniform(np.log10(0.05 * DEG), np.log10(45 * DEG))  # the grid to 30°, the KD-tree beyond
+        # The grid serves cones to 30°, the KD-tree wider ones.
+        radius = 10 ** rng.uniform(np.log10(0.05 * DEG), np.log10(45 * DEG))
         mag_limit = [None, 10.0, 7.5, 6.0, 9.3][k % 5]
         yield unit_vectors(ra, dec), radius, mag_limit
 

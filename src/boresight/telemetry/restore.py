@@ -263,7 +263,6 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
     """
     q = np.asarray(q, dtype=np.float64)
     time = np.asarray(time, dtype=np.float64)
-    n = len(q)
     rows = np.asarray(rows, dtype=np.int64)
     valid_rows = np.flatnonzero(valid)
     if len(rows) == 0 or len(valid_rows) == 0:
@@ -271,20 +270,9 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
     # Local residuals of both predictors about each row (its own ±2 left out: a fault
     # there enters their predictions).
     around = np.concatenate([np.arange(-_SCALE_WINDOW, -2), np.arange(3, _SCALE_WINDOW + 1)])
-    # One gather of the ±(16 + 2) rows about each row, column by column (the rows of
-    # a column-ordered array are far apart in memory), then the windows are cut from it.
-    reach = PREDICTION_REACH
-    index = np.clip(rows[:, None] + np.arange(-reach, reach + 1)[None, :], 0, n - 1)
-    block = np.stack([q[:, k][index] for k in range(q.shape[1])], axis=-1)
-    middle = block[:, reach + around]
-    others = block[:, reach + around[:, None] + _OFFSETS[None, :]]
-    with np.errstate(invalid="ignore"):
-        signs = np.where(np.einsum("rwk,rwok->rwo", middle, others) < 0, -1.0, 1.0)
-        others = others * signs[..., None]
-        spreads = []
-        for weights in (_LINEAR, _CUBIC):
-            residual = middle - np.einsum("o,rwok->rwk", weights, others)
-            spreads.append(1.4826 * _median_of_finite(np.abs(residual)))
+    from boresight.telemetry.kernels import local_scatter  # numba, imported when needed
+
+    spreads = local_scatter(q, rows, around, _OFFSETS, _LINEAR, _CUBIC)
     linear_better = ~(np.nansum(spreads[1] ** 2, axis=1) < np.nansum(spreads[0] ** 2, axis=1))
     spread = np.where(linear_better[:, None], spreads[0], spreads[1])
     # The nearest valid samples in time, two on either side.
@@ -323,18 +311,6 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
     gap = np.where(both_sides, (picked[:, 2] - picked[:, 1]) / 2.0, 1.0)
     growth = gap ** np.where(cubic, 4.0, 2.0)
     return predicted, spread * np.maximum(growth, 1.0)[:, None]
-
-
-def _median_of_finite(x: np.ndarray) -> np.ndarray:
-    """The median along axis 1 of the finite values of ``x`` (NaN where there are none);
-    numpy's nanmedian goes through masked arrays for small axes, ten times slower."""
-    finite = np.isfinite(x)
-    ordered = np.sort(np.where(finite, x, np.inf), axis=1)
-    count = finite.sum(axis=1)
-    low = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[:, None], axis=1)[:, 0]
-    high = np.take_along_axis(ordered, np.maximum(count // 2, 0)[:, None], axis=1)[:, 0]
-    with np.errstate(invalid="ignore"):
-        return np.where(count > 0, 0.5 * (low + high), np.nan)
 
 
 def component_noise(q: np.ndarray, flagged: np.ndarray) -> float:

@@ -1,0 +1,56 @@
+"""The compiled loops of the telemetry restoration against plain numpy expressions."""
+
+import numpy as np
+import pytest
+
+from boresight.telemetry import restore
+from boresight.telemetry.kernels import local_scatter
+
+
+def median_of_finite(x):
+    """The median along axis 1 of the finite values of x (NaN where none)."""
+    finite = np.isfinite(x)
+    ordered = np.sort(np.where(finite, x, np.inf), axis=1)
+    count = finite.sum(axis=1)
+    low = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[:, None], axis=1)[:, 0]
+    high = np.take_along_axis(ordered, np.maximum(count // 2, 0)[:, None], axis=1)[:, 0]
+    with np.errstate(invalid="ignore"):
+        return np.where(count > 0, 0.5 * (low + high), np.nan)
+
+
+def numpy_scatter(q, rows, around, offsets, weights_list):
+    """Windows of windows cut from one gather of the rows about each row."""
+    n = len(q)
+    reach = int(np.max(np.abs(around)) + np.max(np.abs(offsets)))
+    index = np.clip(rows[:, None] + np.arange(-reach, reach + 1)[None, :], 0, n - 1)
+    block = q[index]
+    middle = block[:, reach + around]
+    others = block[:, reach + around[:, None] + offsets[None, :]]
+    with np.errstate(invalid="ignore"):
+        signs = np.where(np.einsum("rwk,rwok->rwo", middle, others) < 0, -1.0, 1.0)
+        others = others * signs[..., None]
+        return np.stack([1.482602218505602 * median_of_finite(
+            np.abs(middle - np.einsum("o,rwok->rwk", w, others))) for w in weights_list])
+
+
+@pytest.mark.parametrize("layout", ["C", "F"])
+def test_local_scatter_is_the_robust_sigma_of_both_predictors_residuals(layout):
+    """Random quaternions with sign flips (the other hemisphere), NaN and inf samples,
+    rows at both ends of the series (clipped windows), in both memory layouts."""
+    rng = np.random.default_rng(3)
+    n = 400
+    q = np.cumsum(rng.normal(0, 0.01, (n, 4)), axis=0) + [1, 0, 0, 0]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[rng.choice(n, 40, replace=False)] *= -1.0
+    q[rng.choice(n, 10, replace=False), rng.integers(0, 4, 10)] = np.nan
+    q[5, 2] = np.inf
+    q[200:240, 1] = np.nan  # a window with no finite residual in one component
+    q = np.asfortranarray(q) if layout == "F" else np.ascontiguousarray(q)
+    rows = np.array([0, 1, 2, 17, 100, 220, 398, 399])
+    around = np.concatenate([np.arange(-16, -2), np.arange(3, 17)])
+    offsets = np.array([-2, -1, 1, 2])
+    weights = (restore._LINEAR, restore._CUBIC)
+    got = local_scatter(q, rows, around, offsets, *weights)
+    expected = numpy_scatter(q, rows, around, offsets, weights)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15)
+    assert np.isnan(got[:, 5]).any()  # row 220: component 1 has no finite residual
