@@ -55,33 +55,43 @@ def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_
     catalog holds every pair closer than its maximum, so looking the
     separation up and computing it are the same test).
 
-    Both lists are grouped by first star first, so that the join reads memory
-    in order.  At most ``limit`` triangles are returned, as an ``(n, 3)`` int32
-    array, in order of n0.
+    D2 is grouped by first star (with its partners' vectors stored in order); each
+    pair of D1, in both orders, then looks up its first star's D2 partners, so the
+    larger list is read once in order and never regrouped.  At most ``limit``
+    triangles are returned, as an ``(n, 3)`` int32 array, in order of n0, then of
+    n2 and n1 as D2 and D1 list them.
     """
-    start1, partner1, near1 = _by_first_star(first1, second1, vectors)
     start2, partner2, near2 = _by_first_star(first2, second2, vectors)
-    out = np.empty((min(limit, 1024), 3), dtype=np.int32)
+    out = np.empty((1024, 3), dtype=np.int32)
+    key = np.empty((1024, 3), dtype=np.int64)
     count = 0
-    for n0 in range(vectors.shape[0]):
-        lo1, hi1, lo2, hi2 = start1[n0], start1[n0 + 1], start2[n0], start2[n0 + 1]
-        if lo1 == hi1 or lo2 == hi2:
-            continue
-        for i in range(lo2, hi2):
-            x, y, z = near2[i, 0], near2[i, 1], near2[i, 2]
-            for j in range(lo1, hi1):
-                dot = near1[j, 0] * x + near1[j, 1] * y + near1[j, 2] * z
-                if dot < cos_low or dot > cos_high or partner1[j] == partner2[i]:
+    for k in range(first1.shape[0]):
+        for orientation in range(2):
+            n0 = first1[k] if orientation == 0 else second1[k]
+            n1 = second1[k] if orientation == 0 else first1[k]
+            lo2, hi2 = start2[n0], start2[n0 + 1]
+            if lo2 == hi2:
+                continue
+            x, y, z = vectors[n1, 0], vectors[n1, 1], vectors[n1, 2]
+            for i in range(lo2, hi2):
+                dot = near2[i, 0] * x + near2[i, 1] * y + near2[i, 2] * z
+                if dot < cos_low or dot > cos_high or n1 == partner2[i]:
                     continue
                 if count == out.shape[0]:
-                    if count >= limit:
-                        return out[:count]
-                    grown = np.empty((min(2 * count, limit), 3), dtype=np.int32)
+                    grown = np.empty((2 * count, 3), dtype=np.int32)
                     grown[:count] = out
                     out = grown
-                out[count, 0], out[count, 1], out[count, 2] = n0, partner1[j], partner2[i]
+                    longer = np.empty((2 * count, 3), dtype=np.int64)
+                    longer[:count] = key
+                    key = longer
+                out[count, 0], out[count, 1], out[count, 2] = n0, n1, partner2[i]
+                key[count, 0], key[count, 1], key[count, 2] = n0, i, 2 * k + orientation
                 count += 1
-    return out[:count]
+    # Ordered by n0, then by the D2 entry, then by the D1 entry (lexicographic keys).
+    order = np.argsort(key[:count, 2], kind="mergesort")
+    order = order[np.argsort(key[order, 1], kind="mergesort")]
+    order = order[np.argsort(key[order, 0], kind="mergesort")]
+    return out[order[:limit]]
 
 
 @numba.njit(cache=True, nogil=True)
