@@ -62,7 +62,7 @@ from boresight.errors import InputError
 from boresight.geometry import pointing_from_camera
 from boresight.solve.attitude import is_rotation, wahba_rotation
 from boresight.solve.refine import project, project_in_frame, refine_camera
-from boresight.solve.verify import MatchCounts, chance_of_ranks, mutual_matches, neighbours
+from boresight.solve.verify import MatchCounts, chance_of_ranks, neighbours
 
 CRITERIA = ("probability", "paper")
 
@@ -590,12 +590,16 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
                           & (xy_deep[:, 1] >= -slack) & (xy_deep[:, 1] <= camera.height + slack))
     deep, deep_e = deep[near], np.take(deep_e, near, axis=0)
     previous = None
+    current = None  # the last projection and its pairs, while R and the camera stand
     for round_ in range(FINISH_ROUNDS if settings.refine else 0):
         g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)
-        t, g, _ = mutual_matches(xy, g_xy, radius)
+        pairs = neighbours(xy, g_xy, radius)
+        current = (g_xy, rows, pairs)
+        t, g, _ = pairs.mutual()
         matched = (t.tobytes(), rows[g].tobytes())
         if len(t) < 4 or matched == previous:
             break
+        current = None  # refitted below
         previous = matched
         e = search.catalog.stars.vectors[rows[g]]
         sigma_t = np.ones(len(t)) if sigma_px is None else sigma_px[t]
@@ -622,8 +626,10 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
         camera = replace(camera, focal_length_px=refined.focal_length_px,
                          principal_point_px=refined.principal_point_px)
         sigma = refined.sigma
-    g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)
-    pairs = neighbours(xy, g_xy, radius)  # T: every star of the frame
+    if current is None:
+        g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)
+        current = (g_xy, rows, neighbours(xy, g_xy, radius))  # T: every star of the frame
+    g_xy, rows, pairs = current
     t, g, _ = pairs.mutual()
     residual = xy[t] - g_xy[g]
     counts = pairs.counts()
