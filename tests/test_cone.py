@@ -39,6 +39,12 @@ def test_cone_equals_brute_force(catalog, k):
         rows = catalog.cone(center, radius, mag_limit)
         expected, edge = brute_force_cone(stars.vectors, stars.g_mag, center, radius, mag_limit)
         np.testing.assert_array_equal(np.setdiff1d(rows, edge), np.setdiff1d(expected, edge))
+        # The rows with their vectors, as the identification takes them (from the grid's
+        # copy within 30°): the same rows, ascending, and exactly the catalog's vectors.
+        with_vectors, vectors = catalog.cone_stars(center, radius, mag_limit)
+        np.testing.assert_array_equal(with_vectors, rows)
+        assert np.all(np.diff(rows) > 0)
+        np.testing.assert_array_equal(vectors, stars.vectors[rows])
         assert np.all(np.diff(rows) > 0), "ascending rows, so by increasing G"
 
 
