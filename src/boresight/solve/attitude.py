@@ -52,8 +52,9 @@ def wahba_rotation(e: np.ndarray, f: np.ndarray, weights=None) -> np.ndarray:
     w = np.ones(len(e)) if weights is None else np.asarray(weights, float)
     b = (f * w[:, None]).T @ e  # B = Σ w f eᵀ
     u, _, vt = np.linalg.svd(b)
-    d = np.sign(np.linalg.det(u) * np.linalg.det(vt))
-    return u @ np.diag([1.0, 1.0, d if d != 0 else 1.0]) @ vt
+    if np.linalg.det(u @ vt) < 0:  # det(U)·det(Vᵀ) = −1: flip the least axis
+        u[:, 2] = -u[:, 2]
+    return u @ vt
 
 
 def is_rotation(R: np.ndarray, tolerance: float = 1e-9) -> bool:

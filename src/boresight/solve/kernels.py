@@ -356,9 +356,9 @@ def _small_rotation(dx, dy, dz):
 def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, iterations):
     """Gauss–Newton steps on :func:`normal_equations` until a step moves the attitude by
     less than 1e-7 px and Φ and the centre by less than 1e-7 px, at most ``iterations``
-    (the loop of ``refine._gauss_newton``, compiled).  Returns R, Φ, the centre, and
-    JᵀJ and rᵀr at the solution.  Where JᵀJ is singular the step is the least-squares
-    (minimum-norm) one."""
+    (the loop of ``refine._gauss_newton``, compiled).  Returns R (made exactly
+    orthonormal by its SVD), Φ, the centre, and JᵀJ and rᵀr at the solution.  Where
+    JᵀJ is singular the step is the least-squares (minimum-norm) one."""
     R = R.copy()
     for _ in range(iterations):
         A, b, _ = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal,
@@ -381,4 +381,5 @@ def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, 
         if max(abs(step[0]), abs(step[1]), abs(step[2])) * focal < 1e-7 and big < 1e-7:
             break
     A, _, rr = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre)
-    return R, focal, cx, cy, A, rr
+    u, _, vt = np.linalg.svd(R)  # kept exactly orthonormal
+    return u @ vt, focal, cx, cy, A, rr

@@ -567,10 +567,9 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     """
     start = time.perf_counter()
     settings, camera = search.settings, search.camera
-    camera = replace(camera, parity=candidate.parity)
     if not settings.refine or not settings.fit_focal_length:
         candidate.focal_length_px = camera.focal_length_px
-    camera = replace(camera, focal_length_px=candidate.focal_length_px)
+    camera = replace(camera, parity=candidate.parity, focal_length_px=candidate.focal_length_px)
     R = candidate.R
     xy = np.column_stack([search.x, search.y])
     sigma = {}

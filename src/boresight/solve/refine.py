@@ -108,8 +108,6 @@ def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterat
     sigma = {"attitude_rad": errors[:3],
              "focal_length_px": float(errors[3]) if fit_focal else None,
              "principal_point_px": errors[3 + fit_focal:] if fit_centre else None}
-    u, _, vt = np.linalg.svd(R)  # keep R exactly orthonormal
-    R = u @ vt
     residual = xy - project(R, focal, centre, parity, e)
     return Refinement(R, focal, (float(centre[0]), float(centre[1])), residual, sigma,
                       bool(fit_centre))
