@@ -54,3 +54,21 @@ def test_local_scatter_is_the_robust_sigma_of_both_predictors_residuals(layout):
     expected = numpy_scatter(q, rows, around, offsets, weights)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15)
     assert np.isnan(got[:, 5]).any()  # row 220: component 1 has no finite residual
+
+
+@pytest.mark.parametrize("k", [2, 4, 9])
+def test_gather_square_sum_copies_the_columns_and_sums_their_squares(k):
+    """Against the copy and numpy's einsum over the stacked arguments, bit for bit, with
+    NaN, inf and huge values among them."""
+    from boresight.telemetry.kernels import gather_square_sum
+
+    rng = np.random.default_rng(k)
+    sources = [rng.normal(0, 1, 1000) for _ in range(k)]
+    sources[0][[3, 7]] = [np.nan, np.inf]
+    sources[-1][11] = 1e200
+    out = np.empty((k, 1000))
+    y = gather_square_sum(tuple(sources), out)
+    np.testing.assert_array_equal(out, np.stack(sources))
+    with np.errstate(over="ignore", invalid="ignore"):
+        expected = np.einsum("ni,ni->n", out.T, out.T)
+    np.testing.assert_array_equal(y, expected)

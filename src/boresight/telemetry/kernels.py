@@ -86,3 +86,21 @@ def _insertion_sort(values, count):
             values[at] = values[at - 1]
             at -= 1
         values[at] = value
+
+
+@numba.njit(cache=True, nogil=True)
+def gather_square_sum(sources, out):
+    """Copy the 1-D arrays of the tuple ``sources`` into the rows of ``out`` ``(k, N)``
+    and return Σ_k out[k]² of each sample, in one pass over the samples (the sum in
+    the order of the rows, as numpy's einsum over the same arguments makes it)."""
+    k = len(sources)
+    n = out.shape[1]
+    y = np.empty(n)
+    for i in range(n):
+        total = 0.0
+        for j in range(k):
+            value = sources[j][i]
+            out[j, i] = value
+            total += value * value
+        y[i] = total
+    return y

@@ -24,7 +24,7 @@ import numpy as np
 
 from boresight.errors import InputError
 from boresight.telemetry import functions, rules
-from boresight.telemetry.checks import Check, compile_expression
+from boresight.telemetry.checks import COUNTS, Check, compile_expression
 from boresight.telemetry.restore import (
     cofactor_attribution,
     component_noise,
@@ -177,16 +177,31 @@ def screen_columns(columns: dict, checks: list[Check], time=None, scales=None) -
     return ScreenResult(results, rejected, clean, restored)
 
 
+_SQUARE_TOTALS = frozenset({"sum_of_squares", "quaternion_norm", "sin_cos", "dcm_total"})
+"""Functions whose value is the sum of the squares of all their arguments."""
+
+
 def _run_check(check: Check, clean: dict, time, restored: list, n: int,
                given: dict | None) -> CheckResult:
     scales = {} if given is None else dict(given)
     # (N, k) in column order: each column copied whole (a strided fill of a row-major
     # array cost three times as much), and the functions run faster on it too.
-    columns = np.empty((len(check.arguments), n))
-    for k, name in enumerate(check.arguments):
-        columns[k] = _numeric(clean, name, check)
+    sources = [_numeric(clean, name, check) for name in check.arguments]
+    columns = np.empty((len(sources), n))
+    if (check.function in _SQUARE_TOTALS
+            and len(sources) == COUNTS.get(check.function, len(sources))
+            and all(s.dtype == np.float64 for s in sources)):
+        # The sum of the squares of every argument, made as they are copied: one pass.
+        from boresight.telemetry.kernels import gather_square_sum  # numba, when needed
+
+        y = gather_square_sum(tuple(np.ascontiguousarray(s) for s in sources), columns)
+    else:
+        for k, values in enumerate(sources):
+            columns[k] = values
+        y = None
     args = columns.T
-    y = _function_value(check, args)
+    if y is None:
+        y = _function_value(check, args)
     expected = check.expected
     if expected is None and check.function != "expression":
         expected = functions.expected_value(check.function)
