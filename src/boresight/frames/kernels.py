@@ -549,7 +549,6 @@ def has_stronger_neighbour(x, y, radius):
     return out
 
 
-
 @numba.njit(cache=True, nogil=True)
 def median3_meshes(meshes):
     """The 3×3 median of each ``(ny, nx)`` mesh of a stack ``(k, ny, nx)``, the meshes

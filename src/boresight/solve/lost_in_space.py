@@ -344,6 +344,7 @@ class _Search:
 
         self.kernels = kernels
         self.x, self.y, self.camera, self.catalog = x, y, camera, catalog
+        self.xy = np.column_stack([x, y])
         self.settings, self.started, self.timing = settings, started, timing
         self.mag_limit = (catalog.info.deep_mag_limit if settings.deep_mag_limit is None
                           else settings.deep_mag_limit)
@@ -504,7 +505,7 @@ class _Search:
         f0 = self._camera_vector(triple[0], focal, parity)
         if np.abs(R @ (R.T @ f0) - f0).max() > 1e-12:  # (16)-(17) both ways
             return None
-        t_xy = np.column_stack([self.x, self.y])[:self.settings.verify_stars]
+        t_xy = self.xy[:self.settings.verify_stars]
         # The stars that made the candidate match by construction: not chance's to explain.
         others = np.delete(np.arange(len(t_xy)), [i for i in triple if i < len(t_xy)])
         camera = replace(self.camera, focal_length_px=focal)
@@ -571,7 +572,7 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
         candidate.focal_length_px = camera.focal_length_px
     camera = replace(camera, parity=candidate.parity, focal_length_px=candidate.focal_length_px)
     R = candidate.R
-    xy = np.column_stack([search.x, search.y])
+    xy = search.xy
     sigma = {}
     radius = search.radius_px
     # The refined centre moves by a fraction of a pixel: the verification's cone serves

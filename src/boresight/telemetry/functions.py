@@ -36,6 +36,7 @@ from boresight.errors import InputError
 __all__ = [
     "FUNCTIONS",
     "SQUARE_SUMS",
+    "SQUARE_TOTALS",
     "blind_records",
     "dcm_columns",
     "dcm_rows",
@@ -56,10 +57,13 @@ __all__ = [
 # and overflow of huge corrupted values are data, not errors.
 _QUIET = {"divide": "ignore", "invalid": "ignore", "over": "ignore"}
 
-SQUARE_SUMS = frozenset({"sum_of_squares", "quaternion_norm", "sin_cos", "dcm_rows",
-                         "dcm_columns", "dcm_total"})
-"""Functions whose value is a sum of squares of the arguments: non-finite (NaN or +inf)
-wherever an argument is, so a window about their constant rejects those samples."""
+SQUARE_TOTALS = frozenset({"sum_of_squares", "quaternion_norm", "sin_cos", "dcm_total"})
+"""Functions whose value is the sum of the squares of all their arguments."""
+
+SQUARE_SUMS = SQUARE_TOTALS | {"dcm_rows", "dcm_columns"}
+"""Functions whose value is a sum of squares of the arguments (one, or one per row or
+column): non-finite (NaN or +inf) wherever an argument is, so a window about their
+constant rejects those samples."""
 
 
 def _as_samples(value, name: str, trailing: tuple[int, ...], fix: str) -> np.ndarray:

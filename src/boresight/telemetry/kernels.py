@@ -9,7 +9,7 @@ same thing.  Compiled on first use and cached beside this file (numba ``cache=Tr
 import numba
 import numpy as np
 
-MAD_TO_SIGMA = 1.482602218505602
+from boresight.telemetry.rules import MAD_TO_SIGMA
 
 
 @numba.njit(cache=True, nogil=True)

@@ -177,10 +177,6 @@ def screen_columns(columns: dict, checks: list[Check], time=None, scales=None) -
     return ScreenResult(results, rejected, clean, restored)
 
 
-_SQUARE_TOTALS = frozenset({"sum_of_squares", "quaternion_norm", "sin_cos", "dcm_total"})
-"""Functions whose value is the sum of the squares of all their arguments."""
-
-
 def _run_check(check: Check, clean: dict, time, restored: list, n: int,
                given: dict | None) -> CheckResult:
     scales = {} if given is None else dict(given)
@@ -188,7 +184,7 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
     # array cost three times as much), and the functions run faster on it too.
     sources = [_numeric(clean, name, check) for name in check.arguments]
     columns = np.empty((len(sources), n))
-    if (check.function in _SQUARE_TOTALS
+    if (check.function in functions.SQUARE_TOTALS
             and len(sources) == COUNTS.get(check.function, len(sources))
             and all(s.dtype == np.float64 for s in sources)):
         # The sum of the squares of every argument, made as they are copied: one pass.
