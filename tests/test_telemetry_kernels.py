@@ -72,3 +72,48 @@ def test_gather_square_sum_copies_the_columns_and_sums_their_squares(k):
     with np.errstate(over="ignore", invalid="ignore"):
         expected = np.einsum("ni,ni->n", out.T, out.T)
     np.testing.assert_array_equal(y, expected)
+
+
+def searchsorted_neighbours(invalid, rows):
+    """The two valid samples on either side of each row by a search of all valid ones."""
+    valid_rows = np.flatnonzero(~invalid)
+    slots = np.searchsorted(valid_rows, rows)[:, None] + np.array([-2, -1, 0, 1])[None, :]
+    present = (slots >= 0) & (slots < len(valid_rows))
+    return valid_rows[np.clip(slots, 0, len(valid_rows) - 1)], present
+
+
+@pytest.mark.parametrize("case", ["sparse", "runs", "ends", "one valid", "non-flagged gaps"])
+def test_nearest_valid_finds_what_a_search_of_every_valid_sample_finds(case):
+    """Flagged rows alone and in runs, at both ends, with one valid sample in the
+    series, and with invalid samples between the rows that are not rows themselves."""
+    rng = np.random.default_rng(11)
+    n = 500
+    invalid = np.zeros(n, dtype=bool)
+    if case == "sparse":
+        invalid[rng.choice(n, 20, replace=False)] = True
+    elif case == "runs":
+        for start in (3, 100, 101, 250, 480):
+            invalid[start:start + rng.integers(1, 9)] = True
+    elif case == "ends":
+        invalid[:4] = invalid[-3:] = True
+        invalid[rng.choice(n, 10, replace=False)] = True
+    elif case == "one valid":
+        invalid[:] = True
+        invalid[137] = False
+    rows = np.flatnonzero(invalid)
+    if case == "non-flagged gaps":
+        invalid[rng.choice(n, 200, replace=False)] = True
+        rows = np.sort(rng.choice(np.flatnonzero(invalid), 60, replace=False))
+    from boresight.telemetry.kernels import nearest_valid
+
+    picked, present = nearest_valid(invalid, rows)
+    expected_picked, expected_present = searchsorted_neighbours(invalid, rows)
+    np.testing.assert_array_equal(present, expected_present)
+    np.testing.assert_array_equal(picked, expected_picked)
+
+
+def test_nearest_valid_with_no_valid_sample_marks_none_present():
+    from boresight.telemetry.kernels import nearest_valid
+
+    _, present = nearest_valid(np.ones(10, dtype=bool), np.arange(10))
+    assert not present.any()

@@ -104,3 +104,61 @@ def gather_square_sum(sources, out):
             total += value * value
         y[i] = total
     return y
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_valid(invalid, rows):
+    """The two nearest samples before and the two nearest at or after each of the sorted
+    ``rows`` that ``invalid`` (bool ``(N,)``) does not mark: ``(M, 4)`` indices in
+    time order and whether each exists.
+
+    A missing one is filled as ``np.searchsorted`` over the valid indices, clipped to
+    their range, would give it: the nearest one that exists on its side, else the
+    nearest on the other side.  Every row must itself be invalid; each run of invalid
+    samples between two rows is walked once, so the work is O(len(rows)) plus the
+    invalid samples between rows, not O(N).  With no valid sample at all every
+    ``present`` is False.
+    """
+    n = invalid.shape[0]
+    m = rows.shape[0]
+    picked = np.zeros((m, 4), dtype=np.int64)
+    present = np.zeros((m, 4), dtype=np.bool_)
+    before = np.full((m, 2), -1, dtype=np.int64)  # nearest first
+    after = np.full((m, 2), -1, dtype=np.int64)
+    for i in range(m):
+        found = 0
+        j = rows[i] - 1
+        stop = rows[i - 1] if i > 0 else -1
+        while found < 2 and j > stop:
+            if not invalid[j]:
+                before[i, found] = j
+                found += 1
+            j -= 1
+        if found < 2 and i > 0:  # the rest are the previous row's own
+            for f in range(2 - found):
+                before[i, found + f] = before[i - 1, f]
+    for i in range(m - 1, -1, -1):
+        found = 0
+        j = rows[i] + 1
+        stop = rows[i + 1] if i < m - 1 else n
+        while found < 2 and j < stop:
+            if not invalid[j]:
+                after[i, found] = j
+                found += 1
+            j += 1
+        if found < 2 and i < m - 1:
+            for f in range(2 - found):
+                after[i, found + f] = after[i + 1, f]
+    for i in range(m):
+        b1, b2, a1, a2 = before[i, 0], before[i, 1], after[i, 0], after[i, 1]
+        present[i, 0], present[i, 1] = b2 >= 0, b1 >= 0
+        present[i, 2], present[i, 3] = a1 >= 0, a2 >= 0
+        # Clipped as searchsorted's slots would be: towards the series' first and last
+        # valid sample (none at all: 0, never read).
+        first = b2 if b2 >= 0 else (b1 if b1 >= 0 else max(a1, 0))
+        last = a2 if a2 >= 0 else (a1 if a1 >= 0 else max(b1, 0))
+        picked[i, 0] = first
+        picked[i, 1] = b1 if b1 >= 0 else first
+        picked[i, 2] = a1 if a1 >= 0 else last
+        picked[i, 3] = last
+    return picked, present

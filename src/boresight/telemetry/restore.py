@@ -211,14 +211,15 @@ def predict_flagged(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     which spares a pass over the series."""
     q = np.asarray(q, dtype=np.float64)
     rows = np.flatnonzero(flagged)
+    flagged = np.asarray(flagged, dtype=bool)
     if covers_non_finite:
-        valid = ~flagged
+        invalid = flagged
     else:  # one fast pass finds the non-finite samples: NaN and ±inf survive a sum
         with np.errstate(invalid="ignore", over="ignore"):
-            valid = ~flagged & np.isfinite(q @ np.ones(q.shape[1]))
-    if len(rows) == 0 or not valid.any():
-        return rows, np.full((len(rows), 4), np.nan), np.full((len(rows), 4), np.nan)
-    guess, spread = quaternion_prediction(q, time, valid, rows)
+            invalid = flagged | ~np.isfinite(q @ np.ones(q.shape[1]))
+    guess, spread = quaternion_prediction(q, time, invalid, rows)
+    if len(rows) == 0:
+        return rows, guess, spread
     sample = q[rows]
     # The sign that fits the sample's three best components (one may be off).
     fits = [np.sort(np.nan_to_num(np.abs(sample - sign * guess), nan=np.inf), axis=1)[:, :3]
@@ -240,10 +241,11 @@ _CUBIC = np.array([-1.0, 4.0, 4.0, -1.0]) / 6.0
 _OFFSETS = np.array([-2, -1, 1, 2])
 
 
-def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
+def quaternion_prediction(q: np.ndarray, time: np.ndarray, invalid: np.ndarray,
                           rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """What the valid samples about each of ``rows`` predict for it, and the σ of the
-    sample's departure from that prediction.
+    """What the valid samples (those ``invalid`` does not mark) about each of the sorted
+    ``rows`` (each one invalid itself) predict for it, and the σ of the sample's
+    departure from that prediction.
 
     About each row, the leave-one-out residuals of its ±16 neighbours under linear
     interpolation (from one sample on either side) and under cubic interpolation
@@ -264,22 +266,18 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, valid: np.ndarray,
     q = np.asarray(q, dtype=np.float64)
     time = np.asarray(time, dtype=np.float64)
     rows = np.asarray(rows, dtype=np.int64)
-    valid_rows = np.flatnonzero(valid)
-    if len(rows) == 0 or len(valid_rows) == 0:
+    from boresight.telemetry.kernels import local_scatter, nearest_valid  # numba, when needed
+
+    # The nearest valid samples in time, two on either side (no pass over the series).
+    picked, present = nearest_valid(np.asarray(invalid, dtype=bool), rows)
+    if len(rows) == 0 or not (present[:, 1] | present[:, 2]).any():
         return np.full((len(rows), 4), np.nan), np.full((len(rows), 4), np.nan)
     # Local residuals of both predictors about each row (its own ±2 left out: a fault
     # there enters their predictions).
     around = np.concatenate([np.arange(-_SCALE_WINDOW, -2), np.arange(3, _SCALE_WINDOW + 1)])
-    from boresight.telemetry.kernels import local_scatter  # numba, imported when needed
-
     spreads = local_scatter(q, rows, around, _OFFSETS, _LINEAR, _CUBIC)
     linear_better = ~(np.nansum(spreads[1] ** 2, axis=1) < np.nansum(spreads[0] ** 2, axis=1))
     spread = np.where(linear_better[:, None], spreads[0], spreads[1])
-    # The nearest valid samples in time, two on either side.
-    pos = np.searchsorted(valid_rows, rows)
-    slots = pos[:, None] + np.array([-2, -1, 0, 1])[None, :]
-    present = (slots >= 0) & (slots < len(valid_rows))
-    picked = valid_rows[np.clip(slots, 0, len(valid_rows) - 1)]
     both_sides = present[:, 1] & present[:, 2]
     cubic = both_sides & ~linear_better
     use = present.copy()
