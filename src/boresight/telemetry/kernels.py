@@ -31,34 +31,37 @@ def local_scatter(q, rows, around, offsets, linear, cubic):
     out = np.empty((2, m_rows, k))
     values = np.empty((2, k, width))
     counts = np.zeros((2, k), dtype=np.int64)
-    middle = np.empty(k)
-    other = np.empty(k)
-    fit_linear = np.empty(k)
-    fit_cubic = np.empty(k)
+    # The samples a row's windows read, copied once into a small contiguous block.
+    low = min(around.min() + offsets.min(), 0)
+    high = max(around.max() + offsets.max(), 0)
+    block = np.empty((high - low + 1, k))
+    signs = np.empty(n_off)
     for r in range(m_rows):
+        for b in range(high - low + 1):
+            at = min(max(rows[r] + low + b, 0), n - 1)
+            for c in range(k):
+                block[b, c] = q[at, c]
         counts[:, :] = 0
         for w in range(width):
-            centre = min(max(rows[r] + around[w], 0), n - 1)
-            for c in range(k):
-                middle[c] = q[centre, c]
-            fit_linear[:] = 0.0
-            fit_cubic[:] = 0.0
+            centre = around[w] - low
+            # Each neighbour turned to the middle sample's hemisphere.
             for o in range(n_off):
-                at = min(max(rows[r] + around[w] + offsets[o], 0), n - 1)
                 dot = 0.0
                 for c in range(k):
-                    other[c] = q[at, c]
-                    dot += middle[c] * other[c]
-                sign = -1.0 if dot < 0.0 else 1.0
-                for c in range(k):
-                    fit_linear[c] += linear[o] * (sign * other[c])
-                    fit_cubic[c] += cubic[o] * (sign * other[c])
+                    dot += block[centre, c] * block[centre + offsets[o], c]
+                signs[o] = -1.0 if dot < 0.0 else 1.0
             for c in range(k):
-                a = abs(middle[c] - fit_linear[c])
+                fit_linear = 0.0
+                fit_cubic = 0.0
+                for o in range(n_off):
+                    other = signs[o] * block[centre + offsets[o], c]
+                    fit_linear += linear[o] * other
+                    fit_cubic += cubic[o] * other
+                a = abs(block[centre, c] - fit_linear)
                 if np.isfinite(a):
                     values[0, c, counts[0, c]] = a
                     counts[0, c] += 1
-                b = abs(middle[c] - fit_cubic[c])
+                b = abs(block[centre, c] - fit_cubic)
                 if np.isfinite(b):
                     values[1, c, counts[1, c]] = b
                     counts[1, c] += 1
@@ -68,24 +71,28 @@ def local_scatter(q, rows, around, offsets, linear, cubic):
                 if count == 0:
                     out[which, r, c] = np.nan
                     continue
-                ordered = values[which, c]
-                _insertion_sort(ordered, count)
-                middle_value = 0.5 * (ordered[(count - 1) // 2] + ordered[count // 2])
-                out[which, r, c] = MAD_TO_SIGMA * middle_value
+                out[which, r, c] = MAD_TO_SIGMA * _median(values[which, c], count)
     return out
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _insertion_sort(values, count):
-    """Sort the first ``count`` entries of ``values`` in place (a few tens: no
-    allocation, as np.sort would make for each)."""
-    for a in range(1, count):
-        value = values[a]
-        at = a
-        while at > 0 and values[at - 1] > value:
-            values[at] = values[at - 1]
-            at -= 1
-        values[at] = value
+def _median(values, count):
+    """The median of the first ``count`` finite entries of ``values`` (a few tens), each
+    entry placed by its rank among them, ties in order: no sort, no branch to
+    mispredict (twice as fast as an insertion sort of 28)."""
+    low, high = (count - 1) // 2, count // 2
+    lower = upper = 0.0
+    for i in range(count):
+        value = values[i]
+        rank = 0
+        for j in range(count):
+            other = values[j]
+            rank += (other < value) | ((other == value) & (j < i))
+        if rank == low:
+            lower = value
+        if rank == high:
+            upper = value
+    return 0.5 * (lower + upper)
 
 
 @numba.njit(cache=True, nogil=True)

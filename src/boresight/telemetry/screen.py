@@ -25,6 +25,7 @@ import numpy as np
 from boresight.errors import InputError
 from boresight.telemetry import functions, rules
 from boresight.telemetry.checks import COUNTS, Check, compile_expression
+from boresight.telemetry.columns import ScreenedColumns
 from boresight.telemetry.restore import (
     cofactor_attribution,
     component_noise,
@@ -61,9 +62,11 @@ class CheckResult:
         Column name → bool ``(N,)``: the samples this check invalidated.
     attributed : dict
         Column name → how many flagged samples were put on that argument alone.
-    before, after : dict
+    before, after : Mapping
         Column name → the argument's values as the check saw them, and as it left
-        them (NaN where invalidated, restored values filled).
+        them (NaN where invalidated, restored values filled; a
+        :class:`~boresight.telemetry.columns.ScreenedColumns`, each column made when
+        first read).
     culprit : numpy.ndarray or None
         int16 ``(N,)``: the argument each flagged sample was put on alone, −1 for all.
     scales : dict
@@ -95,17 +98,18 @@ class ScreenResult:
     results : list of CheckResult
     rejected : numpy.ndarray
         bool ``(N,)``: any check flagged the sample.
-    clean : dict
-        Every input column: invalidated values NaN, restored values filled (new
-        arrays); a column no check changed is a read-only view of the input (copy it
-        before changing it, as a :class:`~boresight.telemetry.readers.Table`'s).
+    clean : ScreenedColumns
+        A mapping of every input column: invalidated values NaN, restored values
+        filled (a new float64 array, made when the column is first read); a column no
+        check changed is a read-only view of the input (copy it before changing it, as
+        a :class:`~boresight.telemetry.readers.Table`'s).
     restored : list of tuple
         (row, column, old value, new value, method) for every restored value.
     """
 
     results: list
     rejected: np.ndarray
-    clean: dict
+    clean: ScreenedColumns
     restored: list
 
     def summary(self) -> dict:
@@ -158,8 +162,9 @@ def screen_columns(columns: dict, checks: list[Check], time=None, scales=None) -
     if len(lengths) > 1:
         raise InputError(f"columns have different lengths {sorted(lengths)}")
     n = lengths.pop() if lengths else 0
-    # Columns are copied when a check changes them; the input is never written to.
-    clean = dict(columns)
+    # A column a check changes is made anew when it is read; the input is never
+    # written to.
+    clean = ScreenedColumns(columns)
     time = _time_axis(time, n)
     restored, results = [], []
     rejected = np.zeros(n, dtype=bool)
@@ -171,13 +176,10 @@ def screen_columns(columns: dict, checks: list[Check], time=None, scales=None) -
                             None if scales is None else scales[k])
         rejected |= result.flags
         results.append(result)
-    for name, values in columns.items():
-        if clean[name] is values:  # unchanged: a view (a copy of 10⁷ samples costs more
-            clean[name] = _read_only(values)  # than screening them)
     return ScreenResult(results, rejected, clean, restored)
 
 
-def _run_check(check: Check, clean: dict, time, restored: list, n: int,
+def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: int,
                given: dict | None) -> CheckResult:
     scales = {} if given is None else dict(given)
     # (N, k) in column order: each column copied whole (a strided fill of a row-major
@@ -262,11 +264,8 @@ def _run_check(check: Check, clean: dict, time, restored: list, n: int,
                  (predicted, scatter) if check.function.startswith("quaternion") else None)
     else:
         for name in check.arguments:
-            if result.invalidated[name].any():
-                column = np.array(clean[name], dtype=np.float64, copy=True)
-                column[result.invalidated[name]] = np.nan
-                clean[name] = column
-    result.after = {name: _read_only(clean[name]) for name in check.arguments}
+            clean.change(name, np.flatnonzero(result.invalidated[name]), np.nan)
+    result.after = clean.snapshot(check.arguments)
     return result
 
 
@@ -304,10 +303,8 @@ def _restore(check, args, time, flags, culprit, result, clean, restored, scales,
         lacking = ~np.isfinite(new)
         method = np.where(lacking, "interpolation", method)
         new[lacking] = interpolate_at(args[:, k], time, bad, bad[lacking])
-        column = np.array(clean[name], dtype=np.float64, copy=True)
-        old = column[bad]
-        column[bad] = np.where(np.isfinite(new), new, np.nan)  # not restored: empty
-        clean[name] = column
+        old = clean.at(name, bad)
+        clean.change(name, bad, np.where(np.isfinite(new), new, np.nan))  # not restored: empty
         for row, was, value, by in zip(bad.tolist(), old.tolist(), new.tolist(),
                                        method.tolist(), strict=True):
             if np.isfinite(value):
@@ -411,7 +408,7 @@ def filter_settings(check: Check) -> tuple[str, dict]:
     return "difference_filter", {"n_sigma": check.n_sigma}
 
 
-def _numeric(clean: dict, name: str, check: Check) -> np.ndarray:
+def _numeric(clean: ScreenedColumns, name: str, check: Check) -> np.ndarray:
     if name not in clean:
         raise InputError(f"check {check.name!r}: no column {name!r}; the columns are "
                          f"{sorted(clean)}")
@@ -422,12 +419,6 @@ def _numeric(clean: dict, name: str, check: Check) -> np.ndarray:
         return np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"check {check.name!r}: column {name!r} is not numeric") from None
-
-
-def _read_only(values: np.ndarray) -> np.ndarray:
-    view = np.asarray(values).view()
-    view.flags.writeable = False
-    return view
 
 
 def _time_axis(time, n: int) -> np.ndarray:

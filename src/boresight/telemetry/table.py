@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from boresight.errors import InputError
+from boresight.telemetry.columns import read_only
 
 __all__ = ["Table"]
 
@@ -73,7 +74,7 @@ not numbers; name a numeric column
             elif len(array) != length:
                 raise InputError(f"{self.source}: column {name!r} has {len(array)} values but "
                                  f"the columns before it have {length}; give equal lengths")
-            columns[name] = _read_only(array)
+            columns[name] = read_only(array)
         object.__setattr__(self, "columns", columns)
         if self.time_column is not None:
             if self.time_column not in columns:
@@ -89,7 +90,7 @@ not numbers; name a numeric column
             if text.shape != (length or 0,):
                 raise InputError(f"{self.source}: time_text has shape {text.shape}; it needs "
                                  f"one entry per row ({length or 0})")
-            object.__setattr__(self, "time_text", _read_only(text))
+            object.__setattr__(self, "time_text", read_only(text))
 
     def __len__(self) -> int:
         """The number of rows."""
@@ -138,7 +139,7 @@ not numbers; name a numeric column
         if values.dtype == np.float64:
             return values
         if values.dtype.kind in "iufb":
-            return _read_only(values.astype(np.float64))
+            return read_only(values.astype(np.float64))
         if values.dtype.kind == "O":
             first = next((v for v in values if v is not None and v != ""), None)
             what = f"text (first value {first!r})" if first is not None else "only empty text"
@@ -146,12 +147,6 @@ not numbers; name a numeric column
             what = f"values of type {values.dtype}"
         raise InputError(f"{self.source}: column {name!r} holds {what}, not numbers; "
                          "name a numeric column")
-
-
-def _read_only(array: np.ndarray) -> np.ndarray:
-    view = array.view()
-    view.flags.writeable = False
-    return view
 
 
 def _missing_column(name, columns, source, what="column") -> str:

@@ -1,0 +1,93 @@
+"""Columns as a screening leaves them: the input's arrays with the values the checks
+invalidated (NaN) and restored laid over them, each column made only when it is read.
+
+A screening changes a few samples of its argument columns; copying every such column
+whole costs more than the screening itself (a copy of 10⁷ samples is a pass of
+reading and one of writing).  :class:`ScreenedColumns` keeps the input arrays and the
+changes, and makes a column — a new float64 array, the input never written to — the
+first time it is read; a column nothing changed is a read-only view of the input.
+"""
+
+from collections.abc import Iterator, Mapping
+
+import numpy as np
+
+
+class ScreenedColumns(Mapping):
+    """Column name → 1-D array: the input's columns with the changes laid over them.
+
+    A read-only mapping (``dict(columns)`` or ``{**columns}`` makes a plain dict of
+    every column).  Each changed column is made once, on first read, as a new
+    float64 array; an unchanged one is a read-only view of the input's array.
+
+    Parameters
+    ----------
+    base : dict
+        Column name → array; kept, never modified.
+    """
+
+    def __init__(self, base: dict):
+        self._base = dict(base)
+        self._changes: dict[str, list] = {}
+        self._made: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self._made:
+            return self._made[name]
+        values = self._base[name]
+        changes = self._changes.get(name)
+        if not changes:
+            return read_only(values)
+        column = np.array(values, dtype=np.float64, copy=True)
+        for rows, new in changes:
+            column[rows] = new
+        self._made[name] = column
+        return column
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._base)
+
+    def __len__(self) -> int:
+        return len(self._base)
+
+    def is_changed(self, name: str) -> bool:
+        """Whether any value of column ``name`` was invalidated or restored."""
+        return bool(self._changes.get(name))
+
+    def change(self, name: str, rows: np.ndarray, values) -> None:
+        """Set column ``name`` at the sorted, distinct ``rows`` to ``values`` (an array
+        of their length, or one value for all) in what this mapping gives."""
+        rows = np.asarray(rows, dtype=np.intp)
+        if not len(rows):
+            return
+        values = np.asarray(values, dtype=np.float64)
+        self._changes.setdefault(name, []).append((rows, values))
+        if name in self._made:
+            self._made[name][rows] = values
+
+    def at(self, name: str, rows: np.ndarray) -> np.ndarray:
+        """Column ``name``'s values at ``rows`` (sorted, distinct), as it is now, without
+        making the column."""
+        rows = np.asarray(rows, dtype=np.intp)
+        if name in self._made:
+            return self._made[name][rows]
+        out = np.asarray(self._base[name], dtype=np.float64)[rows]
+        for changed, new in self._changes.get(name, ()):
+            where = np.minimum(np.searchsorted(changed, rows), len(changed) - 1)
+            hit = changed[where] == rows
+            out[hit] = np.broadcast_to(new, changed.shape)[where[hit]]
+        return out
+
+    def snapshot(self, names) -> "ScreenedColumns":
+        """The columns ``names`` as they are now; changes made here later do not reach it."""
+        copy = ScreenedColumns({name: self._base[name] for name in names})
+        copy._changes = {name: list(self._changes[name]) for name in names
+                         if name in self._changes}
+        return copy
+
+
+def read_only(values) -> np.ndarray:
+    """A view of ``values`` that cannot be written through."""
+    view = np.asarray(values).view()
+    view.flags.writeable = False
+    return view
