@@ -117,3 +117,16 @@ def test_nearest_valid_with_no_valid_sample_marks_none_present():
 
     _, present = nearest_valid(np.ones(10, dtype=bool), np.arange(10))
     assert not present.any()
+
+
+def test_outside_window_is_the_open_window_of_numpy():
+    """NaN and ±inf outside, the window's edges outside (it is open), values within in."""
+    from boresight.telemetry.kernels import outside_window
+
+    rng = np.random.default_rng(5)
+    y = 1.0 + rng.normal(0, 1e-6, 1000)
+    edge = 2.0**-18  # 1 ± edge and their distance to 1 are exact
+    y[[3, 7, 11, 20, 21]] = [np.nan, np.inf, -np.inf, 1.0 + edge, 1.0 - edge]
+    np.testing.assert_array_equal(outside_window(y, 1.0, edge), ~(np.abs(y - 1.0) < edge))
+    assert outside_window(y, 1.0, edge)[[3, 7, 11, 20, 21]].all()
+    assert outside_window(y, 1.0, edge).sum() == 5

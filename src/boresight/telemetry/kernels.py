@@ -169,3 +169,14 @@ def nearest_valid(invalid, rows):
         picked[i, 2] = a1 if a1 >= 0 else last
         picked[i, 3] = last
     return picked, present
+
+
+@numba.njit(cache=True, nogil=True)
+def outside_window(y, reference, delta):
+    """``~(|y − reference| < delta)`` of each sample of 1-D ``y`` in one pass, without
+    the residual array (NaN is outside)."""
+    n = y.shape[0]
+    flags = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        flags[i] = not (abs(y[i] - reference) < delta)
+    return flags

@@ -245,11 +245,22 @@ def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=No
                          "with hampel() or difference_filter() instead.")
     x = _series(y)
     reference = _expected_like(expected, x, np.ndim(y))
-    with np.errstate(invalid="ignore", over="ignore"):
-        residual = x - reference
+    # One component about one constant, as a norm check has: the window in one compiled
+    # pass, the statistics on their sample alone; no residual array.
+    single = x.shape[1] == 1 and reference.size == 1 and len(x) > _SAMPLE
+    if single:
+        residual = None
+    else:
+        with np.errstate(invalid="ignore", over="ignore"):
+            residual = x - reference
     if tolerance is None:
         n_sigma = _positive(n_sigma, "n_sigma")
-        centre_and_spread = [_median_and_sigma(residual[:, j]) for j in range(x.shape[1])]
+        if single:
+            with np.errstate(invalid="ignore", over="ignore"):
+                sample = x[::len(x) // _SAMPLE, 0] - float(reference.ravel()[0])
+            centre_and_spread = [_median_and_sigma(sample)]
+        else:
+            centre_and_spread = [_median_and_sigma(residual[:, j]) for j in range(x.shape[1])]
         bias, spread = np.abs(np.array(centre_and_spread).reshape(-1, 2)).T
         if floor is None:
             finite = reference[np.isfinite(reference)]
@@ -266,6 +277,11 @@ def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=No
         if not np.all(delta >= 0):
             raise InputError(f"tolerance must be ≥ 0 (scalar or one per component); got "
                              f"{tolerance!r}.")
+    if single:
+        from boresight.telemetry.kernels import outside_window  # numba, when needed
+
+        flags = outside_window(x[:, 0], float(reference.ravel()[0]), float(delta[0]))
+        return flags, float(delta[0]) if np.ndim(y) == 1 else delta.copy()
     with np.errstate(invalid="ignore"):
         if x.shape[1] == 1:  # one component: no (N, 1) temporaries, no reduction
             distance = np.abs(residual[:, 0], out=residual[:, 0])
