@@ -57,21 +57,24 @@ def test_local_scatter_is_the_robust_sigma_of_both_predictors_residuals(layout):
 
 
 @pytest.mark.parametrize("k", [2, 4, 9])
-def test_gather_square_sum_copies_the_columns_and_sums_their_squares(k):
-    """Against the copy and numpy's einsum over the stacked arguments, bit for bit, with
-    NaN, inf and huge values among them."""
-    from boresight.telemetry.kernels import gather_square_sum
+def test_square_sum_is_the_sum_of_the_squared_columns_in_order(k):
+    """Bit for bit, with NaN, inf and huge values among them: the sum in the order of
+    the columns, as numpy's einsum makes it over the transposed (k, N) stack that the
+    screening used before (its earlier figures stay the same to the bit)."""
+    from boresight.telemetry.kernels import square_sum
 
     rng = np.random.default_rng(k)
     sources = [rng.normal(0, 1, 1000) for _ in range(k)]
     sources[0][[3, 7]] = [np.nan, np.inf]
     sources[-1][11] = 1e200
-    out = np.empty((k, 1000))
-    y = gather_square_sum(tuple(sources), out)
-    np.testing.assert_array_equal(out, np.stack(sources))
+    y = square_sum(tuple(sources))
+    stacked = np.stack(sources).T
     with np.errstate(over="ignore", invalid="ignore"):
-        expected = np.einsum("ni,ni->n", out.T, out.T)
-    np.testing.assert_array_equal(y, expected)
+        in_order = sources[0] * sources[0]
+        for column in sources[1:]:
+            in_order = in_order + column * column
+        np.testing.assert_array_equal(y, in_order)
+        np.testing.assert_array_equal(y, np.einsum("ni,ni->n", stacked, stacked))
 
 
 def searchsorted_neighbours(invalid, rows):

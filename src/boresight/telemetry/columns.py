@@ -91,3 +91,54 @@ def read_only(values) -> np.ndarray:
     view = np.asarray(values).view()
     view.flags.writeable = False
     return view
+
+
+class ColumnStack:
+    """Equal-length 1-D columns read as the rows of an ``(N, k)`` array, never stacked
+    whole: the arguments of a check where only some rows are looked at.
+
+    ``stack[rows]`` (an index array, or a slice) gathers those rows as a new
+    ``(len, k)`` array; ``stack[:, j]`` is column j, read-only.  ``np.asarray(stack)``
+    stacks every row (what the indexing spares).
+
+    Parameters
+    ----------
+    columns : sequence of numpy.ndarray
+        float64, one length.
+    """
+
+    ndim = 2
+
+    def __init__(self, columns):
+        self.columns = tuple(np.asarray(c, dtype=np.float64) for c in columns)
+        lengths = {len(c) for c in self.columns}
+        if len(lengths) != 1:
+            raise ValueError(f"columns of different lengths {sorted(lengths)}")
+        self.shape = (lengths.pop(), len(self.columns))
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, key) -> np.ndarray:
+        if isinstance(key, tuple):
+            rows, column = key
+            if rows == slice(None) and isinstance(column, int | np.integer):
+                return read_only(self.columns[column])
+            raise TypeError(f"ColumnStack[{key!r}]: only [:, j] of the tuple indices")
+        if isinstance(key, slice):
+            return np.column_stack([c[key] for c in self.columns])
+        index = np.asarray(key)
+        if index.dtype == bool:
+            index = np.flatnonzero(index)
+        out = np.empty((self.shape[1], len(index)))  # each column gathered contiguously
+        for j, column in enumerate(self.columns):
+            np.take(column, index, out=out[j])
+        return out.T
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        return np.column_stack(self.columns).astype(dtype or np.float64, copy=False)
+
+
+def rows_of(samples, index) -> np.ndarray:
+    """Rows ``index`` of an ``(N, k)`` array or a :class:`ColumnStack`, as an array."""
+    return samples[index] if isinstance(samples, ColumnStack) else np.asarray(samples)[index]

@@ -96,18 +96,17 @@ def _median(values, count):
 
 
 @numba.njit(cache=True, nogil=True)
-def gather_square_sum(sources, out):
-    """Copy the 1-D arrays of the tuple ``sources`` into the rows of ``out`` ``(k, N)``
-    and return Σ_k out[k]² of each sample, in one pass over the samples (the sum in
-    the order of the rows, as numpy's einsum over the same arguments makes it)."""
+def square_sum(sources):
+    """Σ_k sources[k]² of each sample of the tuple of equal-length 1-D arrays
+    ``sources``, in one pass over them and without stacking them (the sum in the order
+    of the tuple, as numpy's einsum over the stacked arguments makes it)."""
     k = len(sources)
-    n = out.shape[1]
+    n = sources[0].shape[0]
     y = np.empty(n)
     for i in range(n):
         total = 0.0
         for j in range(k):
             value = sources[j][i]
-            out[j, i] = value
             total += value * value
         y[i] = total
     return y

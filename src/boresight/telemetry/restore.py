@@ -16,11 +16,15 @@ lost value back.
   component explains comes back whole from the prediction, normalised.
 - Anything else is interpolated linearly in time between the nearest valid samples.
 
-Every function here takes arrays and returns new ones; nothing is modified.
+Every function here takes arrays and returns new ones; nothing is modified.  The
+quaternion functions also take a :class:`~boresight.telemetry.columns.ColumnStack`
+(a screening's argument columns, not stacked) and read only the rows they need.
 """
 
 import numpy as np
 from scipy.special import chdtri, ndtr
+
+from boresight.telemetry.columns import ColumnStack, rows_of
 
 
 def dcm_attribution(m: np.ndarray, flagged: np.ndarray, tolerance: float) -> np.ndarray:
@@ -163,7 +167,7 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
         the prediction, in the sample's own hemisphere (q and −q are one rotation),
         and the σ of sample − prediction about it.
     """
-    q = np.asarray(q, dtype=np.float64)
+    q = _samples(q)
     component = np.full(len(q), -1, dtype=np.int16)
     rows, guess, spread = predict_flagged(q, time, flagged, covers_non_finite)
     if len(rows) == 0:
@@ -209,14 +213,14 @@ def predict_flagged(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     scatter (NaN where no valid sample is left).  With ``covers_non_finite`` the
     caller vouches that every non-finite sample is flagged (a screening's flags are),
     which spares a pass over the series."""
-    q = np.asarray(q, dtype=np.float64)
+    q = _samples(q)
     rows = np.flatnonzero(flagged)
     flagged = np.asarray(flagged, dtype=bool)
     if covers_non_finite:
         invalid = flagged
     else:  # one fast pass finds the non-finite samples: NaN and ±inf survive a sum
         with np.errstate(invalid="ignore", over="ignore"):
-            invalid = flagged | ~np.isfinite(q @ np.ones(q.shape[1]))
+            invalid = flagged | ~np.isfinite(np.asarray(q) @ np.ones(q.shape[1]))
     guess, spread = quaternion_prediction(q, time, invalid, rows)
     if len(rows) == 0:
         return rows, guess, spread
@@ -263,7 +267,7 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, invalid: np.ndarray,
     predicted, scatter : numpy.ndarray
         ``(len(rows), 4)``.
     """
-    q = np.asarray(q, dtype=np.float64)
+    q = _samples(q)
     time = np.asarray(time, dtype=np.float64)
     rows = np.asarray(rows, dtype=np.int64)
     from boresight.telemetry.kernels import local_scatter, nearest_valid  # numba, when needed
@@ -272,10 +276,20 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, invalid: np.ndarray,
     picked, present = nearest_valid(np.asarray(invalid, dtype=bool), rows)
     if len(rows) == 0 or not (present[:, 1] | present[:, 2]).any():
         return np.full((len(rows), 4), np.nan), np.full((len(rows), 4), np.nan)
+    # Only the rows read below, gathered once: each row's window (runs of consecutive
+    # samples, clipped at the series' ends as the kernel clips them) and its nearest
+    # valid samples; indices then count in the gathered rows.
+    window = np.clip(rows[:, None] + np.arange(-PREDICTION_REACH, PREDICTION_REACH + 1),
+                     0, len(q) - 1)
+    # Sorted runs, so a stable sort (timsort, which merges runs) is nearly one pass.
+    needed = np.sort(np.concatenate([window.ravel(), picked.ravel()]), kind="stable")
+    needed = needed[np.r_[True, needed[1:] != needed[:-1]]]
+    near = rows_of(q, needed)
+    rows_near, picked_near = np.searchsorted(needed, rows), np.searchsorted(needed, picked)
     # Local residuals of both predictors about each row (its own ±2 left out: a fault
     # there enters their predictions).
     around = np.concatenate([np.arange(-_SCALE_WINDOW, -2), np.arange(3, _SCALE_WINDOW + 1)])
-    spreads = local_scatter(q, rows, around, _OFFSETS, _LINEAR, _CUBIC)
+    spreads = local_scatter(near, rows_near, around, _OFFSETS, _LINEAR, _CUBIC)
     linear_better = ~(np.nansum(spreads[1] ** 2, axis=1) < np.nansum(spreads[0] ** 2, axis=1))
     spread = np.where(linear_better[:, None], spreads[0], spreads[1])
     both_sides = present[:, 1] & present[:, 2]
@@ -286,10 +300,10 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, invalid: np.ndarray,
     use[ends] = False
     use[ends, 1] = present[ends, 1]
     use[ends, 2] = ~present[ends, 1]
-    nearest = np.where(present[:, 1], picked[:, 1], picked[:, 2])
-    points = q[picked]
+    nearest = np.where(present[:, 1], picked_near[:, 1], picked_near[:, 2])
+    points = near[picked_near]
     with np.errstate(invalid="ignore"):
-        reference = q[nearest]
+        reference = near[nearest]
         signs = np.where(np.einsum("rk,rok->ro", reference, points) < 0, -1.0, 1.0)
     points = points * signs[..., None]
     t = time[rows][:, None]
@@ -315,7 +329,7 @@ def component_noise(q: np.ndarray, flagged: np.ndarray) -> float:
     """σ of one quaternion component's noise, from the norm: robust σ of (‖q‖² − 1)/2
     over the valid (unflagged, finite) samples among the first 100,000, at most 65,536
     of them (at least 1e-12)."""
-    head = np.asarray(q, dtype=np.float64)[:100_000]
+    head = rows_of(_samples(q), slice(0, 100_000))
     with np.errstate(invalid="ignore", over="ignore"):
         valid = ~np.asarray(flagged)[:100_000] & np.isfinite(head @ np.ones(head.shape[1]))
     sample = head[np.flatnonzero(valid)[:65_536]]
@@ -344,7 +358,7 @@ def quaternion_component(q: np.ndarray, component: np.ndarray, predicted: np.nda
     k = component[rows]
     guess = predicted[rows, k]
     # The others' squares without the component itself (which may be NaN: a lost one).
-    squares = np.asarray(q, dtype=np.float64)[rows] ** 2
+    squares = rows_of(_samples(q), rows) ** 2
     others = np.sum(np.where(np.arange(4)[None, :] == k[:, None], 0.0, squares), axis=1)
     with np.errstate(invalid="ignore"):
         magnitude = np.sqrt(np.clip(1.0 - others, 0.0, None))
@@ -454,3 +468,8 @@ def continuity_attribution(residual, flags, tolerance, q=None) -> np.ndarray:
         culprit[rows[alone]] = largest[alone]
         best = np.where(alone, ratio, best)
     return culprit
+
+
+def _samples(q):
+    """``q`` as float64 samples: a :class:`ColumnStack` as it is (read by rows)."""
+    return q if isinstance(q, ColumnStack) else np.asarray(q, dtype=np.float64)

@@ -25,7 +25,7 @@ import numpy as np
 from boresight.errors import InputError
 from boresight.telemetry import functions, rules
 from boresight.telemetry.checks import COUNTS, Check, compile_expression
-from boresight.telemetry.columns import ScreenedColumns
+from boresight.telemetry.columns import ColumnStack, ScreenedColumns
 from boresight.telemetry.restore import (
     cofactor_attribution,
     component_noise,
@@ -182,23 +182,25 @@ def screen_columns(columns: dict, checks: list[Check], time=None, scales=None) -
 def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: int,
                given: dict | None) -> CheckResult:
     scales = {} if given is None else dict(given)
-    # (N, k) in column order: each column copied whole (a strided fill of a row-major
-    # array cost three times as much), and the functions run faster on it too.
     sources = [_numeric(clean, name, check) for name in check.arguments]
-    columns = np.empty((len(sources), n))
-    if (check.function in functions.SQUARE_TOTALS
+    if (check.function in functions.SQUARE_TOTALS and check.filter in (None, "window")
             and len(sources) == COUNTS.get(check.function, len(sources))
             and all(s.dtype == np.float64 for s in sources)):
-        # The sum of the squares of every argument, made as they are copied: one pass.
-        from boresight.telemetry.kernels import gather_square_sum  # numba, when needed
+        # The sum of the squares of every argument in one pass over the columns; they
+        # are never stacked: what follows reads only the flagged rows and their
+        # neighbours (a stacked copy cost three times the sum).
+        from boresight.telemetry.kernels import square_sum  # numba, when needed
 
-        y = gather_square_sum(tuple(np.ascontiguousarray(s) for s in sources), columns)
+        args = ColumnStack(sources)
+        y = square_sum(tuple(np.ascontiguousarray(s) for s in sources))
     else:
+        # (N, k) in column order: each column copied whole (a strided fill of a
+        # row-major array cost three times as much), and the functions run faster on
+        # it too.
+        columns = np.empty((len(sources), n))
         for k, values in enumerate(sources):
             columns[k] = values
-        y = None
-    args = columns.T
-    if y is None:
+        args = columns.T
         y = _function_value(check, args)
     expected = check.expected
     if expected is None and check.function != "expression":
@@ -236,7 +238,10 @@ def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: in
         culprit = cofactor_attribution(y, flags, float(np.max(tolerance)), args.reshape(n, 3, 3))
     elif check.function in DCM_FUNCTIONS:
         row_tolerance = float(np.max(tolerance)) if tolerance is not None else 1e-6
-        culprit = dcm_attribution(args.reshape(n, 3, 3), flags, row_tolerance)
+        culprit = np.full(n, -1, dtype=np.int16)  # judged on the flagged rows alone
+        at = np.flatnonzero(flags)
+        culprit[at] = dcm_attribution(args[at].reshape(-1, 3, 3), np.ones(len(at), bool),
+                                      row_tolerance)
     elif check.function == "quaternion_norm":
         _measure_noise(scales, args, flags)
         culprit, predicted, scatter = quaternion_attribution(  # on the flagged rows
