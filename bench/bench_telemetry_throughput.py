@@ -17,7 +17,9 @@ reported (samples/s = N / median):
 - `screen_columns(columns, [Check("q", "quaternion_norm", q0..q3)])` and
   `screen_columns(columns, [Check("m", "dcm_total", m11..m33)])`: the defaults (the
   tolerance estimated from the data, 5 robust σ; attribution; no restoration); also with
-  `tolerance=` given (no estimate) and with `restore=True`;
+  `tolerance=` given (no estimate), with `restore=True`, and followed by a read of every
+  column of `result.clean` (a changed column is made when first read: that is the cost
+  a writer of the clean data adds);
 - `StreamScreen(checks, block_rows=262144)` fed the same columns: screening in blocks
   with the scales of the first block, each block's results dropped once counted (its
   peak memory is what screening a file of any length needs beside the file's reader);
@@ -102,6 +104,8 @@ def methods(data: dict) -> dict:
             kind, lambda c=columns, k=given: screen_columns(c, k))
         out[f"{kind}: screen_columns, restore=True"] = (
             kind, lambda c=columns, k=restore: screen_columns(c, k))
+        out[f"{kind}: screen_columns + clean columns read"] = (
+            kind, lambda c=columns, k=default: read_clean(screen_columns(c, k)))
         out[f"{kind}: StreamScreen, blocks of {BLOCK_ROWS:,}"] = (
             kind, lambda c=columns, k=default: in_blocks(c, k))
         out[f"{kind}: einsum on (N, k) [reference]"] = (
@@ -116,6 +120,12 @@ def methods(data: dict) -> dict:
 
         out[f"{kind}: sum of squared columns"] = (kind, columnar)
     return out
+
+
+def read_clean(result) -> int:
+    """Read every clean column (each changed one is made on first read, as a writer
+    reads it): the screening's whole cost when its output is used."""
+    return sum(len(values) for values in result.clean.values())
 
 
 def in_blocks(columns: dict, checks: list) -> int:

@@ -94,3 +94,15 @@ def test_unstacked_screening_equals_the_stacked_one(function, restore):
         np.testing.assert_array_equal(unstacked.clean[name], stacked.clean[name])
     assert bool(unstacked.restored) == restore
     assert repr(unstacked.restored) == repr(stacked.restored)  # NaN equal too
+
+
+def test_a_slice_carries_the_changes_inside_it():
+    columns = ScreenedColumns({"a": np.arange(10.0), "b": np.arange(10.0)})
+    columns.change("a", np.array([1, 4, 8]), np.array([-1.0, -4.0, -8.0]))
+    columns.change("b", np.array([2, 5]), np.nan)
+    part = columns.sliced(slice(3, 9))
+    np.testing.assert_array_equal(part["a"], columns["a"][3:9])
+    np.testing.assert_array_equal(part["b"], columns["b"][3:9])
+    assert part.is_changed("a") and not columns.sliced(slice(6, 8)).is_changed("b")
+    with pytest.raises(ValueError, match="step 1"):
+        columns.sliced(slice(0, 9, 2))

@@ -78,6 +78,21 @@ class ScreenedColumns(Mapping):
             out[hit] = np.broadcast_to(new, changed.shape)[where[hit]]
         return out
 
+    def sliced(self, rows: slice) -> "ScreenedColumns":
+        """Rows ``rows.start`` to ``rows.stop`` (a slice of step 1) of every column, with
+        their changes; nothing is made."""
+        start, stop, step = rows.indices(len(next(iter(self._base.values()), ())))
+        if step != 1:
+            raise ValueError(f"sliced({rows!r}): a slice of step 1 only")
+        part = ScreenedColumns({name: values[start:stop] for name, values in self._base.items()})
+        for name, changes in self._changes.items():
+            for changed, new in changes:
+                inside = (changed >= start) & (changed < stop)
+                if inside.any():
+                    value = new if new.ndim == 0 else new[inside]
+                    part._changes.setdefault(name, []).append((changed[inside] - start, value))
+        return part
+
     def snapshot(self, names) -> "ScreenedColumns":
         """The columns ``names`` as they are now; changes made here later do not reach it."""
         copy = ScreenedColumns({name: self._base[name] for name in names})

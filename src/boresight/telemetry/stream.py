@@ -48,6 +48,7 @@ import numpy as np
 from boresight.errors import InputError
 from boresight.telemetry import rules
 from boresight.telemetry.checks import Check
+from boresight.telemetry.columns import ScreenedColumns
 from boresight.telemetry.restore import PREDICTION_REACH
 from boresight.telemetry.screen import screen_columns
 
@@ -69,8 +70,9 @@ class Block:
         Check name → bool array: the rows that check flagged.
     rejected : numpy.ndarray
         bool: any check flagged the row.
-    clean : dict
-        Every column: invalidated values NaN, restored values filled.
+    clean : ScreenedColumns
+        A mapping of every column: invalidated values NaN, restored values filled
+        (a changed column is made when it is first read).
     restored : list of tuple
         (row in the stream, column, old value, new value, method).
     attributed, invalidated : dict
@@ -80,7 +82,7 @@ class Block:
     start: int
     flags: dict
     rejected: np.ndarray
-    clean: dict
+    clean: ScreenedColumns
     restored: list
     attributed: dict
     invalidated: dict
@@ -264,7 +266,7 @@ class StreamScreen:
             if core.start <= row < core.stop:
                 restored.append((row + low, column, old, new, method))
                 self._methods[method] = self._methods.get(method, 0) + 1
-        clean = {name: values[core] for name, values in result.clean.items()}
+        clean = result.clean.sliced(core)  # each column made when it is read
         return Block(start, flags, rejected, clean, restored, attributed, invalidated)
 
     def _drop_before(self, row: int) -> None:
