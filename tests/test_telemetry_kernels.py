@@ -133,3 +133,32 @@ def test_outside_window_is_the_open_window_of_numpy():
     np.testing.assert_array_equal(outside_window(y, 1.0, edge), ~(np.abs(y - 1.0) < edge))
     assert outside_window(y, 1.0, edge)[[3, 7, 11, 20, 21]].all()
     assert outside_window(y, 1.0, edge).sum() == 5
+
+
+def runs_neighbours(values, invalid_rows, rows):
+    """The nearest usable samples by the runs of the union of invalid and non-finite."""
+    bad = np.union1d(invalid_rows, np.flatnonzero(~np.isfinite(values)))
+    starts_run = np.r_[True, np.diff(bad) != 1]
+    run = np.cumsum(starts_run)[np.searchsorted(bad, rows)] - 1
+    return bad[starts_run][run] - 1, bad[np.r_[starts_run[1:], True]][run] + 1
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nearest_usable_skips_invalid_and_non_finite_samples(seed):
+    """Runs of invalid rows, non-finite samples outside them (NaN, ±inf), both ends."""
+    from boresight.telemetry.kernels import nearest_usable
+
+    rng = np.random.default_rng(seed)
+    n = 300
+    values = rng.normal(size=n)
+    values[rng.choice(n, 40, replace=False)] = rng.choice([np.nan, np.inf, -np.inf], 40)
+    invalid = np.zeros(n, dtype=bool)
+    for start in rng.integers(0, n, 15):
+        invalid[start:start + rng.integers(1, 12)] = True
+    invalid[[0, n - 1]] = seed % 2 == 0
+    invalid_rows = np.flatnonzero(invalid)
+    rows = np.sort(rng.choice(invalid_rows, min(25, len(invalid_rows)), replace=False))
+    before, after = nearest_usable(values, invalid_rows, rows)
+    expected_before, expected_after = runs_neighbours(values, invalid_rows, rows)
+    np.testing.assert_array_equal(before, expected_before)
+    np.testing.assert_array_equal(after, expected_after)

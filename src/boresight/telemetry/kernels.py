@@ -179,3 +179,45 @@ def outside_window(y, reference, delta):
     for i in range(n):
         flags[i] = not (abs(y[i] - reference) < delta)
     return flags
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_usable(values, invalid_rows, rows):
+    """For each of the sorted ``rows`` (each one in the sorted ``invalid_rows``), the
+    nearest sample before it and after it that is neither in ``invalid_rows`` nor
+    non-finite: ``(before, after)``, −1 and N where there is none.
+
+    Each row's walk stops at the previous (next) row, whose answer it then takes, so
+    the work is O(len(invalid_rows)) and no pass over ``values`` is made.
+    """
+    n = values.shape[0]
+    m = rows.shape[0]
+    before = np.empty(m, dtype=np.int64)
+    after = np.empty(m, dtype=np.int64)
+    p = 0
+    for i in range(m):
+        while invalid_rows[p] < rows[i]:
+            p += 1
+        j, q = rows[i] - 1, p - 1  # q: the last invalid row at or before j
+        stop = rows[i - 1] if i > 0 else -1
+        while j > stop:
+            if q >= 0 and invalid_rows[q] == j:
+                q -= 1
+            elif np.isfinite(values[j]):
+                break
+            j -= 1
+        before[i] = j if j > stop else (before[i - 1] if i > 0 else -1)
+    p = invalid_rows.shape[0] - 1
+    for i in range(m - 1, -1, -1):
+        while invalid_rows[p] > rows[i]:
+            p -= 1
+        j, q = rows[i] + 1, p + 1
+        stop = rows[i + 1] if i < m - 1 else n
+        while j < stop:
+            if q < invalid_rows.shape[0] and invalid_rows[q] == j:
+                q += 1
+            elif np.isfinite(values[j]):
+                break
+            j += 1
+        after[i] = j if j < stop else (after[i + 1] if i < m - 1 else n)
+    return before, after

@@ -392,7 +392,7 @@ def interpolate_at(values: np.ndarray, time: np.ndarray, invalid_rows: np.ndarra
     """Linear interpolation in time of ``values`` at ``rows`` (some of the sorted
     ``invalid_rows``) from the nearest samples on either side that are neither invalid
     nor non-finite, the nearest one beyond the ends; NaN with none at all.  O(invalid)
-    work beyond one pass that finds the non-finite values.
+    work, plus the non-finite samples walked past: no pass over ``values``.
 
     Examples
     --------
@@ -402,16 +402,15 @@ def interpolate_at(values: np.ndarray, time: np.ndarray, invalid_rows: np.ndarra
     """
     values = np.asarray(values, dtype=np.float64)
     n = len(values)
-    bad = np.union1d(np.asarray(invalid_rows, dtype=np.int64),
-                     np.flatnonzero(~np.isfinite(values)))
     rows = np.asarray(rows, dtype=np.int64)
-    if len(bad) >= n:
-        return np.full(len(rows), np.nan)
-    starts_run = np.r_[True, np.diff(bad) != 1]
-    run = np.cumsum(starts_run)[np.searchsorted(bad, rows)] - 1
-    before = bad[starts_run][run] - 1
-    after = bad[np.r_[starts_run[1:], True]][run] + 1
+    if len(rows) == 0:
+        return np.full(0, np.nan)
+    from boresight.telemetry.kernels import nearest_usable  # numba, when needed
+
+    before, after = nearest_usable(values, np.asarray(invalid_rows, dtype=np.int64), rows)
     has_before, has_after = before >= 0, after < n
+    if not (has_before | has_after).any():  # nothing usable at all
+        return np.full(len(rows), np.nan)
     before, after = np.clip(before, 0, n - 1), np.clip(after, 0, n - 1)
     low, high = values[before], values[after]
     with np.errstate(invalid="ignore", divide="ignore"):
