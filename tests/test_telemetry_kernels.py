@@ -162,3 +162,24 @@ def test_nearest_usable_skips_invalid_and_non_finite_samples(seed):
     expected_before, expected_after = runs_neighbours(values, invalid_rows, rows)
     np.testing.assert_array_equal(before, expected_before)
     np.testing.assert_array_equal(after, expected_after)
+
+
+@pytest.mark.parametrize("values,expected", [
+    ([0.0, 1.0, 2.5], True), ([], True), ([3.0], True), ([0.0, 1.0, 1.0], False),
+    ([0.0, 2.0, 1.0], False), ([0.0, np.nan, 2.0], False), ([0.0, 1.0, np.inf], False),
+    ([-np.inf, 0.0], False), ([np.nan], False)])
+def test_strictly_increasing_is_finite_and_rising(values, expected):
+    from boresight.telemetry.kernels import strictly_increasing
+
+    values = np.asarray(values, dtype=np.float64)
+    assert strictly_increasing(values) is expected
+    if len(values) > 1:  # the numpy expression it replaces
+        assert expected == bool(np.all(np.isfinite(values)) and np.all(np.diff(values) > 0))
+
+
+def test_interpolation_without_times_uses_the_sample_index():
+    values = np.array([0.0, 9.0, np.nan, 9.0, 4.0])
+    rows = np.array([1, 3])
+    np.testing.assert_array_equal(restore.interpolate_at(values, None, rows, rows),
+                                  restore.interpolate_at(values, np.arange(5.0), rows, rows))
+    np.testing.assert_allclose(restore.interpolate_at(values, None, rows, rows), [1.0, 3.0])

@@ -157,3 +157,46 @@ class ColumnStack:
 def rows_of(samples, index) -> np.ndarray:
     """Rows ``index`` of an ``(N, k)`` array or a :class:`ColumnStack`, as an array."""
     return samples[index] if isinstance(samples, ColumnStack) else np.asarray(samples)[index]
+
+
+class RowMasks(Mapping):
+    """Name → bool ``(N,)`` mask of some rows, kept as the sorted row indices and made
+    into a mask only when read (a mask of 10⁷ rows per argument costs a pass).
+
+    ``rows(name)`` gives the indices and ``count(name)`` their number without making
+    the mask.
+    """
+
+    def __init__(self, length: int):
+        self._length = int(length)
+        self._rows: dict[str, np.ndarray] = {}
+        self._made: dict[str, np.ndarray] = {}
+
+    def set(self, name: str, rows: np.ndarray) -> None:
+        """Mark the sorted, distinct ``rows`` for ``name``."""
+        self._rows[name] = np.asarray(rows, dtype=np.intp)
+        self._made.pop(name, None)
+
+    def rows(self, name: str) -> np.ndarray:
+        return self._rows[name]
+
+    def count(self, name: str, start: int = 0, stop: int | None = None) -> int:
+        """How many of ``name``'s rows lie in ``start`` to ``stop`` (all by default)."""
+        rows = self._rows[name]
+        if start == 0 and stop is None:
+            return len(rows)
+        stop = self._length if stop is None else stop
+        return int(np.searchsorted(rows, stop) - np.searchsorted(rows, start))
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._made:
+            mask = np.zeros(self._length, dtype=bool)
+            mask[self._rows[name]] = True
+            self._made[name] = mask
+        return self._made[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._rows)
+
+    def __len__(self) -> int:
+        return len(self._rows)

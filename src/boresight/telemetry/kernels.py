@@ -221,3 +221,12 @@ def nearest_usable(values, invalid_rows, rows):
             j += 1
         after[i] = j if j < stop else (after[i + 1] if i < m - 1 else n)
     return before, after
+
+
+@numba.njit(cache=True, nogil=True)
+def strictly_increasing(values):
+    """Whether every value is finite and larger than the one before, in one pass."""
+    for i in range(values.shape[0]):
+        if not np.isfinite(values[i]) or (i > 0 and not values[i] > values[i - 1]):
+            return False
+    return True

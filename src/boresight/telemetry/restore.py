@@ -16,7 +16,8 @@ lost value back.
   component explains comes back whole from the prediction, normalised.
 - Anything else is interpolated linearly in time between the nearest valid samples.
 
-Every function here takes arrays and returns new ones; nothing is modified.  The
+Every function here takes arrays and returns new ones; nothing is modified.  Sample
+times may be None: the sample index is then the time.  The
 quaternion functions also take a :class:`~boresight.telemetry.columns.ColumnStack`
 (a screening's argument columns, not stacked) and read only the rows they need.
 """
@@ -137,7 +138,7 @@ def nearest_rotation(m: np.ndarray) -> np.ndarray:
     return u @ vt
 
 
-def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
+def quaternion_attribution(q: np.ndarray, time: np.ndarray | None, flagged: np.ndarray,
                            n_sigma: float = 5.0, noise: float | None = None,
                            covers_non_finite: bool = False) -> tuple[np.ndarray, np.ndarray,
                                                                      np.ndarray]:
@@ -205,7 +206,7 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
     return component, guess, spread
 
 
-def predict_flagged(q: np.ndarray, time: np.ndarray, flagged: np.ndarray,
+def predict_flagged(q: np.ndarray, time: np.ndarray | None, flagged: np.ndarray,
                     covers_non_finite: bool = False) -> tuple[np.ndarray, np.ndarray,
                                                               np.ndarray]:
     """:func:`quaternion_prediction` of every flagged sample from the valid ones, in the
@@ -245,7 +246,7 @@ _CUBIC = np.array([-1.0, 4.0, 4.0, -1.0]) / 6.0
 _OFFSETS = np.array([-2, -1, 1, 2])
 
 
-def quaternion_prediction(q: np.ndarray, time: np.ndarray, invalid: np.ndarray,
+def quaternion_prediction(q: np.ndarray, time: np.ndarray | None, invalid: np.ndarray,
                           rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """What the valid samples (those ``invalid`` does not mark) about each of the sorted
     ``rows`` (each one invalid itself) predict for it, and the σ of the sample's
@@ -268,7 +269,6 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, invalid: np.ndarray,
         ``(len(rows), 4)``.
     """
     q = _samples(q)
-    time = np.asarray(time, dtype=np.float64)
     rows = np.asarray(rows, dtype=np.int64)
     from boresight.telemetry.kernels import local_scatter, nearest_valid  # numba, when needed
 
@@ -306,8 +306,8 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray, invalid: np.ndarray,
         reference = near[nearest]
         signs = np.where(np.einsum("rk,rok->ro", reference, points) < 0, -1.0, 1.0)
     points = points * signs[..., None]
-    t = time[rows][:, None]
-    knots = time[picked]
+    t = _at(time, rows)[:, None]
+    knots = _at(time, picked)
     weights = np.where(use, 1.0, 0.0)
     for i in range(4):
         for j in range(4):
@@ -387,7 +387,7 @@ def quaternion_sample(predicted: np.ndarray) -> np.ndarray:
         return predicted / np.linalg.norm(predicted, axis=1, keepdims=True)
 
 
-def interpolate_at(values: np.ndarray, time: np.ndarray, invalid_rows: np.ndarray,
+def interpolate_at(values: np.ndarray, time: np.ndarray | None, invalid_rows: np.ndarray,
                    rows: np.ndarray) -> np.ndarray:
     """Linear interpolation in time of ``values`` at ``rows`` (some of the sorted
     ``invalid_rows``) from the nearest samples on either side that are neither invalid
@@ -414,7 +414,8 @@ def interpolate_at(values: np.ndarray, time: np.ndarray, invalid_rows: np.ndarra
     before, after = np.clip(before, 0, n - 1), np.clip(after, 0, n - 1)
     low, high = values[before], values[after]
     with np.errstate(invalid="ignore", divide="ignore"):
-        fraction = (time[rows] - time[before]) / (time[after] - time[before])
+        t, t_before = _at(time, rows), _at(time, before)
+        fraction = (t - t_before) / (_at(time, after) - t_before)
         between = low + (high - low) * fraction
     return np.where(has_before & has_after, between, np.where(has_before, low, high))
 
@@ -472,3 +473,11 @@ def continuity_attribution(residual, flags, tolerance, q=None) -> np.ndarray:
 def _samples(q):
     """``q`` as float64 samples: a :class:`ColumnStack` as it is (read by rows)."""
     return q if isinstance(q, ColumnStack) else np.asarray(q, dtype=np.float64)
+
+
+def _at(time, index) -> np.ndarray:
+    """The times of the samples ``index``: ``time[index]``, or the index itself as
+    float64 when ``time`` is None (the sample number is the time)."""
+    if time is None:
+        return np.asarray(index, dtype=np.float64)
+    return np.asarray(time, dtype=np.float64)[index]

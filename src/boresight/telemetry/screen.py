@@ -25,7 +25,7 @@ import numpy as np
 from boresight.errors import InputError
 from boresight.telemetry import functions, rules
 from boresight.telemetry.checks import COUNTS, Check, compile_expression
-from boresight.telemetry.columns import ColumnStack, ScreenedColumns
+from boresight.telemetry.columns import ColumnStack, RowMasks, ScreenedColumns
 from boresight.telemetry.restore import (
     cofactor_attribution,
     component_noise,
@@ -58,8 +58,10 @@ class CheckResult:
     expected : float or None
         The constant of the window (the check's, or the function's own), None for a
         filter.
-    invalidated : dict
-        Column name → bool ``(N,)``: the samples this check invalidated.
+    invalidated : RowMasks
+        Column name → bool ``(N,)``: the samples this check invalidated (a mapping
+        that makes each mask when it is read; ``invalidated.rows(name)`` gives the
+        row indices).
     attributed : dict
         Column name → how many flagged samples were put on that argument alone.
     before, after : Mapping
@@ -81,7 +83,7 @@ class CheckResult:
     flags: np.ndarray
     tolerance: float | list | None
     expected: float | None = None
-    invalidated: dict = field(default_factory=dict)
+    invalidated: RowMasks = field(default_factory=lambda: RowMasks(0))
     attributed: dict = field(default_factory=dict)
     before: dict = field(default_factory=dict)
     after: dict = field(default_factory=dict)
@@ -126,7 +128,7 @@ class ScreenResult:
                 "samples": int(len(r.flags)), "flagged": int(r.flags.sum()),
                 "tolerance": tolerance,
                 "attributed": {k: int(v) for k, v in r.attributed.items() if v},
-                "invalidated": {k: int(v.sum()) for k, v in r.invalidated.items()},
+                "invalidated": {k: r.invalidated.count(k) for k in r.invalidated},
             }
         methods = {}
         for *_, method in self.restored:
@@ -259,17 +261,16 @@ def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: in
     result.culprit = culprit
     flagged = np.flatnonzero(flags)  # the bookkeeping below on the flagged rows alone
     blamed = culprit[flagged]
+    result.invalidated = RowMasks(n)
     for k, name in enumerate(check.arguments):
-        invalid = flags.copy()
-        invalid[flagged[(blamed >= 0) & (blamed != k)]] = False
-        result.invalidated[name] = invalid
+        result.invalidated.set(name, flagged[(blamed < 0) | (blamed == k)])
         result.attributed[name] = int(np.sum(blamed == k))
     if check.restore:
         _restore(check, args, time, flags, culprit, result, clean, restored, scales,
                  (predicted, scatter) if check.function.startswith("quaternion") else None)
     else:
         for name in check.arguments:
-            clean.change(name, np.flatnonzero(result.invalidated[name]), np.nan)
+            clean.change(name, result.invalidated.rows(name), np.nan)
     result.after = clean.snapshot(check.arguments)
     return result
 
@@ -300,7 +301,7 @@ def _restore(check, args, time, flags, culprit, result, clean, restored, scales,
         own[whole] = quaternion_sample(predicted[whole])
         how[whole] = "continuity"
     for k, name in enumerate(check.arguments):
-        bad = np.flatnonzero(result.invalidated[name])
+        bad = result.invalidated.rows(name)
         if not len(bad):
             continue
         at = np.searchsorted(rows, bad)
@@ -426,10 +427,15 @@ def _numeric(clean: ScreenedColumns, name: str, check: Check) -> np.ndarray:
         raise InputError(f"check {check.name!r}: column {name!r} is not numeric") from None
 
 
-def _time_axis(time, n: int) -> np.ndarray:
+def _time_axis(time, n: int) -> np.ndarray | None:
+    """The sample times as float64, or None for the sample index (when not given, or
+    not strictly increasing and finite): the restoration reads the index itself,
+    with no array of N times made."""
     if time is None:
-        return np.arange(n, dtype=np.float64)
+        return None
     time = np.asarray(time, dtype=np.float64)
-    if len(time) != n or not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0):
-        return np.arange(n, dtype=np.float64)
+    from boresight.telemetry.kernels import strictly_increasing  # numba, when needed
+
+    if len(time) != n or not strictly_increasing(time):
+        return None
     return time

@@ -254,7 +254,8 @@ class StreamScreen:
             culprit = r.culprit[core] if r.culprit is not None else None
             attributed[name] = {a: int(np.sum(flags[name] & (culprit == k))) if culprit is not
                                 None else 0 for k, a in enumerate(r.check.arguments)}
-            invalidated[name] = {a: int(v[core].sum()) for a, v in r.invalidated.items()}
+            invalidated[name] = {a: r.invalidated.count(a, core.start, core.stop)
+                                 for a in r.invalidated}
             self._counts[name] += int(flags[name].sum())
             for table, new in ((self._attributed, attributed), (self._invalidated, invalidated)):
                 for a, v in new[name].items():
