@@ -33,10 +33,11 @@ def numpy_scatter(q, rows, around, offsets, weights_list):
             np.abs(middle - np.einsum("o,rwok->rwk", w, others))) for w in weights_list])
 
 
-@pytest.mark.parametrize("layout", ["C", "F"])
-def test_local_scatter_is_the_robust_sigma_of_both_predictors_residuals(layout):
+@pytest.mark.parametrize("layout,reach", [("C", 16), ("F", 16), ("C", 22)])
+def test_local_scatter_is_the_robust_sigma_of_both_predictors_residuals(layout, reach):
     """Random quaternions with sign flips (the other hemisphere), NaN and inf samples,
-    rows at both ends of the series (clipped windows), in both memory layouts."""
+    rows at both ends of the series (clipped windows), in both memory layouts; 28
+    residuals a window (the sorting network) and 40 (the medians by rank)."""
     rng = np.random.default_rng(3)
     n = 400
     q = np.cumsum(rng.normal(0, 0.01, (n, 4)), axis=0) + [1, 0, 0, 0]
@@ -47,13 +48,14 @@ def test_local_scatter_is_the_robust_sigma_of_both_predictors_residuals(layout):
     q[200:240, 1] = np.nan  # a window with no finite residual in one component
     q = np.asfortranarray(q) if layout == "F" else np.ascontiguousarray(q)
     rows = np.array([0, 1, 2, 17, 100, 220, 398, 399])
-    around = np.concatenate([np.arange(-16, -2), np.arange(3, 17)])
+    around = np.concatenate([np.arange(-reach, -2), np.arange(3, reach + 1)])
     offsets = np.array([-2, -1, 1, 2])
     weights = (restore._LINEAR, restore._CUBIC)
     got = local_scatter(q, rows, around, offsets, *weights)
     expected = numpy_scatter(q, rows, around, offsets, weights)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15)
-    assert np.isnan(got[:, 5]).any()  # row 220: component 1 has no finite residual
+    if reach == 16:  # row 220: component 1 has no finite residual in its window
+        assert np.isnan(got[:, 5]).any()
 
 
 @pytest.mark.parametrize("k", [2, 4, 9])

@@ -12,6 +12,36 @@ import numpy as np
 from boresight.telemetry.rules import MAD_TO_SIGMA
 
 
+def _odd_even_merge_network(size: int) -> np.ndarray:
+    """Batcher's odd–even merge sorting network for ``size`` (a power of two) values:
+    ``(P, 2)`` index pairs (a < b), each putting the smaller value at a."""
+    pairs = []
+
+    def merge(low, high, step):
+        double = 2 * step
+        if double < high - low:
+            merge(low, high, double)
+            merge(low + step, high, double)
+            pairs.extend((i, i + step) for i in range(low + step, high - step, double))
+        else:
+            pairs.append((low, low + step))
+
+    def sort(low, high):
+        if high > low:
+            middle = low + (high - low) // 2
+            sort(low, middle)
+            sort(middle + 1, high)
+            merge(low, high, 1)
+
+    sort(0, size - 1)
+    return np.array(pairs, dtype=np.int64)
+
+
+_NETWORK = _odd_even_merge_network(32)
+"""Sorts up to 32 values: with the pairs that touch a later index dropped, it sorts
+the first ``width`` of them (the others would hold +inf and never move)."""
+
+
 @numba.njit(cache=True, nogil=True)
 def local_scatter(q, rows, around, offsets, linear, cubic):
     """Robust σ, per component, of the leave-one-out residuals of two predictors about
@@ -22,15 +52,18 @@ def local_scatter(q, rows, around, offsets, linear, cubic):
     when their dot product is negative), with the weights ``linear`` and ``cubic``;
     row indices are clipped to the series.  Returns ``(2, len(rows), k)``: 1.4826 ×
     the median of the finite |residual| over the offsets, for each predictor (NaN
-    where none is finite).
+    where none is finite).  The medians come from a sorting network run on every
+    component at once (up to 32 offsets; by rank beyond).
     """
     n, k = q.shape
     m_rows = rows.shape[0]
     width = around.shape[0]
     n_off = offsets.shape[0]
     out = np.empty((2, m_rows, k))
-    values = np.empty((2, k, width))
+    values = np.empty((2, width, k))
     counts = np.zeros((2, k), dtype=np.int64)
+    network = _NETWORK[_NETWORK[:, 1] < width] if width <= 32 else _NETWORK[:0]
+    column = np.empty(width)
     # The samples a row's windows read, copied once into a small contiguous block.
     low = min(around.min() + offsets.min(), 0)
     high = max(around.max() + offsets.max(), 0)
@@ -57,35 +90,48 @@ def local_scatter(q, rows, around, offsets, linear, cubic):
                     other = signs[o] * block[centre + offsets[o], c]
                     fit_linear += linear[o] * other
                     fit_cubic += cubic[o] * other
+                # A non-finite residual is left out: +inf sorts after every other.
                 a = abs(block[centre, c] - fit_linear)
-                if np.isfinite(a):
-                    values[0, c, counts[0, c]] = a
-                    counts[0, c] += 1
+                finite = np.isfinite(a)
+                values[0, w, c] = a if finite else np.inf
+                counts[0, c] += finite
                 b = abs(block[centre, c] - fit_cubic)
-                if np.isfinite(b):
-                    values[1, c, counts[1, c]] = b
-                    counts[1, c] += 1
+                finite = np.isfinite(b)
+                values[1, w, c] = b if finite else np.inf
+                counts[1, c] += finite
         for which in range(2):
+            if width <= 32:
+                for p in range(network.shape[0]):
+                    first, second = network[p, 0], network[p, 1]
+                    for c in range(k):
+                        x, y = values[which, first, c], values[which, second, c]
+                        values[which, first, c] = min(x, y)
+                        values[which, second, c] = max(x, y)
             for c in range(k):
                 count = counts[which, c]
                 if count == 0:
                     out[which, r, c] = np.nan
-                    continue
-                out[which, r, c] = MAD_TO_SIGMA * _median(values[which, c], count)
+                elif width <= 32:
+                    middle = 0.5 * (values[which, (count - 1) // 2, c]
+                                    + values[which, count // 2, c])
+                    out[which, r, c] = MAD_TO_SIGMA * middle
+                else:
+                    for w in range(width):
+                        column[w] = values[which, w, c]
+                    out[which, r, c] = MAD_TO_SIGMA * _median(column, width, count)
     return out
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _median(values, count):
-    """The median of the first ``count`` finite entries of ``values`` (a few tens), each
-    entry placed by its rank among them, ties in order: no sort, no branch to
-    mispredict (twice as fast as an insertion sort of 28)."""
+def _median(values, width, count):
+    """The median of the ``count`` finite ones among the first ``width`` entries of
+    ``values`` (the others +inf), each placed by its rank, ties in order: no sort."""
     low, high = (count - 1) // 2, count // 2
     lower = upper = 0.0
-    for i in range(count):
+    for i in range(width):
         value = values[i]
         rank = 0
-        for j in range(count):
+        for j in range(width):
             other = values[j]
             rank += (other < value) | ((other == value) & (j < i))
         if rank == low:
