@@ -106,3 +106,15 @@ def test_a_slice_carries_the_changes_inside_it():
     assert part.is_changed("a") and not columns.sliced(slice(6, 8)).is_changed("b")
     with pytest.raises(ValueError, match="step 1"):
         columns.sliced(slice(0, 9, 2))
+
+
+def test_screened_columns_are_a_dict_that_pandas_reads_column_by_column():
+    pandas = pytest.importorskip("pandas")
+    columns = ScreenedColumns({"a": np.arange(4.0), "b": np.ones(4)})
+    columns.change("a", np.array([1]), np.nan)
+    assert isinstance(columns, dict)
+    frame = pandas.DataFrame(columns)
+    assert list(frame.columns) == ["a", "b"] and np.isnan(frame["a"][1])
+    assert dict(columns)["a"][1] != dict(columns)["a"][1]  # NaN, made, not the marker
+    assert [np.isnan(v).sum() for v in columns.values()] == [1, 0]
+    assert columns.get("a") is columns["a"] and columns.get("z") is None

@@ -8,17 +8,28 @@ changes, and makes a column — a new float64 array, the input never written to 
 first time it is read; a column nothing changed is a read-only view of the input.
 """
 
-from collections.abc import Iterator, Mapping
+from collections.abc import ItemsView, Iterator, Mapping, ValuesView
 
 import numpy as np
 
 
-class ScreenedColumns(Mapping):
+class _Unmade:
+    """What a changed column holds until it is read (never handed out)."""
+
+    def __repr__(self) -> str:
+        return "<column made when read>"
+
+
+_UNMADE = _Unmade()
+
+
+class ScreenedColumns(dict):
     """Column name → 1-D array: the input's columns with the changes laid over them.
 
-    A read-only mapping (``dict(columns)`` or ``{**columns}`` makes a plain dict of
-    every column).  Each changed column is made once, on first read, as a new
-    float64 array; an unchanged one is a read-only view of the input's array.
+    A dict (``pandas.DataFrame(columns)``, ``dict(columns)`` and ``{**columns}`` see
+    every column as it is read).  Each changed column is made once, on first read,
+    as a new float64 array; an unchanged one is a read-only view of the input's
+    array.
 
     Parameters
     ----------
@@ -27,28 +38,36 @@ class ScreenedColumns(Mapping):
     """
 
     def __init__(self, base: dict):
+        super().__init__((name, read_only(values)) for name, values in base.items())
         self._base = dict(base)
         self._changes: dict[str, list] = {}
-        self._made: dict[str, np.ndarray] = {}
 
     def __getitem__(self, name: str) -> np.ndarray:
-        if name in self._made:
-            return self._made[name]
-        values = self._base[name]
-        changes = self._changes.get(name)
-        if not changes:
-            return read_only(values)
-        column = np.array(values, dtype=np.float64, copy=True)
-        for rows, new in changes:
-            column[rows] = new
-        self._made[name] = column
-        return column
+        value = dict.__getitem__(self, name)
+        if value is _UNMADE:
+            value = np.array(self._base[name], dtype=np.float64, copy=True)
+            for rows, new in self._changes[name]:
+                value[rows] = new
+            dict.__setitem__(self, name, value)
+        return value
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self._base)
+        # Not dict's own iterator: dict(), {**…} and update() then read each column
+        # through __getitem__, which makes it, instead of the storage.
+        return iter(list(dict.keys(self)))
 
-    def __len__(self) -> int:
-        return len(self._base)
+    def get(self, name, default=None):
+        return self[name] if name in self else default
+
+    def items(self):
+        return ItemsView(self)
+
+    def values(self):
+        return ValuesView(self)
+
+    def __repr__(self) -> str:
+        changed = [name for name in dict.keys(self) if self.is_changed(name)]
+        return f"ScreenedColumns({list(dict.keys(self))}, changed={changed})"
 
     def is_changed(self, name: str) -> bool:
         """Whether any value of column ``name`` was invalidated or restored."""
@@ -61,16 +80,21 @@ class ScreenedColumns(Mapping):
         if not len(rows):
             return
         values = np.asarray(values, dtype=np.float64)
+        current = dict.__getitem__(self, name)
+        made = current is not _UNMADE and self.is_changed(name)
         self._changes.setdefault(name, []).append((rows, values))
-        if name in self._made:
-            self._made[name][rows] = values
+        if made:
+            current[rows] = values
+        else:
+            dict.__setitem__(self, name, _UNMADE)
 
     def at(self, name: str, rows: np.ndarray) -> np.ndarray:
         """Column ``name``'s values at ``rows`` (sorted, distinct), as it is now, without
         making the column."""
         rows = np.asarray(rows, dtype=np.intp)
-        if name in self._made:
-            return self._made[name][rows]
+        current = dict.__getitem__(self, name)
+        if current is not _UNMADE:
+            return np.asarray(current, dtype=np.float64)[rows]
         out = np.asarray(self._base[name], dtype=np.float64)[rows]
         for changed, new in self._changes.get(name, ()):
             where = np.minimum(np.searchsorted(changed, rows), len(changed) - 1)
@@ -89,15 +113,16 @@ class ScreenedColumns(Mapping):
             for changed, new in changes:
                 inside = (changed >= start) & (changed < stop)
                 if inside.any():
-                    value = new if new.ndim == 0 else new[inside]
-                    part._changes.setdefault(name, []).append((changed[inside] - start, value))
+                    part.change(name, changed[inside] - start,
+                                new if new.ndim == 0 else new[inside])
         return part
 
     def snapshot(self, names) -> "ScreenedColumns":
         """The columns ``names`` as they are now; changes made here later do not reach it."""
         copy = ScreenedColumns({name: self._base[name] for name in names})
-        copy._changes = {name: list(self._changes[name]) for name in names
-                         if name in self._changes}
+        for name in names:
+            for rows, new in self._changes.get(name, ()):
+                copy.change(name, rows, new)
         return copy
 
 

@@ -18,6 +18,7 @@ The input arrays are never modified; a rejected sample is flagged, never
 dropped.
 """
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -86,7 +87,7 @@ class CheckResult:
     invalidated: RowMasks = field(default_factory=lambda: RowMasks(0))
     attributed: dict = field(default_factory=dict)
     before: dict = field(default_factory=dict)
-    after: dict = field(default_factory=dict)
+    after: Mapping = field(default_factory=dict)
     culprit: np.ndarray | None = None
     scales: dict = field(default_factory=dict)
 
@@ -101,7 +102,7 @@ class ScreenResult:
     rejected : numpy.ndarray
         bool ``(N,)``: any check flagged the sample.
     clean : ScreenedColumns
-        A mapping of every input column: invalidated values NaN, restored values
+        A dict of every input column: invalidated values NaN, restored values
         filled (a new float64 array, made when the column is first read); a column no
         check changed is a read-only view of the input (copy it before changing it, as
         a :class:`~boresight.telemetry.readers.Table`'s).

@@ -71,7 +71,7 @@ class Block:
     rejected : numpy.ndarray
         bool: any check flagged the row.
     clean : ScreenedColumns
-        A mapping of every column: invalidated values NaN, restored values filled
+        A dict of every column: invalidated values NaN, restored values filled
         (a changed column is made when it is first read).
     restored : list of tuple
         (row in the stream, column, old value, new value, method).
