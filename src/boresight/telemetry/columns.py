@@ -6,6 +6,9 @@ whole costs more than the screening itself (a copy of 10⁷ samples is a pass of
 reading and one of writing).  :class:`ScreenedColumns` keeps the input arrays and the
 changes, and makes a column — a new float64 array, the input never written to — the
 first time it is read; a column nothing changed is a read-only view of the input.
+Likewise :class:`ColumnStack` reads a check's argument columns as the rows of one
+array without stacking them, and :class:`RowMasks` keeps a check's invalidated rows
+as indices, making a mask only when one is read.
 """
 
 from collections.abc import ItemsView, Iterator, Mapping, ValuesView
@@ -203,6 +206,7 @@ class RowMasks(Mapping):
         self._made.pop(name, None)
 
     def rows(self, name: str) -> np.ndarray:
+        """The sorted row indices of ``name``."""
         return self._rows[name]
 
     def count(self, name: str, start: int = 0, stop: int | None = None) -> int:
