@@ -43,6 +43,9 @@ What is built (clean series, every value a float32 word as telemetered, held in 
   DCM (the body x axis on the NED axes), |a| the Hedy boost's median ‖a‖, and the noise the
   real PX4 sensor_combined accelerometer's high-pass residual (minus its 9-sample running
   mean) at the attitude times.  Faults go into a only; m1 is the screened reference.
+  Both are screened twice: with the paper's window (one Δ per axis from the whole
+  series) and, beyond the paper, with `filter = "local"` (the half-width from the
+  noise's rolling 31-sample scale: the vibration comes in bursts).
 
 The noise σ of each argument, the unit of the spike amplitudes and of every "in σ"
 figure: the noise that was added where the benchmark adds it (orbit, synthetic (4)); the
@@ -101,7 +104,7 @@ import os
 import sys
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -387,7 +390,12 @@ def thrust_series(root, read_table, quaternions, quick) -> list[Series]:
                        f"synthetic a = {magnitude:.1f} m/s² · m1 (real PX4 DCM row 1) + real "
                        "PX4 accelerometer noise", (0, 1, 2), [[0, 1, 2]],
                        sigma_note="robust σ of the added real noise")
-    return [hedy, synthetic]
+    # Beyond the paper: the same two with the window's half-width from the local noise
+    # (filter = "local"), for vibration that comes in bursts.
+    local = [replace(s, key=s.key + "-local", check={"filter": "local"},
+                                 source=s.source + "; filter = local (rolling 31-sample scale)")
+             for s in (hedy, synthetic)]
+    return [hedy, synthetic, *local]
 
 
 def build_series(root, quick, rng) -> list[Series]:

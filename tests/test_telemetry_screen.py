@@ -179,6 +179,40 @@ def test_thrust_axis_uses_the_screened_dcm_and_filters_axis_by_axis():
     assert len(result.results[1].tolerance) == 3  # one Δ per axis, as (4) has
 
 
+def test_a_local_window_keeps_bursts_of_vibration_and_rejects_the_spikes(report):
+    """(4) under thrust with a noise that swells tenfold and back every 2,000 samples:
+    a window from the whole series' robust σ rejects the loud stretches; the local
+    window (``filter = "local"``) keeps them and still finds every spike."""
+    n = 20_000
+    rng = np.random.default_rng(11)
+    m1 = np.tile([0.0, 0.0, 1.0], (n, 1))
+    scale = 1e-3 * 10.0 ** (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / 2000))
+    a = 60.0 * m1 + rng.normal(size=(n, 3)) * scale[:, None]
+    spikes = rng.choice(n, 40, replace=False)
+    a[spikes, rng.integers(0, 2, 40)] += 0.5  # transverse: 50 σ at the loudest
+    columns = {"a1": a[:, 0], "a2": a[:, 1], "a3": a[:, 2],
+               "m11": m1[:, 0], "m12": m1[:, 1], "m13": m1[:, 2]}
+    arguments = ("a1", "a2", "a3", "m11", "m12", "m13")
+    fixed = screen_columns(columns, [Check("t", "thrust_axis", arguments)]).results[0]
+    local = screen_columns(columns, [Check("t", "thrust_axis", arguments,
+                                           filter="local")]).results[0]
+    valid = np.ones(n, dtype=bool)
+    valid[spikes] = False
+    assert local.flags[spikes].all() and fixed.flags[spikes].all()
+    lost_fixed, lost_local = fixed.flags[valid].mean(), local.flags[valid].mean()
+    report(f"thrust_axis, noise swelling tenfold: {lost_fixed:.2%} of the valid samples lost "
+           f"with one window per axis, {lost_local:.2%} with filter = 'local'; 40/40 spikes "
+           "found by both")
+    assert lost_fixed > 0.02  # the loud stretches, with one window
+    # The local scale, a median of 31 samples, is itself uncertain by some 20 %, which a
+    # 5 σ window pays for with about 0.1 % of the samples per axis.
+    assert lost_local < 0.006 and lost_local < lost_fixed / 5
+    assert len(local.tolerance) == 3  # the median half-width, per axis
+    with pytest.raises(InputError, match="drop tolerance"):
+        screen_columns(columns, [Check("t", "thrust_axis", arguments, tolerance=1e-3,
+                                       filter="local")])
+
+
 def test_checks_are_refused_with_a_message_that_says_what_to_fix():
     with pytest.raises(InputError, match="quaternion_norm takes 4 arguments"):
         parse_check({"name": "a", "function": "quaternion_norm", "arguments": ["q0", "q1"]})

@@ -52,6 +52,7 @@ CHECKS = [
     Check("continuity", "quaternion_continuity", QUATERNION, restore=True),
     Check("cofactor", "dcm_cofactor", DCM, restore=True),
     Check("total", "dcm_total", DCM),
+    Check("total-local", "dcm_total", DCM, filter="local"),
     Check("rate", "expression", ("rate",), expression="rate", filter="fast", restore=True),
     Check("temperature", "expression", ("temperature",), expression="temperature",
           filter="slow", restore=True),

@@ -49,7 +49,7 @@ COUNTS = {"quaternion_norm": 4, "quaternion_continuity": 4, "sin_cos": 2, "dcm_r
           "dcm_columns": 9, "dcm_total": 9, "dcm_cofactor": 9, "gravity_meridian": 6,
           "thrust_axis": 6}
 
-FILTERS = ("window", "hampel", "difference", "slow", "fast", "signal")
+FILTERS = ("window", "local", "hampel", "difference", "slow", "fast", "signal")
 
 _KEYS = {"name", "function", "arguments", "tolerance", "expected", "n_sigma", "filter",
          "window", "restore", "expression", "transform"}
@@ -80,7 +80,10 @@ class Check:
         The estimated Δ in robust sigmas (and the filters' threshold).
     filter : str, optional
         For functions that are not constant: "hampel", "difference", or a preset
-        "slow", "fast", "signal"; "window" forces the tolerance window.
+        "slow", "fast", "signal"; "window" forces the tolerance window.  For a
+        constant function whose noise comes in bursts (thrust under vibration):
+        "local", the window about the constant with a half-width of ``n_sigma``
+        local robust σ (:func:`~boresight.telemetry.rules.local_window`).
     window : int, optional
         Samples in the running window of the Hampel filter.
     restore : bool

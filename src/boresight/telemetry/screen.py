@@ -218,7 +218,7 @@ def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: in
             if "sigma_floor" not in scales:  # measured once, kept for the other pieces
                 scales.update(rules.whole_series_scales("local_window", y))
             local = rules.local_window(y, check.n_sigma, sigma_floor=scales["sigma_floor"])[1]
-    if local is not None and check.filter in (None, "window"):
+    if local is not None and check.filter in (None, "window", "local"):
         with np.errstate(invalid="ignore"):
             flags = ~(np.abs(y) <= local).all(axis=1)
         tolerance = np.median(local, axis=0).tolist() if len(y) else None
@@ -370,6 +370,8 @@ def _function_value(check: Check, args: np.ndarray) -> np.ndarray:
 def _rule(check: Check, y: np.ndarray, expected, scales: dict):
     """The rule A(y) about ``expected``: flags and the tolerance used.  The whole-series
     statistics come from ``scales`` when it has them; those measured are put in it."""
+    if check.filter == "local":
+        return _local_rule(check, y, expected, scales)
     if check.function == "thrust_axis":  # (4) axis by axis, each on what is left
         flags = np.zeros(len(y), dtype=bool)
         given = scales.get("tolerance")
@@ -400,6 +402,39 @@ def _rule(check: Check, y: np.ndarray, expected, scales: dict):
     if not scales:
         scales.update(rules.whole_series_scales(method, series, **settings))
     return rules.RULES[method](series, **settings, **scales), None
+
+
+def _local_rule(check: Check, y: np.ndarray, expected, scales: dict):
+    """The window about ``expected`` whose half-width follows the noise: ``n_sigma``
+    local robust σ of y − E (:func:`~boresight.telemetry.rules.local_window`; the
+    floor of the scale from the whole series, kept in ``scales`` for the other
+    pieces).  (4) is screened axis by axis, each axis on what the previous left, as
+    the paper's sequential filtering.  The tolerance reported is the median
+    half-width, per component."""
+    if expected is None:
+        raise InputError(f"check {check.name!r}: filter 'local' is a window about a known "
+                         f"constant; {check.function} has none: give expected = <value>")
+    if check.tolerance is not None:
+        raise InputError(f"check {check.name!r}: filter 'local' measures its window from "
+                         "the data; drop tolerance, or drop filter for a fixed window")
+    residual = np.asarray(y, dtype=np.float64) - np.asarray(expected, dtype=np.float64)
+    window = rules.LOCAL_WINDOW if check.window is None else check.window
+    if "sigma_floor" not in scales:  # measured once, kept for the other pieces
+        scales.update(rules.whole_series_scales("local_window", residual, window=window))
+    floor = np.atleast_1d(np.asarray(scales["sigma_floor"], dtype=np.float64))
+    if check.function != "thrust_axis" or residual.ndim == 1:
+        flags, local = rules.local_window(residual, check.n_sigma, window,
+                                          sigma_floor=scales["sigma_floor"])
+        return flags, np.median(local, axis=0).tolist() if len(residual) else None
+    flags = np.zeros(len(residual), dtype=bool)
+    used = []
+    for axis in range(residual.shape[1]):
+        remaining = np.where(flags, np.nan, residual[:, axis])
+        axis_flags, local = rules.local_window(remaining, check.n_sigma, window,
+                                               sigma_floor=floor[axis:axis + 1])
+        flags |= axis_flags
+        used.append(float(np.median(local)) if len(local) else None)
+    return flags, used
 
 
 def filter_settings(check: Check) -> tuple[str, dict]:

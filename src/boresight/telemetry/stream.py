@@ -98,6 +98,8 @@ def context_rows(check: Check) -> int:
         return 2 + rules.LOCAL_WINDOW // 2 + 1 + prediction
     if check.function == "quaternion_norm":
         return prediction
+    if check.filter == "local":  # the rolling median of the local scale
+        return (check.window or rules.LOCAL_WINDOW) // 2 + 1
     if check.filter in ("slow", "signal", "hampel"):
         window = (rules.PRESETS[check.filter].settings["window"]
                   if check.filter in rules.PRESETS else check.window or rules.HAMPEL_WINDOW)
