@@ -85,7 +85,8 @@ class Check:
         "local", the window about the constant with a half-width of ``n_sigma``
         local robust σ (:func:`~boresight.telemetry.rules.local_window`).
     window : int, optional
-        Samples in the running window of the Hampel filter.
+        Samples in the running window of the Hampel filter, or of the local scale
+        of ``filter = "local"`` (31 by default).
     restore : bool
         Restore the corrupted values (by the function's own properties where it has
         them, else by interpolation).
