@@ -185,3 +185,29 @@ def test_interpolation_without_times_uses_the_sample_index():
     np.testing.assert_array_equal(restore.interpolate_at(values, None, rows, rows),
                                   restore.interpolate_at(values, np.arange(5.0), rows, rows))
     np.testing.assert_allclose(restore.interpolate_at(values, None, rows, rows), [1.0, 3.0])
+
+
+def test_cofactor_matched_projects_on_the_numerical_fault_patterns():
+    """z_h against the residuals' numerical derivative by each element (the pattern one
+    element's fault leaves), on rotations with noise, and its gain for a fault."""
+    from scipy.spatial.transform import Rotation
+
+    from boresight.telemetry.functions import dcm_cofactor
+    from boresight.telemetry.kernels import cofactor_matched
+
+    rng = np.random.default_rng(4)
+    m = Rotation.random(50, random_state=5).as_matrix().reshape(50, 9)
+    m += rng.normal(scale=1e-6, size=m.shape)
+    r = dcm_cofactor(m.reshape(50, 3, 3))
+    step = 1e-6
+    slopes = np.empty((50, 9, 9))
+    for h in range(9):
+        moved = m.copy()
+        moved[:, h] += step
+        slopes[:, h] = (dcm_cofactor(moved.reshape(50, 3, 3)) - r) / step
+    expected = np.einsum("nhk,nk->nh", slopes, r) / np.linalg.norm(slopes, axis=2)
+    np.testing.assert_allclose(cofactor_matched(m, r), expected, rtol=1e-4, atol=1e-12)
+    faulty = m.copy()
+    faulty[:, 4] += 1e-3  # a fault on m22: its z is the fault times √(2 + m22²)
+    z = cofactor_matched(faulty, dcm_cofactor(faulty.reshape(50, 3, 3)))
+    np.testing.assert_allclose(z[:, 4], 1e-3 * np.sqrt(2 + m[:, 4] ** 2), rtol=1e-2)

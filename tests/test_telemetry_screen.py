@@ -179,6 +179,33 @@ def test_thrust_axis_uses_the_screened_dcm_and_filters_axis_by_axis():
     assert len(result.results[1].tolerance) == 3  # one Δ per axis, as (4) has
 
 
+def test_the_matched_cofactor_test_finds_small_single_element_faults(report):
+    """Faults of 8 σ on one element each, in Gaussian noise: the cofactor window alone
+    (Δ set to its own estimate, which turns the matched test off) sees fewer than
+    half; with the matched test most are found, and no valid sample is lost."""
+    n = 20_000
+    t, _, m = _slew(n, seed=12)
+    rng = np.random.default_rng(13)
+    rows = rng.choice(np.arange(5, n - 5), 60, replace=False)
+    elements = rng.integers(0, 9, 60)
+    faulty = m.reshape(n, 9).copy()
+    faulty[rows, elements] += 8 * NOISE * rng.choice([-1.0, 1.0], 60)
+    columns = _columns(m=faulty.reshape(n, 3, 3))
+    matched = screen_columns(columns, [Check("c", "dcm_cofactor", tuple(DCM))], time=t)
+    window = matched.results[0].tolerance
+    alone = screen_columns(columns, [Check("c", "dcm_cofactor", tuple(DCM),
+                                           tolerance=max(window))], time=t)
+    valid = np.ones(n, dtype=bool)
+    valid[rows] = False
+    found, found_alone = matched.rejected[rows].mean(), alone.rejected[rows].mean()
+    report(f"dcm_cofactor, 8 σ single-element faults: {found:.0%} found with the matched "
+           f"test, {found_alone:.0%} by the window alone; {matched.rejected[valid].mean():.3%}"
+           " of the valid samples lost")
+    assert found >= 0.75 and found_alone <= 0.6 and found >= found_alone + 0.25
+    assert matched.rejected[valid].mean() <= 1e-3
+    assert len(matched.results[0].scales["matched_sigma"]) == 9
+
+
 def test_a_local_window_keeps_bursts_of_vibration_and_rejects_the_spikes(report):
     """(4) under thrust with a noise that swells tenfold and back every 2,000 samples:
     a window from the whole series' robust σ rejects the loud stretches; the local

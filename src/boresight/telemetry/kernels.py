@@ -276,3 +276,41 @@ def strictly_increasing(values):
         if not np.isfinite(values[i]) or (i > 0 and not values[i] > values[i - 1]):
             return False
     return True
+
+
+@numba.njit(cache=True, nogil=True)
+def cofactor_matched(m, residual):
+    """For each sample and each element h = 3·i + j of its matrix ``m`` ``(N, 9)``, the
+    cofactor residuals ``residual`` ``(N, 9)`` (:func:`~boresight.telemetry.functions.
+    dcm_cofactor`) projected on the pattern a fault on m_ij alone leaves in them:
+    ``z_h = (s_h · r) / |s_h|``, with ``s_h = ∂r/∂m_ij``.
+
+    A fault δ on m_ij moves r_ij by δ (its cofactor does not contain it) and each r_kl
+    with k ≠ i, l ≠ j by −δ·∂C_kl/∂m_ij = ∓δ·m of the minor's other corner; nothing
+    else.  So z_h is the matched filter for that fault: |s_h| = √(1 + Σ m²) ≥ √2 for
+    a rotation, its signal δ·|s_h| against one residual's noise.
+    """
+    n = m.shape[0]
+    z = np.empty((n, 9))
+    for s in range(n):
+        for i in range(3):
+            for j in range(3):
+                total = residual[s, 3 * i + j]
+                norm = 1.0
+                for k in range(3):
+                    if k == i:
+                        continue
+                    k1, k2 = (k + 1) % 3, (k + 2) % 3
+                    for c in range(3):
+                        if c == j:
+                            continue
+                        c1, c2 = (c + 1) % 3, (c + 2) % 3
+                        # C_kc = m[k1,c1]·m[k2,c2] − m[k1,c2]·m[k2,c1] (cyclic: sign built in)
+                        other_row = k2 if i == k1 else k1
+                        other_column = c2 if j == c1 else c1
+                        sign = 1.0 if (i == k1) == (j == c1) else -1.0
+                        slope = -sign * m[s, 3 * other_row + other_column]  # ∂r_kc/∂m_ij
+                        total += slope * residual[s, 3 * k + c]
+                        norm += slope * slope
+                z[s, 3 * i + j] = total / np.sqrt(norm)
+    return z

@@ -231,6 +231,12 @@ def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: in
             and check.filter in (None, "window") and local is None):
         with np.errstate(invalid="ignore", over="ignore"):
             flags |= ~np.isfinite(args @ np.ones(args.shape[1]))
+    matched = None
+    if (check.function == "dcm_cofactor" and check.tolerance is None
+            and check.filter in (None, "window")):
+        window_flags = flags.copy()
+        matched_flags, matched = _matched_cofactor_flags(args, y, check.n_sigma, scales)
+        flags |= matched_flags
     blind = functions.blind_records(check.function, args, scales)
     if blind is not None:  # the invariant holds whatever these are worth: all invalid
         flags |= blind
@@ -239,6 +245,12 @@ def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: in
     culprit = None
     if check.function == "dcm_cofactor":
         culprit = cofactor_attribution(y, flags, float(np.max(tolerance)), args.reshape(n, 3, 3))
+        if matched is not None:
+            # A fault only the matched test sees is small: its element is trusted only
+            # where the largest projection (in its own σ) points at the same one.
+            faint = np.flatnonzero(flags & ~window_flags & (culprit >= 0))
+            agree = np.argmax(np.abs(matched[faint]), axis=1) == culprit[faint]
+            culprit[faint[~agree]] = -1
     elif check.function in DCM_FUNCTIONS:
         row_tolerance = float(np.max(tolerance)) if tolerance is not None else 1e-6
         culprit = np.full(n, -1, dtype=np.int16)  # judged on the flagged rows alone
@@ -322,6 +334,32 @@ def _measure_noise(scales: dict, q: np.ndarray, flags: np.ndarray) -> None:
     """Put one quaternion component's noise in ``scales`` unless it is there."""
     if "noise" not in scales:
         scales["noise"] = component_noise(q, flags)
+
+
+MATCHED_FLOOR = 0.5
+"""The matched cofactor test's scale of each element never falls below this share of the
+median scale of the nine (an element near 0 in float32 has a far finer resolution, which
+its motion away from 0 then exceeds)."""
+
+
+def _matched_cofactor_flags(m: np.ndarray, residual: np.ndarray, n_sigma: float,
+                            scales: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The samples where a single-element fault of some element stands out of the
+    noise (beyond the paper), and the projections in their σ: the cofactor
+    residuals projected on each element's fault pattern
+    (:func:`~boresight.telemetry.kernels.cofactor_matched`) beyond ``n_sigma`` of
+    that projection's robust σ (measured once, kept in ``scales``).
+    The projection holds a fault √2–√3 times above the noise of one residual, and
+    each element is judged against its own scale instead of the widest of nine."""
+    from boresight.telemetry.kernels import cofactor_matched  # numba, when needed
+
+    z = cofactor_matched(np.asarray(m, dtype=np.float64), np.ascontiguousarray(residual))
+    if "matched_sigma" not in scales:
+        sigma = np.array([rules._median_and_sigma(z[:, h])[1] for h in range(9)])
+        scales["matched_sigma"] = np.maximum(sigma, MATCHED_FLOOR * np.median(sigma)).tolist()
+    z /= np.asarray(scales["matched_sigma"])
+    with np.errstate(invalid="ignore"):
+        return ~(np.abs(z) <= n_sigma).all(axis=1), z
 
 
 def _explained_by_a_neighbour(y: np.ndarray, flags: np.ndarray, tolerance) -> np.ndarray:
