@@ -9,7 +9,7 @@ same thing.  Compiled on first use and cached beside this file (numba ``cache=Tr
 import numba
 import numpy as np
 
-from boresight.telemetry.rules import MAD_TO_SIGMA
+from boresight.telemetry.robust import MAD_TO_SIGMA
 
 
 def _odd_even_merge_network(size: int) -> np.ndarray:

@@ -36,9 +36,24 @@ from types import MappingProxyType
 from typing import NamedTuple
 
 import numpy as np
-from scipy.ndimage import median_filter
 
 from boresight.errors import InputError
+from boresight.telemetry.robust import (
+    MAD_TO_SIGMA,
+    SAMPLE,
+    as_series,
+    fill_nearest,
+    median_abs,
+    median_and_sigma,
+    odd_window,
+    per_column,
+    positive,
+    robust_sigma,
+    rolling_median,
+    rounding_floor,
+    second_difference,
+    smaller_step,
+)
 
 __all__ = [
     "MAD_TO_SIGMA",
@@ -54,37 +69,8 @@ __all__ = [
     "whole_series_scales",
 ]
 
-MAD_TO_SIGMA = 1.482602218505602
-"""1 / Φ⁻¹(3/4): the median absolute deviation times this is σ for a Gaussian."""
-
-_FLOOR_ABSOLUTE = 1e-12
-_FLOOR_RELATIVE = 1e-9
 # Δ² of white noise of σ has σ·√6; 1.4826 × its median |Δ²| / √6 is σ.
 _D2_TO_SIGMA = MAD_TO_SIGMA / np.sqrt(6.0)
-
-
-def robust_sigma(values) -> float:
-    """Return 1.4826 × the median absolute deviation of the finite values.
-
-    A standard deviation that up to half of the values being outliers cannot
-    move; NaN and ±inf are ignored.
-
-    Parameters
-    ----------
-    values : array_like
-        Any shape; flattened.
-
-    Returns
-    -------
-    float
-        σ in the unit of ``values``; 0.0 if fewer than 2 values are finite.
-
-    Examples
-    --------
-    >>> robust_sigma([1.0, 2.0, 3.0, 4.0, 100.0, np.nan])
-    1.482602218505602
-    """
-    return _median_and_sigma(np.asarray(values, dtype=np.float64).ravel())[1]
 
 
 HAMPEL_WINDOW = 7
@@ -93,96 +79,6 @@ DIFFERENCE_WINDOW = 101
 """Default differences of the rolling median that sets :func:`difference_filter`'s σ."""
 LOCAL_WINDOW = 31
 """Default samples of the rolling median that sets :func:`local_window`'s scale."""
-
-_SAMPLE = 1 << 16
-"""Values a whole-series median is taken from, evenly spaced through longer series: the
-MAD of 65,536 values is known to 0.4 % (a 5σ window's edge to 0.02σ); more change
-nothing but the time."""
-
-
-def _median_and_sigma(x: np.ndarray) -> tuple[float, float]:
-    """Return the median (0.0 if none) and robust σ of the finite values of 1-D x (of
-    :data:`_SAMPLE` of them, evenly spaced, in a longer series)."""
-    if len(x) > _SAMPLE:
-        x = x[::len(x) // _SAMPLE]
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return 0.0, 0.0
-    with np.errstate(over="ignore", invalid="ignore"):  # ±1e308 values are data too
-        median = np.median(x)
-        if x.size < 2:
-            return float(median), 0.0
-        return float(median), float(MAD_TO_SIGMA * np.median(np.abs(x - median)))
-
-
-def _series(y, name: str = "y") -> np.ndarray:
-    """Return y as a float64 (N, k) array (a view where possible) or raise InputError."""
-    try:
-        array = np.asarray(y, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be an array of numbers; {exc}") from exc
-    if array.ndim == 1:
-        return array[:, None]
-    if array.ndim == 2:
-        return array
-    raise InputError(f"{name} must have shape (N,) or (N, k), one sample per row; got shape "
-                     f"{array.shape}. Reshape it, e.g. y.reshape(len(y), -1).")
-
-
-def _positive(value, name: str) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = float("nan")
-    if not (np.isfinite(number) and number > 0):
-        raise InputError(f"{name} must be a finite number > 0; got {value!r}.")
-    return number
-
-
-def _odd_window(window) -> int:
-    try:
-        ok = not isinstance(window, bool) and int(window) == window and window >= 3
-    except (TypeError, ValueError):
-        ok = False
-    if not ok or int(window) % 2 == 0:
-        raise InputError(f"window must be an odd integer ≥ 3 (a centred window of samples); "
-                         f"got {window!r}. Use e.g. 7.")
-    return int(window)
-
-
-def _rounding_floor(reference: float) -> float:
-    return _FLOOR_ABSOLUTE + _FLOOR_RELATIVE * abs(reference)
-
-
-def _median_abs(x: np.ndarray) -> float:
-    finite = x[np.isfinite(x)]
-    with np.errstate(over="ignore"):
-        return float(np.median(np.abs(finite))) if finite.size else 0.0
-
-
-def _fill_nearest(x: np.ndarray) -> np.ndarray:
-    """Return a copy of (N, k) x with each non-finite value replaced by its nearest finite one.
-
-    Ties go to the earlier sample; a column without finite values becomes 0.
-    O(N·k), no Python loop over samples.
-    """
-    valid = np.isfinite(x)
-    if valid.all():
-        return x.copy()
-    n = len(x)
-    index = np.arange(n)[:, None]
-    previous = np.maximum.accumulate(np.where(valid, index, -1), axis=0)
-    following = np.minimum.accumulate(np.where(valid, index, n)[::-1], axis=0)[::-1]
-    use_previous = (previous >= 0) & ((following >= n) | (index - previous <= following - index))
-    source = np.where(use_previous, previous, following)
-    source = np.clip(source, 0, n - 1)
-    filled = np.take_along_axis(x, source, axis=0)
-    return np.where(np.isfinite(filled), filled, 0.0)
-
-
-def _per_column(function: Callable[[np.ndarray], float], x: np.ndarray) -> np.ndarray:
-    return np.array([function(x[:, j]) for j in range(x.shape[1])], dtype=np.float64)
-
 
 def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=None,
                      shared: bool = False):
@@ -243,28 +139,28 @@ def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=No
     if expected is None:
         raise InputError("expected is None: the function has no constant value; screen it "
                          "with hampel() or difference_filter() instead.")
-    x = _series(y)
+    x = as_series(y)
     reference = _expected_like(expected, x, np.ndim(y))
     # One component about one constant, as a norm check has: the window in one compiled
     # pass, the statistics on their sample alone; no residual array.
-    single = x.shape[1] == 1 and reference.size == 1 and len(x) > _SAMPLE
-    if single:
-        residual = None
-    else:
+    single = x.shape[1] == 1 and reference.size == 1 and len(x) > SAMPLE
+    constant = float(reference.ravel()[0]) if single else None
+    residual = None
+    if not single:
         with np.errstate(invalid="ignore", over="ignore"):
             residual = x - reference
     if tolerance is None:
-        n_sigma = _positive(n_sigma, "n_sigma")
+        n_sigma = positive(n_sigma, "n_sigma")
         if single:
             with np.errstate(invalid="ignore", over="ignore"):
-                sample = x[::len(x) // _SAMPLE, 0] - float(reference.ravel()[0])
-            centre_and_spread = [_median_and_sigma(sample)]
+                sample = x[::len(x) // SAMPLE, 0] - constant
+            centre_and_spread = [median_and_sigma(sample)]
         else:
-            centre_and_spread = [_median_and_sigma(residual[:, j]) for j in range(x.shape[1])]
+            centre_and_spread = [median_and_sigma(residual[:, j]) for j in range(x.shape[1])]
         bias, spread = np.abs(np.array(centre_and_spread).reshape(-1, 2)).T
         if floor is None:
             finite = reference[np.isfinite(reference)]
-            floor = _rounding_floor(float(np.abs(finite).max(initial=0.0)))
+            floor = rounding_floor(float(np.abs(finite).max(initial=0.0)))
         delta = np.maximum(n_sigma * spread + bias, float(floor))
         if shared:
             delta = np.full_like(delta, delta.max())
@@ -280,16 +176,22 @@ def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=No
     if single:
         from boresight.telemetry.kernels import outside_window  # numba, when needed
 
-        flags = outside_window(x[:, 0], float(reference.ravel()[0]), float(delta[0]))
-        return flags, float(delta[0]) if np.ndim(y) == 1 else delta.copy()
+        flags = outside_window(x[:, 0], constant, float(delta[0]))
+    else:
+        flags = _outside(residual, delta)
+    used = float(delta[0]) if np.ndim(y) == 1 else delta.copy()
+    return flags, used
+
+
+def _outside(residual: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """Whether each sample of (N, k) ``residual`` leaves ±``delta`` (NaN does)."""
     with np.errstate(invalid="ignore"):
-        if x.shape[1] == 1:  # one component: no (N, 1) temporaries, no reduction
+        if residual.shape[1] == 1:  # one component: no (N, 1) temporaries, no reduction
             distance = np.abs(residual[:, 0], out=residual[:, 0])
             flags = ~(distance < delta[0])
         else:
             flags = ~(np.abs(residual) < delta).all(axis=1)
-    used = float(delta[0]) if np.ndim(y) == 1 else delta.copy()
-    return flags, used
+    return flags
 
 
 def _expected_like(expected, x: np.ndarray, y_ndim: int) -> np.ndarray:
@@ -309,40 +211,6 @@ def _expected_like(expected, x: np.ndarray, y_ndim: int) -> np.ndarray:
         raise InputError(f"expected must broadcast to y's shape {shape} (a scalar, one value "
                          f"per component or per sample); got shape {np.shape(expected)}.")
     return e
-
-
-def _rolling_median(x: np.ndarray, window: int, mode: str = "nearest") -> np.ndarray:
-    """Return the centred rolling median of each column of (N, k) x, the ends repeating
-    (``mode="mirror"``: mirrored, x[1], x[2], … before x[0], for a scale, so that an
-    outlier at an end does not fill half its own window).
-
-    Column by column: scipy's median_filter has a fast path for 1-D input only
-    (a (N, 1) array with size (w, 1) is 5–15 times slower).
-    """
-    out = np.empty_like(x)
-    mode = mode if len(x) > 1 else "nearest"
-    for j in range(x.shape[1]):
-        out[:, j] = median_filter(np.ascontiguousarray(x[:, j]), size=window, mode=mode)
-    return out
-
-
-def _second_difference(x: np.ndarray) -> np.ndarray:
-    """Return Δ²x centred on each sample of (N, k) x, the ends repeating their neighbours."""
-    d2 = np.zeros_like(x)
-    if len(x) >= 3:
-        d2[1:-1] = x[2:] - 2.0 * x[1:-1] + x[:-2]
-        d2[0], d2[-1] = d2[1], d2[-2]
-    return d2
-
-
-def _smaller_step(x: np.ndarray) -> np.ndarray:
-    """Return min(|x_i − x_{i−1}|, |x_{i+1} − x_i|): the local step one spike cannot fake."""
-    step = np.zeros_like(x)
-    if len(x) >= 2:
-        d = np.abs(np.diff(x, axis=0))
-        step[0], step[-1] = d[0], d[-1]
-        step[1:-1] = np.minimum(d[1:], d[:-1])
-    return step
 
 
 def hampel(y, window: int = HAMPEL_WINDOW, n_sigma: float = 3.0, min_sigma=None, *,
@@ -405,21 +273,21 @@ def hampel(y, window: int = HAMPEL_WINDOW, n_sigma: float = 3.0, min_sigma=None,
     >>> np.flatnonzero(hampel(y, window=5, n_sigma=5.0))
     array([10, 25])
     """
-    window = _odd_window(window)
-    n_sigma = _positive(n_sigma, "n_sigma")
-    raw = _series(y)
+    window = odd_window(window)
+    n_sigma = positive(n_sigma, "n_sigma")
+    raw = as_series(y)
     if len(raw) == 0:
         return np.zeros(0, dtype=bool)
-    x = _fill_nearest(raw)
+    x = fill_nearest(raw)
     with np.errstate(invalid="ignore", over="ignore"):
-        median = _rolling_median(x, window)
+        median = rolling_median(x, window)
         deviation = np.abs(x - median)
-        d2 = np.abs(_second_difference(x))
-        local_sigma = _rolling_median(d2, _noise_window(window)) * _D2_TO_SIGMA
+        d2 = np.abs(second_difference(x))
+        local_sigma = rolling_median(d2, _noise_window(window)) * _D2_TO_SIGMA
         if sigma_floor is None:
             sigma_floor = _hampel_floor(raw, d2, min_sigma)
         sigma = np.maximum(local_sigma, _per_component(sigma_floor, raw, "sigma_floor"))
-        step = _rolling_median(_smaller_step(x), window)
+        step = rolling_median(smaller_step(x), window)
         flags = deviation > n_sigma * sigma + step
     return (flags | ~np.isfinite(raw)).any(axis=1)
 
@@ -449,7 +317,7 @@ def _lowest_scale(raw: np.ndarray, given) -> np.ndarray:
     """Return the per-column lower bound of a filter's scale: ``given`` or the rounding floor."""
     if given is not None:
         return np.full(raw.shape[1], float(given))
-    return _per_column(lambda column: _rounding_floor(_median_abs(column)), raw)
+    return per_column(lambda column: rounding_floor(median_abs(column)), raw)
 
 
 def difference_filter(y, n_sigma: float = 5.0, floor=None, window: int = DIFFERENCE_WINDOW,
@@ -511,13 +379,13 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None, window: int = DIFFERE
     >>> np.flatnonzero(difference_filter(y))      # 9.0 is a spike, 7 → 20 a step
     array([3])
     """
-    n_sigma = _positive(n_sigma, "n_sigma")
-    window = _odd_window(window)
-    raw = _series(y)
+    n_sigma = positive(n_sigma, "n_sigma")
+    window = odd_window(window)
+    raw = as_series(y)
     bad = ~np.isfinite(raw)
     if len(raw) < 3:
         return bad.any(axis=1)
-    x = _fill_nearest(raw)
+    x = fill_nearest(raw)
     with np.errstate(invalid="ignore", over="ignore"):
         d = np.diff(x, axis=0)
         if trend is None or threshold is None:
@@ -525,7 +393,7 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None, window: int = DIFFERE
             trend = measured["trend"] if trend is None else trend
             threshold = measured["threshold"] if threshold is None else threshold
         u = d - _per_component(trend, raw, "trend")
-        local = n_sigma * MAD_TO_SIGMA * _rolling_median(np.abs(u), window, mode="mirror")
+        local = n_sigma * MAD_TO_SIGMA * rolling_median(np.abs(u), window, mode="mirror")
         big = np.abs(u) > np.maximum(local, _per_component(threshold, raw, "threshold"))
         flags = np.zeros_like(bad)
         flags[1:-1] = big[:-1] & big[1:] & (u[:-1] * u[1:] < 0)
@@ -538,7 +406,7 @@ def _difference_scales(raw: np.ndarray, d: np.ndarray, n_sigma: float, floor) ->
     of the whole series' n_sigma robust σ of the differences), per column."""
     with np.errstate(invalid="ignore", over="ignore"):
         trend = np.median(d, axis=0) if len(d) else np.zeros(raw.shape[1])
-        threshold = np.maximum(0.75 * n_sigma * _per_column(robust_sigma, d),
+        threshold = np.maximum(0.75 * n_sigma * per_column(robust_sigma, d),
                                _lowest_scale(raw, floor))
     return {"trend": trend, "threshold": threshold}
 
@@ -579,13 +447,13 @@ def local_window(y, n_sigma: float = 5.0, window: int = LOCAL_WINDOW, *, sigma_f
     >>> np.flatnonzero(local_window(y)[0])
     array([10, 45])
     """
-    window = _odd_window(window)
-    n_sigma = _positive(n_sigma, "n_sigma")
-    raw = _series(y)
+    window = odd_window(window)
+    n_sigma = positive(n_sigma, "n_sigma")
+    raw = as_series(y)
     if len(raw) == 0:
         return np.zeros(0, dtype=bool), np.zeros(raw.shape)
-    size = np.abs(_fill_nearest(raw))
-    local = _rolling_median(size, window) * MAD_TO_SIGMA
+    size = np.abs(fill_nearest(raw))
+    local = rolling_median(size, window) * MAD_TO_SIGMA
     if sigma_floor is None:
         sigma_floor = _local_floor(raw, size)
     tolerance = n_sigma * np.maximum(local, _per_component(sigma_floor, raw, "sigma_floor"))
@@ -635,7 +503,7 @@ def whole_series_scales(method: str, y, **settings) -> dict:
     >>> bool(difference_filter(second, **scales).sum() <= 2)
     True
     """
-    raw = _series(y)
+    raw = as_series(y)
     if method == "tolerance_window":
         keep = {k: v for k, v in settings.items()
                 if k in ("expected", "n_sigma", "floor", "shared")}
@@ -643,13 +511,13 @@ def whole_series_scales(method: str, y, **settings) -> dict:
         return {"tolerance": used}
     if method not in RULES:
         raise InputError(f"method {method!r} is not a rule; use one of {', '.join(RULES)}.")
-    x = _fill_nearest(raw)
+    x = fill_nearest(raw)
     with np.errstate(invalid="ignore", over="ignore"):
         if method == "hampel":
-            return {"sigma_floor": _hampel_floor(raw, np.abs(_second_difference(x)),
+            return {"sigma_floor": _hampel_floor(raw, np.abs(second_difference(x)),
                                                  settings.get("min_sigma"))}
         if method == "difference_filter":
-            n_sigma = _positive(settings.get("n_sigma", 5.0), "n_sigma")
+            n_sigma = positive(settings.get("n_sigma", 5.0), "n_sigma")
             return _difference_scales(raw, np.diff(x, axis=0), n_sigma, settings.get("floor"))
         return {"sigma_floor": _local_floor(raw, np.abs(x))}
 

@@ -39,6 +39,7 @@ from boresight.telemetry.restore import (
     quaternion_component,
     quaternion_sample,
 )
+from boresight.telemetry.robust import median_and_sigma
 
 DCM_FUNCTIONS = ("dcm_rows", "dcm_columns", "dcm_total", "dcm_cofactor")
 
@@ -234,8 +235,8 @@ def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: in
     matched = None
     if (check.function == "dcm_cofactor" and check.tolerance is None
             and check.filter in (None, "window")):
-        window_flags = flags.copy()
         matched_flags, matched = _matched_cofactor_flags(args, y, check.n_sigma, scales)
+        matched_only = matched_flags & ~flags
         flags |= matched_flags
     blind = functions.blind_records(check.function, args, scales)
     if blind is not None:  # the invariant holds whatever these are worth: all invalid
@@ -248,7 +249,7 @@ def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: in
         if matched is not None:
             # A fault only the matched test sees is small: its element is trusted only
             # where the largest projection (in its own σ) points at the same one.
-            faint = np.flatnonzero(flags & ~window_flags & (culprit >= 0))
+            faint = np.flatnonzero(matched_only & (culprit >= 0))
             agree = np.argmax(np.abs(matched[faint]), axis=1) == culprit[faint]
             culprit[faint[~agree]] = -1
     elif check.function in DCM_FUNCTIONS:
@@ -355,7 +356,7 @@ def _matched_cofactor_flags(m: np.ndarray, residual: np.ndarray, n_sigma: float,
 
     z = cofactor_matched(np.asarray(m, dtype=np.float64), np.ascontiguousarray(residual))
     if "matched_sigma" not in scales:
-        sigma = np.array([rules._median_and_sigma(z[:, h])[1] for h in range(9)])
+        sigma = np.array([median_and_sigma(z[:, h])[1] for h in range(9)])
         scales["matched_sigma"] = np.maximum(sigma, MATCHED_FLOOR * np.median(sigma)).tolist()
     z /= np.asarray(scales["matched_sigma"])
     with np.errstate(invalid="ignore"):
