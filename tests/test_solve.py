@@ -343,3 +343,102 @@ def test_neighbours_are_every_pair_closer_than_the_radius():
         np.testing.assert_array_equal(found.brightest_g, np.where(has, close.argmax(axis=1), -1))
         has_g = close.any(axis=0)
         np.testing.assert_array_equal(found.nearest_t, np.where(has_g, d_t.argmin(axis=0), -1))
+
+
+def _python_rounds(R, focal, centre, parity, e_deep, xy, sigma, radius, size, rounds,
+                   fit_focal, fit_centre, max_centre_sigma):
+    """The finish's rounds as they were written in Python before they were compiled
+    (rounds.finish_rounds): the reference it is held to."""
+    from boresight.solve.refine import project_in_frame
+    from boresight.solve.verify import neighbours
+
+    previous, refined = None, None
+    for round_ in range(rounds):
+        xy_all, inside = project_in_frame(R, focal, centre, parity, e_deep, size)
+        pairs = neighbours(xy, xy_all[inside], radius)
+        t, g, _ = pairs.mutual()
+        matched = (t.tobytes(), inside[g].tobytes())
+        if len(t) < 4 or matched == previous:
+            break
+        previous = matched
+        e, sigma_t = e_deep[inside[g]], sigma[t]
+        if round_ == 0:
+            camera = CameraModel(focal, *size, centre, parity=parity)
+            R = wahba_rotation(e, camera.unproject(xy[t, 0], xy[t, 1]), 1.0 / sigma_t**2)
+        keep = np.ones(len(t), dtype=bool)
+        for _ in range(2):
+            refined = refine_camera(R, focal, centre, parity, e[keep], xy[t[keep]],
+                                    fit_focal_length=fit_focal and keep.sum() >= 6,
+                                    fit_principal_point=fit_centre and keep.sum() >= 10,
+                                    max_principal_point_sigma_px=max_centre_sigma,
+                                    sigma_px=sigma_t[keep])
+            predicted = project(refined.camera_from_icrs, refined.focal_length_px,
+                                refined.principal_point_px, parity, e)
+            error = np.linalg.norm(predicted - xy[t], axis=1) / sigma_t
+            scale = 1.4826 * np.median(error[keep]) / np.sqrt(np.log(4.0))
+            clipped = error * sigma_t <= np.maximum(3.0 * scale * sigma_t, 0.1 * radius)
+            if np.array_equal(clipped, keep):
+                break
+            keep = clipped
+        R, focal, centre = (refined.camera_from_icrs, refined.focal_length_px,
+                            refined.principal_point_px)
+    xy_all, inside = project_in_frame(R, focal, centre, parity, e_deep, size)
+    return R, focal, centre, refined, inside, neighbours(xy, xy_all[inside], radius)
+
+
+@pytest.mark.parametrize("fov_deg, parity, fit_centre, max_centre_sigma",
+                         [(20.0, 1, True, 50.0), (20.0, -1, False, 1.0), (6.0, 1, True, 1.0),
+                          (12.0, 1, False, 1.0)])
+def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
+                                                   max_centre_sigma):
+    """rounds.finish_rounds against the Python rounds it replaced, on a frame of 60 stars
+    (5 moved by 2-6 px, 20 false) and a deep list of 400 directions, from an attitude
+    0.5 px and a focal length 0.3 % off: the same matches, camera and sigmas."""
+    from boresight.solve.refine import fit_sigma
+    from boresight.solve.rounds import finish_rounds
+    from boresight.solve.verify import Neighbours
+
+    rng = np.random.default_rng(int(fov_deg) + parity)
+    size = (1024, 768)
+    focal = 0.5 * size[0] / np.tan(np.radians(fov_deg) / 2)
+    R = _random_rotation(rng)
+    camera_f = np.column_stack([rng.uniform(-0.7, 0.7, (400, 2)) * size[0] / focal,
+                                np.ones(400)])
+    e_deep = (camera_f / np.linalg.norm(camera_f, axis=1, keepdims=True)) @ R
+    xy_all, inside = kernels.pinhole(R, focal, 511.5, 383.5, float(parity), e_deep,
+                                     *map(float, size))
+    stars = xy_all[inside[:60]] + rng.normal(0, 0.1, (60, 2))
+    stars[:5] += rng.uniform(2, 6, (5, 2)) * rng.choice([-1, 1], (5, 2))
+    stars = np.r_[stars, rng.uniform([0, 0], size, (20, 2))]
+    sigma = rng.uniform(0.05, 0.3, len(stars))
+    start = kernels._small_rotation(0.5 / focal, -0.3 / focal, 1e-4) @ R
+    expected = _python_rounds(start, 1.003 * focal, (511.5, 383.5), parity, e_deep, stars,
+                              sigma, 3.0 * 3, size, 4, True, fit_centre, max_centre_sigma)
+    got = finish_rounds(start, 1.003 * focal, 511.5, 383.5, float(parity), e_deep, stars,
+                        sigma, 9.0, *map(float, size), 4, True, fit_centre, max_centre_sigma,
+                        10)
+    R_got, focal_got, cx, cy, A, rr, fit_stars, with_focal, with_centre, refits = got[:10]
+    R_ref, focal_ref, centre_ref, refined, inside_ref, pairs_ref = expected
+    assert refits >= 1 and fit_stars == 55  # the five moved stars left out
+    assert with_centre == (max_centre_sigma > 1.0)  # determined to 1-50 px: kept only then
+    np.testing.assert_allclose(R_got, R_ref, atol=1e-13)
+    assert focal_got == pytest.approx(focal_ref, abs=1e-8)
+    np.testing.assert_allclose([cx, cy], centre_ref, atol=1e-8)
+    assert with_centre == refined.principal_point_fitted
+    np.testing.assert_array_equal(got[11], inside_ref)
+    pairs = Neighbours(*got[12:])
+    (t, g, d), (t_ref, g_ref, d_ref) = pairs.mutual(), pairs_ref.mutual()
+    np.testing.assert_array_equal(t, t_ref)
+    np.testing.assert_array_equal(g, g_ref)
+    np.testing.assert_allclose(d, d_ref, atol=1e-9)
+    sigma_got = fit_sigma(A, rr, fit_stars, with_focal, with_centre)
+    for key, value in refined.sigma.items():
+        if value is None:
+            assert sigma_got[key] is None
+        else:
+            np.testing.assert_allclose(sigma_got[key], value, rtol=1e-8)
+    # The rounds land on the true camera, within the fit's own errors: the shifted and
+    # false stars are left out.
+    axis_sigma_px = focal * float(np.hypot(*sigma_got["attitude_rad"][:2]))
+    assert angle_between(R_got[2], R[2]) * focal < 4 * axis_sigma_px + 1e-3
+    assert abs(focal_got - focal) < 4 * sigma_got["focal_length_px"]

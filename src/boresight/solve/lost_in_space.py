@@ -60,9 +60,9 @@ import numpy as np
 from boresight.camera import CameraModel
 from boresight.errors import InputError
 from boresight.geometry import pointing_from_camera
-from boresight.solve.attitude import is_rotation, wahba_rotation
-from boresight.solve.refine import project, project_in_frame, refine_camera
-from boresight.solve.verify import MatchCounts, chance_of_ranks, neighbours
+from boresight.solve.attitude import is_rotation
+from boresight.solve.refine import ITERATIONS, fit_sigma, project, project_in_frame, refine_camera
+from boresight.solve.verify import MatchCounts, Neighbours, chance_of_ranks, neighbours
 
 CRITERIA = ("probability", "paper")
 
@@ -589,47 +589,23 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     near = np.flatnonzero((xy_deep[:, 0] >= -slack) & (xy_deep[:, 0] <= camera.width + slack)
                           & (xy_deep[:, 1] >= -slack) & (xy_deep[:, 1] <= camera.height + slack))
     deep, deep_e = deep[near], np.take(deep_e, near, axis=0)
-    previous = None
-    current = None  # the last projection and its pairs, while R and the camera stand
-    for round_ in range(FINISH_ROUNDS if settings.refine else 0):
-        g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)
-        pairs = neighbours(xy, g_xy, radius)
-        current = (g_xy, rows, pairs)
-        t, g, _ = pairs.mutual()
-        matched = (t.tobytes(), rows[g].tobytes())
-        if len(t) < 4 or matched == previous:
-            break
-        current = None  # refitted below
-        previous = matched
-        e = search.catalog.stars.vectors[rows[g]]
-        sigma_t = np.ones(len(t)) if sigma_px is None else sigma_px[t]
-        if round_ == 0:  # the optimal attitude from every match (Wahba, by SVD)
-            R = wahba_rotation(e, camera.unproject(xy[t, 0], xy[t, 1]), 1.0 / sigma_t**2)
-        keep = np.ones(len(t), dtype=bool)
-        for _ in range(2):  # fit; drop the matches beyond 3 sigma and refit, if any
-            refined = refine_camera(R, camera.focal_length_px, camera.principal_point_px,
-                                    camera.parity, e[keep], xy[t[keep]],
-                                    fit_focal_length=settings.fit_focal_length and keep.sum() >= 6,
-                                    fit_principal_point=settings.fit_principal_point
-                                    and keep.sum() >= 10,
-                                    max_principal_point_sigma_px=settings.max_principal_point_sigma_px,
-                                    sigma_px=None if sigma_px is None else sigma_t[keep])
-            predicted = project(refined.camera_from_icrs, refined.focal_length_px,
-                                refined.principal_point_px, camera.parity, e)
-            error = np.linalg.norm(predicted - xy[t], axis=1) / sigma_t
-            scale = 1.4826 * _median(error[keep]) / np.sqrt(np.log(4.0))  # Rayleigh σ
-            clipped = error * sigma_t <= np.maximum(3.0 * scale * sigma_t, 0.1 * radius)
-            if np.array_equal(clipped, keep):
-                break
-            keep = clipped
-        R = refined.camera_from_icrs
-        camera = replace(camera, focal_length_px=refined.focal_length_px,
-                         principal_point_px=refined.principal_point_px)
-        sigma = refined.sigma
-    if current is None:
-        g_xy, rows = _predicted(search.catalog, camera, R, camera.parity, deep, deep_e)
-        current = (g_xy, rows, neighbours(xy, g_xy, radius))  # T: every star of the frame
-    g_xy, rows, pairs = current
+    from boresight.solve.rounds import finish_rounds  # numba, imported when first needed
+
+    weights = np.ones(len(xy)) if sigma_px is None else sigma_px
+    cx, cy = map(float, camera.principal_point_px)
+    rounds = FINISH_ROUNDS if settings.refine else 0
+    (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy, inside,
+     *found) = finish_rounds(
+        np.ascontiguousarray(R, dtype=np.float64), float(camera.focal_length_px), cx, cy,
+        float(camera.parity), np.ascontiguousarray(deep_e), xy, weights, float(radius),
+        float(camera.width), float(camera.height), rounds, bool(settings.fit_focal_length),
+        bool(settings.fit_principal_point), float(settings.max_principal_point_sigma_px),
+        ITERATIONS)
+    if refits:
+        camera = replace(camera, focal_length_px=float(focal), principal_point_px=(cx, cy))
+        sigma = fit_sigma(A, rr, fit_stars, focal_fitted, centre_fitted)
+    rows = deep[inside]
+    pairs = Neighbours(*found)
     t, g, _ = pairs.mutual()
     residual = xy[t] - g_xy[g]
     counts = pairs.counts()
@@ -641,13 +617,6 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     return Solution("solved", camera, R, counts, matches, rmse, rmse / np.sqrt(2.0),
                     candidate.probability, sigma, search.triangles, search.candidates,
                     _total(search.timing, search.started), candidate.counts.paper_criterion)
-
-
-def _median(values: np.ndarray) -> float:
-    """np.median of a short array, without its overhead (a tenth of a millisecond)."""
-    ordered = np.sort(values)
-    n = len(ordered)
-    return float(0.5 * (ordered[(n - 1) // 2] + ordered[n // 2])) if n else float("nan")
 
 
 def _checked_positions(x, y):

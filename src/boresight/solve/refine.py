@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+ITERATIONS = 10
+"""Gauss–Newton steps at most (they stop sooner, once a step moves nothing by 1e-7 px)."""
 
 @dataclass(frozen=True)
 class Refinement:
@@ -62,7 +64,7 @@ def project_in_frame(R, focal_length_px, principal_point_px, parity, e, size=(0,
 
 def refine_camera(R, focal_length_px: float, principal_point_px, parity: int, e, xy, *,
                   fit_focal_length: bool = True, fit_principal_point: bool = False,
-                  max_principal_point_sigma_px: float = 1.0, iterations: int = 10,
+                  max_principal_point_sigma_px: float = 1.0, iterations: int = ITERATIONS,
                   sigma_px=None) -> Refinement:
     """Refine R, Φ and (optionally) the principal point on matched stars (e, xy).
 
@@ -93,24 +95,29 @@ def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterat
     centre = np.asarray(centre, float)
     e, xy = np.ascontiguousarray(e, dtype=np.float64), np.ascontiguousarray(xy, dtype=np.float64)
     scale = np.ascontiguousarray(scale, dtype=np.float64)
-    n_params = 3 + fit_focal + 2 * fit_centre
     R, focal, cx, cy, A, rr = kernels.gauss_newton(
         R, float(focal), float(centre[0]), float(centre[1]), float(parity), e, xy, scale,
         bool(fit_focal), bool(fit_centre), int(iterations))
     centre = np.array([cx, cy])
-    dof = max(2 * len(e) - n_params, 1)
-    variance = float(rr) / dof
+    residual = xy - project(R, focal, centre, parity, e)
+    return Refinement(R, focal, (float(centre[0]), float(centre[1])), residual,
+                      fit_sigma(A, rr, len(e), fit_focal, fit_centre), bool(fit_centre))
+
+
+def fit_sigma(A, rr, stars: int, fit_focal: bool, fit_centre: bool) -> dict:
+    """One-sigma errors of a fit's parameters from its JᵀJ and rᵀr, scaled by χ²/dof:
+    ``attitude_rad`` (3,), ``focal_length_px`` and ``principal_point_px`` (2,), None
+    for those not fitted; inf where JᵀJ is singular."""
+    n_params = 3 + bool(fit_focal) + 2 * bool(fit_centre)
+    dof = max(2 * stars - n_params, 1)
     try:
-        covariance = np.linalg.inv(A) * variance
+        covariance = np.linalg.inv(A) * (float(rr) / dof)
         errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
     except np.linalg.LinAlgError:
         errors = np.full(n_params, np.inf)
-    sigma = {"attitude_rad": errors[:3],
-             "focal_length_px": float(errors[3]) if fit_focal else None,
-             "principal_point_px": errors[3 + fit_focal:] if fit_centre else None}
-    residual = xy - project(R, focal, centre, parity, e)
-    return Refinement(R, focal, (float(centre[0]), float(centre[1])), residual, sigma,
-                      bool(fit_centre))
+    return {"attitude_rad": errors[:3],
+            "focal_length_px": float(errors[3]) if fit_focal else None,
+            "principal_point_px": errors[3 + bool(fit_focal):] if fit_centre else None}
 
 
 def _linearise(R, focal, centre, parity, e, xy, fit_focal, fit_centre):

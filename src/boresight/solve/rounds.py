@@ -1,0 +1,158 @@
+"""The finish's rounds of matching and refitting, compiled (numba).
+
+Each round of :func:`~boresight.solve.lost_in_space._finish` projects the deep
+list with the current camera, matches it with the frame's stars (mutual nearest
+within ΔR), fits attitude and focal length (and principal point) on the matches,
+drops those beyond 3σ and fits again.  As numpy and Python that was a hundred
+calls of a few microseconds each, most of the solve's time; here it is one call.
+It computes exactly what the Python rounds did: ``tests/test_solve.py`` runs both
+on the same candidates and compares the matches and the camera.
+"""
+
+import numba
+import numpy as np
+
+from boresight.solve.kernels import gauss_newton, neighbours_within, pinhole
+
+RAYLEIGH_MEDIAN = float(np.sqrt(np.log(4.0)))
+"""The median of a Rayleigh distribution of unit σ: a 2-D error's median over its σ."""
+
+
+@numba.njit(cache=True, nogil=True)
+def _median(values):
+    ordered = np.sort(values)
+    n = ordered.shape[0]
+    return 0.5 * (ordered[(n - 1) // 2] + ordered[n // 2]) if n else np.nan
+
+
+@numba.njit(cache=True, nogil=True)
+def mutual_pairs(nearest_g, nearest_t):
+    """Frame stars t and predicted stars g that are each other's nearest neighbour
+    (:meth:`~boresight.solve.verify.Neighbours.mutual`): two index arrays."""
+    t = np.empty(nearest_g.shape[0], dtype=np.int64)
+    count = 0
+    for k in range(nearest_g.shape[0]):
+        g = nearest_g[k]
+        if g >= 0 and nearest_t[g] == k:
+            t[count] = k
+            count += 1
+    t = t[:count]
+    return t, nearest_g[t]
+
+
+@numba.njit(cache=True, nogil=True)
+def _wahba(e, xy, weights, focal, cx, cy, parity):
+    """Wahba's rotation (:func:`~boresight.solve.attitude.wahba_rotation`) of sky
+    directions ``e`` onto the camera directions of pixels ``xy`` (7)-(9)."""
+    B = np.zeros((3, 3))
+    for n in range(e.shape[0]):
+        fx = parity * (xy[n, 0] - cx) / focal
+        fy = (xy[n, 1] - cy) / focal
+        norm = np.sqrt(fx * fx + fy * fy + 1.0)
+        f = (fx / norm, fy / norm, 1.0 / norm)
+        for i in range(3):
+            for j in range(3):
+                B[i, j] += weights[n] * f[i] * e[n, j]
+    u, _, vt = np.linalg.svd(B)
+    if np.linalg.det(u @ vt) < 0:
+        u[:, 2] = -u[:, 2]
+    return u @ vt
+
+
+@numba.njit(cache=True, nogil=True)
+def centre_sigma(A, rr, stars, fit_focal):
+    """The principal point's one-sigma errors (x, y) from JᵀJ and rᵀr of a fit with
+    the centre (refine._gauss_newton's covariance); inf where JᵀJ is singular."""
+    k = A.shape[0]
+    dof = max(2 * stars - k, 1)
+    try:
+        covariance = np.linalg.inv(A) * (rr / dof)
+    except Exception:  # singular (numpy's LinAlgError in refine._gauss_newton)
+        return np.inf, np.inf
+    c = 4 if fit_focal else 3
+    return (np.sqrt(max(covariance[c, c], 0.0)), np.sqrt(max(covariance[c + 1, c + 1], 0.0)))
+
+
+@numba.njit(cache=True, nogil=True)
+def _fit(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, max_centre_sigma,
+         iterations):
+    """refine.refine_camera: with the centre only where the fit determines it to better
+    than ``max_centre_sigma`` in both axes, else again without it."""
+    fit = gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre,
+                       iterations)
+    if fit_centre:
+        sx, sy = centre_sigma(fit[4], fit[5], e.shape[0], fit_focal)
+        if not (sx <= max_centre_sigma and sy <= max_centre_sigma):
+            return gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, False,
+                                iterations), False
+    return fit, fit_centre
+
+
+@numba.njit(cache=True, nogil=True)
+def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, height,
+                  rounds, fit_focal, fit_centre, max_centre_sigma, iterations):
+    """Up to ``rounds`` rounds of matching and refitting (see the module docstring).
+
+    ``e_deep`` are the deep list's unit vectors, ``xy`` the frame's stars, ``sigma``
+    each star's σ (ones for equal weights).  A round matches the stars with the
+    deep list projected in the frame and stops the rounds when fewer than four
+    match or the matches did not change; otherwise it fits (Wahba's attitude
+    first in round 0), drops the matches beyond ``max(3·scale·σ, 0.1·ΔR)``, with
+    scale the Rayleigh σ of the errors in units of σ, and fits again if any were.
+
+    Returns R, Φ, the centre, JᵀJ and rᵀr of the last fit with its star count
+    and whether it fitted Φ and the centre (``refits`` 0 when none was made),
+    then the final projection: positions of the deep list in the frame, their
+    indices into ``e_deep``, and :func:`~boresight.solve.kernels.neighbours_within`
+    of the frame's stars with them.
+    """
+    R = R.copy()
+    A = np.zeros((3, 3))
+    rr = 0.0
+    fit_stars = 0
+    focal_fitted = centre_fitted = False
+    refits = 0
+    previous_t = np.zeros(0, dtype=np.int64)
+    previous_rows = np.zeros(0, dtype=np.int64)
+    for round_ in range(rounds):
+        projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
+        g_xy = projected[inside]
+        found = neighbours_within(xy, g_xy, radius)
+        t, g = mutual_pairs(found[2], found[3])
+        rows = inside[g]
+        if t.shape[0] < 4 or (round_ > 0 and t.shape[0] == previous_t.shape[0]
+                              and np.all(t == previous_t) and np.all(rows == previous_rows)):
+            return (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits,
+                    g_xy, inside) + found
+        previous_t, previous_rows = t, rows
+        e = e_deep[rows]
+        matched_xy = xy[t]
+        sigma_t = sigma[t]
+        if round_ == 0:
+            R = _wahba(e, matched_xy, 1.0 / sigma_t**2, focal, cx, cy, parity)
+        keep = np.ones(t.shape[0], dtype=np.bool_)
+        passes = 0
+        while True:  # fit; drop the matches beyond 3 sigma and fit again, if any
+            n_keep = int(keep.sum())
+            with_focal = fit_focal and n_keep >= 6
+            fit, with_centre = _fit(R, focal, cx, cy, parity, e[keep], matched_xy[keep],
+                                    1.0 / sigma_t[keep], with_focal,
+                                    fit_centre and n_keep >= 10, max_centre_sigma,
+                                    iterations)
+            fit_stars = n_keep
+            passes += 1
+            predicted = pinhole(fit[0], fit[1], fit[2], fit[3], parity, e, 0.0, 0.0)[0]
+            error = np.sqrt((predicted[:, 0] - matched_xy[:, 0]) ** 2
+                            + (predicted[:, 1] - matched_xy[:, 1]) ** 2) / sigma_t
+            scale = 1.4826 * _median(error[keep]) / RAYLEIGH_MEDIAN
+            clipped = error * sigma_t <= np.maximum(3.0 * scale * sigma_t, 0.1 * radius)
+            if passes == 2 or np.all(clipped == keep):
+                break
+            keep = clipped
+        R, focal, cx, cy, A, rr = fit
+        focal_fitted, centre_fitted = with_focal, with_centre
+        refits += 1
+    projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
+    g_xy = projected[inside]
+    return ((R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy,
+             inside) + neighbours_within(xy, g_xy, radius))
