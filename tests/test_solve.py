@@ -442,3 +442,66 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
     axis_sigma_px = focal * float(np.hypot(*sigma_got["attitude_rad"][:2]))
     assert angle_between(R_got[2], R[2]) * focal < 4 * axis_sigma_px + 1e-3
     assert abs(focal_got - focal) < 4 * sigma_got["focal_length_px"]
+
+
+def test_binomial_tails_are_scipys():
+    """kernels.log_binomial_tail against scipy's bdtrc, from certain to 1e-300."""
+    from scipy.special import bdtrc
+
+    for n in (1, 2, 5, 30, 100, 2048):
+        for p in (1e-9, 1e-4, 0.003, 0.1, 0.5, 0.97, 1.0):
+            for k in sorted({1, 2, n // 3 + 1, n // 2 + 1, n}):
+                expected = bdtrc(k - 1, n, p)
+                got = np.exp(kernels.log_binomial_tail(k, n, p))
+                if expected > 1e-300:
+                    assert got == pytest.approx(expected, rel=1e-11), (k, n, p)
+                else:
+                    assert got < 1e-290
+    assert kernels.log_binomial_tail(0, 10, 0.5) == 0.0
+    assert kernels.log_binomial_tail(11, 10, 0.5) == -np.inf
+    assert kernels.log_binomial_tail(1, 10, 0.0) == -np.inf
+
+
+def test_false_match_probability_is_the_binomial_bound():
+    """verify.chance_of_ranks (compiled) against the numpy and scipy expression of the
+    same bound, on frames of 5-300 stars whose brightest partners are drawn at random."""
+    from scipy.special import bdtrc
+
+    from boresight.solve.verify import BRIGHTEST_CUTS, chance_of_ranks
+
+    def reference(brightest_g, n_g, radius, area, trials):
+        n_t = len(brightest_g)
+        rank = np.where(brightest_g >= 0, brightest_g, n_g)
+        g_cuts = np.array([m for m in BRIGHTEST_CUTS if m < n_g] + [n_g])
+        t_cuts = np.array([n for n in BRIGHTEST_CUTS if n < n_t] + [n_t])
+        matched = np.cumsum(rank[None, :] < g_cuts[:, None], axis=1)[:, t_cuts - 1]
+        p = np.minimum(1.0, g_cuts * np.pi * radius**2 / area)[:, None]
+        tails = bdtrc(np.maximum(matched - 1, 0), t_cuts[None, :], p)
+        best = float(np.min(np.where(matched > 0, tails, 1.0)))
+        return min(1.0, best * len(g_cuts) * len(t_cuts) * max(trials, 1))
+
+    rng = np.random.default_rng(5)
+    for n_t, n_g, share in [(5, 40, 0.0), (27, 3840, 0.9), (30, 700, 0.3), (300, 5000, 0.5),
+                            (12, 12, 1.0), (60, 2500, 0.05)]:
+        brightest = np.where(rng.random(n_t) < share, rng.integers(0, n_g, n_t), -1)
+        brightest[: n_t // 3] = np.minimum(brightest[: n_t // 3], rng.integers(0, 20))
+        for radius, trials in [(3.0, 1), (9.0, 40), (1.0, 0)]:
+            expected = reference(brightest, n_g, radius, 1024 * 768.0, trials)
+            got = chance_of_ranks(brightest, n_g, radius, 1024 * 768.0, trials)
+            if expected > 1e-300:
+                assert got == pytest.approx(expected, rel=1e-10)
+            else:
+                assert got < 1e-290
+
+
+def test_the_compiled_rotation_check_is_the_papers():
+    """kernels.is_proper_rotation against attitude.is_rotation: rotations, a mirror
+    (det −1), a scaled matrix, a NaN, and rotations perturbed about the tolerance."""
+    rng = np.random.default_rng(3)
+    cases = [_random_rotation(rng) for _ in range(5)]
+    cases += [np.diag([1.0, 1.0, -1.0]) @ cases[0], 1.001 * cases[1], np.full((3, 3), np.nan)]
+    for scale in (1e-11, 5e-10, 2e-9, 1e-6):
+        cases += [cases[2] + rng.normal(0, scale, (3, 3)) for _ in range(5)]
+    for R in cases:
+        R = np.ascontiguousarray(R)
+        assert kernels.is_proper_rotation(R, 1e-9) == is_rotation(R, 1e-9)

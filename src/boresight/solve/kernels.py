@@ -5,6 +5,8 @@ D12, the screening of its candidates, and the matching of two star lists.
 (the join against the lists built literally, as the paper describes them).
 """
 
+import math
+
 import numba
 import numpy as np
 
@@ -340,34 +342,87 @@ def normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_cent
     return A, b, rr
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _small_rotation(dx, dy, dz):
-    """exp([δ]×): the rotation by |δ| about δ (Rodrigues)."""
+    """exp([δ]×): the rotation by |δ| about δ (Rodrigues), written out (numba's 3×3
+    matrix products call BLAS, which costs more than the arithmetic)."""
     angle = np.sqrt(dx * dx + dy * dy + dz * dz)
     out = np.eye(3)
     if angle < 1e-15:
         return out
     kx, ky, kz = dx / angle, dy / angle, dz / angle
-    K = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])
-    return out + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+    s, c = np.sin(angle), 1.0 - np.cos(angle)
+    # I + sin·K + (1 − cos)·K², K = [k]×, K² = k kᵀ − I
+    out[0, 0] += c * (kx * kx - 1.0)
+    out[1, 1] += c * (ky * ky - 1.0)
+    out[2, 2] += c * (kz * kz - 1.0)
+    out[0, 1] = -s * kz + c * kx * ky
+    out[1, 0] = s * kz + c * kx * ky
+    out[0, 2] = s * ky + c * kx * kz
+    out[2, 0] = -s * ky + c * kx * kz
+    out[1, 2] = -s * kx + c * ky * kz
+    out[2, 1] = s * kx + c * ky * kz
+    return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
+def _times(A, B):
+    """A·B of two 3×3 matrices, written out."""
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_normal(A, b):
+    """x with A·x = b for the symmetric JᵀJ of a fit, by Cholesky (k ≤ 6: written out,
+    a tenth of the time of numba's LAPACK call for such a matrix); where A is not
+    numerically positive definite (singular), the least-squares minimum-norm step."""
+    k = b.shape[0]
+    L = np.zeros((k, k))
+    for j in range(k):
+        d = A[j, j]
+        for m in range(j):
+            d -= L[j, m] * L[j, m]
+        if not d > 1e-300 * max(abs(A[j, j]), 1.0):
+            return np.linalg.lstsq(A, b)[0]
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, k):
+            v = A[i, j]
+            for m in range(j):
+                v -= L[i, m] * L[j, m]
+            L[i, j] = v / L[j, j]
+    y = np.empty(k)
+    for i in range(k):
+        v = b[i]
+        for m in range(i):
+            v -= L[i, m] * y[m]
+        y[i] = v / L[i, i]
+    x = np.empty(k)
+    for i in range(k - 1, -1, -1):
+        v = y[i]
+        for m in range(i + 1, k):
+            v -= L[m, i] * x[m]
+        x[i] = v / L[i, i]
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
 def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, iterations):
     """Gauss–Newton steps on :func:`normal_equations` until a step moves the attitude by
     less than 1e-7 px and Φ and the centre by less than 1e-7 px, at most ``iterations``
     (the loop of ``refine._gauss_newton``, compiled).  Returns R (made exactly
     orthonormal by its SVD), Φ, the centre, and JᵀJ and rᵀr at the solution.  Where
-    JᵀJ is singular the step is the least-squares (minimum-norm) one."""
+    JᵀJ is singular the step is the least-squares (minimum-norm) one
+    (:func:`solve_normal`)."""
     R = R.copy()
     for _ in range(iterations):
         A, b, _ = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal,
                                    fit_centre)
-        if np.abs(np.linalg.det(A)) < 1e-300:
-            step = np.linalg.lstsq(A, b)[0]
-        else:
-            step = np.linalg.solve(A, b)
-        R = _small_rotation(step[0], step[1], step[2]) @ R
+        step = solve_normal(A, b)
+        R = _times(_small_rotation(step[0], step[1], step[2]), R)
         k = 3
         if fit_focal:
             focal += step[k]
@@ -381,5 +436,119 @@ def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, 
         if max(abs(step[0]), abs(step[1]), abs(step[2])) * focal < 1e-7 and big < 1e-7:
             break
     A, _, rr = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre)
-    u, _, vt = np.linalg.svd(R)  # kept exactly orthonormal
-    return u @ vt, focal, cx, cy, A, rr
+    return _orthonormal(R), focal, cx, cy, A, rr
+
+
+@numba.njit(cache=True, nogil=True)
+def _orthonormal(R):
+    """The orthonormal matrix nearest a product of rotations, R·(3I − RᵀR)/2 twice:
+    the polar iteration, quadratic from the rounding of the products (1e-15) to the
+    last bit, as the SVD's U·Vᵀ would be, at a tenth of its cost."""
+    for _ in range(2):
+        gram = _times(R.T.copy(), R)
+        for i in range(3):
+            for j in range(3):
+                gram[i, j] = (3.0 if i == j else 0.0) - gram[i, j]
+        R = 0.5 * _times(R, gram)
+    return R
+
+
+@numba.njit(cache=True, nogil=True)
+def _log_binomial_term(j, n, p):
+    """ln P(K = j) for K ~ binomial(n, p), 0 < p < 1."""
+    return (math.lgamma(n + 1.0) - math.lgamma(j + 1.0) - math.lgamma(n - j + 1.0)
+            + j * math.log(p) + (n - j) * math.log1p(-p))
+
+
+@numba.njit(cache=True, nogil=True)
+def log_binomial_tail(k, n, p):
+    """ln P(K ≥ k) for K ~ binomial(n, p): −inf where it is 0 (k > n, or p = 0 < k).
+
+    Above the mean, the sum of the terms from k up, each from the one before by
+    their ratio, relative to the first (from log-gammas), until they no longer
+    count; below it, 1 − the lower tail, summed the same way down from k − 1.
+    Both sums run over terms that fall away from their first, so they are short
+    and nothing overflows (scipy's ``bdtrc(k − 1, n, p)`` to 1e-11 relative, in
+    ``tests/test_solve.py``).
+    """
+    if k <= 0:
+        return 0.0
+    if k > n or p <= 0.0:
+        return -np.inf
+    if p >= 1.0:
+        return 0.0
+    odds = p / (1.0 - p)
+    if k >= n * p:  # the upper tail, down from its first term
+        term, total = 1.0, 1.0
+        for j in range(k, n):
+            term *= (n - j) / (j + 1.0) * odds
+            total += term
+            if term < 1e-17 * total:
+                break
+        return _log_binomial_term(k, n, p) + math.log(total)
+    term, total = 1.0, 1.0  # 1 − P(K ≤ k − 1), the lower tail down from k − 1
+    for j in range(k - 1, 0, -1):
+        term *= j / ((n - j + 1.0) * odds)
+        total += term
+        if term < 1e-17 * total:
+            break
+    return math.log1p(-min(math.exp(_log_binomial_term(k - 1, n, p)) * total, 1.0))
+
+
+@numba.njit(cache=True, nogil=True)
+def chance_of_ranks(brightest_g, n_g, radius_px, area_px2, trials, cuts):
+    """:func:`boresight.solve.verify.chance_of_ranks`, compiled: the smallest binomial
+    tail over the cuts of the brightest ``cuts[a]`` predicted and ``cuts[b]`` frame
+    stars, times the tests made and the candidates tried, at most 1."""
+    n_t = brightest_g.shape[0]
+    if n_t == 0 or n_g == 0:
+        return 1.0
+    g_cuts = [m for m in cuts if m < n_g] + [n_g]
+    t_cuts = [n for n in cuts if n < n_t] + [n_t]
+    best = 0.0  # ln 1
+    for m in g_cuts:
+        p = min(1.0, m * np.pi * radius_px**2 / area_px2)
+        matched, t = 0, 0
+        for n in t_cuts:
+            while t < n:
+                if 0 <= brightest_g[t] < m:
+                    matched += 1
+                t += 1
+            if matched > 0:
+                best = min(best, log_binomial_tail(matched, n, p))
+    tests = len(g_cuts) * len(t_cuts)
+    return min(1.0, math.exp(best) * tests * max(trials, 1))
+
+
+@numba.njit(cache=True, nogil=True)
+def parameter_errors(A, rr, stars):
+    """One-sigma errors of a fit's parameters: the square roots of the diagonal of
+    (JᵀJ)⁻¹·rᵀr/dof, dof = 2·stars − parameters (at least 1); inf where JᵀJ is
+    singular."""
+    k = A.shape[0]
+    dof = max(2 * stars - k, 1)
+    errors = np.full(k, np.inf)
+    try:
+        inverse = np.linalg.inv(A)
+    except Exception:  # singular: numpy's LinAlgError
+        return errors
+    for i in range(k):
+        errors[i] = np.sqrt(max(inverse[i, i] * (rr / dof), 0.0))
+    return errors
+
+
+@numba.njit(cache=True, nogil=True)
+def is_proper_rotation(R, tolerance):
+    """Whether the 3×3 ``R`` is finite, orthonormal (|R·Rᵀ − I| ≤ tolerance) with
+    det R = +1 within tolerance (:func:`boresight.solve.attitude.is_rotation`)."""
+    for i in range(3):
+        for j in range(3):
+            if not np.isfinite(R[i, j]):
+                return False
+            dot = R[i, 0] * R[j, 0] + R[i, 1] * R[j, 1] + R[i, 2] * R[j, 2]
+            if abs(dot - (1.0 if i == j else 0.0)) > tolerance:
+                return False
+    det = (R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+           - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+           + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
+    return abs(det - 1.0) < tolerance

@@ -60,7 +60,6 @@ import numpy as np
 from boresight.camera import CameraModel
 from boresight.errors import InputError
 from boresight.geometry import pointing_from_camera
-from boresight.solve.attitude import is_rotation
 from boresight.solve.refine import ITERATIONS, fit_sigma, project, project_in_frame, refine_camera
 from boresight.solve.verify import MatchCounts, Neighbours, chance_of_ranks, neighbours
 
@@ -500,7 +499,7 @@ class _Search:
         matches (Wahba and least squares) and the counts made again, so that a
         right candidate whose two-star R is a little off is not lost.
         """
-        if not is_rotation(R, 1e-9):
+        if not self.kernels.is_proper_rotation(R, 1e-9):  # det = +1 checked (the paper)
             return None
         f0 = self._camera_vector(triple[0], focal, parity)
         if np.abs(R @ (R.T @ f0) - f0).max() > 1e-12:  # (16)-(17) both ways

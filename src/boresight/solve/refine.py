@@ -108,13 +108,10 @@ def fit_sigma(A, rr, stars: int, fit_focal: bool, fit_centre: bool) -> dict:
     """One-sigma errors of a fit's parameters from its JᵀJ and rᵀr, scaled by χ²/dof:
     ``attitude_rad`` (3,), ``focal_length_px`` and ``principal_point_px`` (2,), None
     for those not fitted; inf where JᵀJ is singular."""
-    n_params = 3 + bool(fit_focal) + 2 * bool(fit_centre)
-    dof = max(2 * stars - n_params, 1)
-    try:
-        covariance = np.linalg.inv(A) * (float(rr) / dof)
-        errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
-    except np.linalg.LinAlgError:
-        errors = np.full(n_params, np.inf)
+    from boresight.solve import kernels  # numba, imported when needed
+
+    errors = kernels.parameter_errors(np.ascontiguousarray(A, dtype=np.float64), float(rr),
+                                      int(stars))
     return {"attitude_rad": errors[:3],
             "focal_length_px": float(errors[3]) if fit_focal else None,
             "principal_point_px": errors[3 + bool(fit_focal):] if fit_centre else None}

@@ -12,7 +12,7 @@ on the same candidates and compares the matches and the camera.
 import numba
 import numpy as np
 
-from boresight.solve.kernels import gauss_newton, neighbours_within, pinhole
+from boresight.solve.kernels import gauss_newton, neighbours_within, parameter_errors, pinhole
 
 RAYLEIGH_MEDIAN = float(np.sqrt(np.log(4.0)))
 """The median of a Rayleigh distribution of unit σ: a 2-D error's median over its σ."""
@@ -60,20 +60,6 @@ def _wahba(e, xy, weights, focal, cx, cy, parity):
 
 
 @numba.njit(cache=True, nogil=True)
-def centre_sigma(A, rr, stars, fit_focal):
-    """The principal point's one-sigma errors (x, y) from JᵀJ and rᵀr of a fit with
-    the centre (refine._gauss_newton's covariance); inf where JᵀJ is singular."""
-    k = A.shape[0]
-    dof = max(2 * stars - k, 1)
-    try:
-        covariance = np.linalg.inv(A) * (rr / dof)
-    except Exception:  # singular (numpy's LinAlgError in refine._gauss_newton)
-        return np.inf, np.inf
-    c = 4 if fit_focal else 3
-    return (np.sqrt(max(covariance[c, c], 0.0)), np.sqrt(max(covariance[c + 1, c + 1], 0.0)))
-
-
-@numba.njit(cache=True, nogil=True)
 def _fit(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, max_centre_sigma,
          iterations):
     """refine.refine_camera: with the centre only where the fit determines it to better
@@ -81,8 +67,9 @@ def _fit(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, max_cent
     fit = gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre,
                        iterations)
     if fit_centre:
-        sx, sy = centre_sigma(fit[4], fit[5], e.shape[0], fit_focal)
-        if not (sx <= max_centre_sigma and sy <= max_centre_sigma):
+        errors = parameter_errors(fit[4], fit[5], e.shape[0])
+        c = 4 if fit_focal else 3
+        if not (errors[c] <= max_centre_sigma and errors[c + 1] <= max_centre_sigma):
             return gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, False,
                                 iterations), False
     return fit, fit_centre

@@ -13,7 +13,6 @@ chance explains with probability below a threshold.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import bdtrc
 
 
 @dataclass(frozen=True)
@@ -131,18 +130,10 @@ def chance_of_ranks(brightest_g: np.ndarray, n_g: int, radius_px: float, area_px
                     trials: int) -> float:
     """:func:`false_match_probability` from each frame star's brightest partner (its
     index among the ``n_g`` predicted stars, −1 where none:
-    :attr:`Neighbours.brightest_g`)."""
-    n_t = len(brightest_g)
-    if n_t == 0 or n_g == 0:
-        return 1.0
-    # The rank of the brightest predicted star within reach of each frame star.
-    nearest_rank = np.where(brightest_g >= 0, brightest_g, n_g)
-    g_cuts = np.array([m for m in BRIGHTEST_CUTS if m < n_g] + [n_g])
-    t_cuts = np.array([n for n in BRIGHTEST_CUTS if n < n_t] + [n_t])
-    # k[a, b]: frame stars among the first t_cuts[b] within reach of the first g_cuts[a].
-    matched = np.cumsum(nearest_rank[None, :] < g_cuts[:, None], axis=1)[:, t_cuts - 1]
-    p = np.minimum(1.0, g_cuts * np.pi * radius_px**2 / area_px2)[:, None]
-    tails = bdtrc(np.maximum(matched - 1, 0), t_cuts[None, :], p)  # P(K >= k), K ~ binomial(n, p)
-    best = float(np.min(np.where(matched > 0, tails, 1.0)))
-    tests = len(g_cuts) * len(t_cuts)
-    return float(min(1.0, best * tests * max(trials, 1)))
+    :attr:`Neighbours.brightest_g`).  The tails are binomial
+    (:func:`~boresight.solve.kernels.log_binomial_tail`), the loops compiled."""
+    from boresight.solve import kernels  # numba, imported when needed
+
+    return float(kernels.chance_of_ranks(np.ascontiguousarray(brightest_g, dtype=np.int64),
+                                         int(n_g), float(radius_px), float(area_px2),
+                                         int(trials), BRIGHTEST_CUTS))
