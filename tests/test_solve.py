@@ -75,6 +75,26 @@ def test_candidate_triangles_are_the_papers_d3(catalog):
     assert (int(a), int(b), int(c)) in d3
     assert {tuple(int(v) for v in row) for row in got} == d3
 
+    # The order: by n0, then by the D2 pair (2k + orientation), then by the D1 pair;
+    # and with the two lists the other way round.
+    def entries(rows):
+        f, s = pairs.first[rows].tolist(), pairs.second[rows].tolist()
+        return ([(2 * k, f[k], s[k]) for k in range(len(f))]
+                + [(2 * k + 1, s[k], f[k]) for k in range(len(f))])
+
+    for one, two, third in [(w1, w2, sides[2]), (w2, w1, sides[2])]:
+        by_n0 = {}
+        for entry, n0, n2 in entries(two):
+            by_n0.setdefault(n0, []).append((entry, n2))
+        cos_low, cos_high = np.cos(third + tolerance), np.cos(third - tolerance)
+        expected = sorted((n0, e2, e1, n1, n2) for e1, n0, n1 in entries(one)
+                          for e2, n2 in by_n0.get(n0, ()) if n1 != n2
+                          and cos_low <= bright[n1] @ bright[n2] <= cos_high)
+        got = kernels.candidate_triangles(pairs.first[one], pairs.second[one],
+                                          pairs.first[two], pairs.second[two], bright,
+                                          cos_low, cos_high, 10**7)
+        assert got.tolist() == [[n0, n1, n2] for n0, _, _, n1, n2 in expected]
+
 
 def test_candidate_screening_is_the_numpy_computation(catalog):
     """The compiled screening (parity, Φ, R from two pairs, quick-test hits) against the

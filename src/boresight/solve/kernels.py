@@ -552,3 +552,41 @@ def is_proper_rotation(R, tolerance):
            - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
            + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
     return abs(det - 1.0) < tolerance
+
+
+@numba.njit(cache=True, nogil=True)
+def verify_candidate(R, focal, cx, cy, parity, e_deep, t_xy, radius, width, height, others,
+                     trials, cuts):
+    """One verification of a candidate in one call: the deep list's positions (18) in
+    the frame, the pairs with the frame's stars within ΔR (20), the paper's counts
+    and the false-match probability of the frame stars ``others``.
+
+    Returns the positions and their indices into ``e_deep``, the arrays of
+    :func:`neighbours_within`, the counts (T0, T1, T2, G0, G1, G2, GT) and the
+    probability (:func:`chance_of_ranks` over the area ``width·height``).
+    """
+    projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
+    g_xy = projected[inside]
+    found = neighbours_within(t_xy, g_xy, radius)
+    per_t, per_g, brightest_g = found[0], found[1], found[5]
+    t0 = t1 = t2 = g0 = g1 = g2 = gt = 0
+    for k in range(per_t.shape[0]):
+        n = per_t[k]
+        gt += n
+        if n == 0:
+            t0 += 1
+        elif n == 1:
+            t1 += 1
+        else:
+            t2 += 1
+    for k in range(per_g.shape[0]):
+        n = per_g[k]
+        if n == 0:
+            g0 += 1
+        elif n == 1:
+            g1 += 1
+        else:
+            g2 += 1
+    probability = chance_of_ranks(brightest_g[others], g_xy.shape[0], radius, width * height,
+                                  trials, cuts)
+    return g_xy, inside, found, (t0, t1, t2, g0, g1, g2, gt), probability

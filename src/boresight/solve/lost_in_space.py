@@ -56,12 +56,13 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.special import pdtrc  # pdtrc(k, m) = P(X > k), X ~ Poisson(m)
 
 from boresight.camera import CameraModel
 from boresight.errors import InputError
 from boresight.geometry import pointing_from_camera
-from boresight.solve.refine import ITERATIONS, fit_sigma, project, project_in_frame, refine_camera
-from boresight.solve.verify import MatchCounts, Neighbours, chance_of_ranks, neighbours
+from boresight.solve.refine import ITERATIONS, fit_sigma, project, refine_camera
+from boresight.solve.verify import BRIGHTEST_CUTS, MatchCounts, Neighbours
 
 CRITERIA = ("probability", "paper")
 
@@ -356,6 +357,8 @@ class _Search:
         # The stars the quick test looks at: the brightest, less each triangle's three.
         self.quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), len(x))
         self.quick_mag, self.quick_expected = self._quick_test_plan()
+        # P(X > k), X ~ Poisson(expected), for every k a triangle's quick test can need.
+        self.quick_tails = pdtrc(np.arange(1, len(x) + 1), self.quick_expected)
         # The grid's cells serve every candidate's ΔR (kernels.screen_candidates).
         self.grid = catalog.grid(1.5 * self.radius_px / camera.focal_length_px, self.quick_mag)
         self.triangles = self.candidates = 0
@@ -479,10 +482,7 @@ class _Search:
     def _quick_needed(self, candidates: int, others: int) -> int:
         """Hits a candidate needs: the fewest (at least 2) that chance gives fewer than
         half a wrong candidate per triangle (Poisson), at most ``others``."""
-        from scipy.special import pdtrc  # pdtrc(k, m) = P(X > k), X ~ Poisson(m)
-
-        tails = pdtrc(np.arange(1, others + 1), self.quick_expected) * candidates
-        enough = np.flatnonzero(tails <= 0.5)
+        enough = np.flatnonzero(self.quick_tails[:others] * candidates <= 0.5)
         return int(min(max(2, enough[0] + 2 if len(enough) else others), others))
 
     def _camera_vector(self, star, focal, parity):
@@ -509,12 +509,13 @@ class _Search:
         others = np.delete(np.arange(len(t_xy)), [i for i in triple if i < len(t_xy)])
         camera = replace(self.camera, focal_length_px=focal)
         deep, deep_e = _deep_list(self.catalog, camera, R, parity, self.mag_limit, margin=1.05)
+        cx, cy = camera.principal_point_px
         for attempt in range(2):
-            g_xy, rows = _predicted(self.catalog, camera, R, parity, deep, deep_e)
-            pairs = neighbours(t_xy, g_xy, self.radius_px)
-            counts = pairs.counts()
-            probability = chance_of_ranks(pairs.brightest_g[others], len(g_xy), self.radius_px,
-                                          float(camera.width * camera.height), self.candidates)
+            _, inside, found, counts, probability = self.kernels.verify_candidate(
+                R, float(camera.focal_length_px), cx, cy, float(parity), deep_e, t_xy,
+                self.radius_px, float(camera.width), float(camera.height), others,
+                self.candidates, BRIGHTEST_CUTS)
+            pairs, counts = Neighbours(*found), MatchCounts(*counts)
             accepted = (probability <= self.settings.false_match_threshold
                         if self.settings.criterion == "probability" else counts.paper_criterion)
             if self.best is None or probability < self.best[0]:
@@ -526,7 +527,7 @@ class _Search:
             if attempt or len(t) < 4:
                 return None
             refined = refine_camera(R, camera.focal_length_px, camera.principal_point_px,
-                                    parity, self.catalog.stars.vectors[rows[g]], t_xy[t],
+                                    parity, deep_e[inside[g]], t_xy[t],
                                     fit_focal_length=len(t) >= 6)
             R = refined.camera_from_icrs
             camera = replace(camera, focal_length_px=refined.focal_length_px)
@@ -543,16 +544,6 @@ def _deep_list(catalog, camera, R, parity, mag_limit, margin=1.02):
     centre = R.T @ (centre_f / np.linalg.norm(centre_f))  # (19)
     radius = 0.5 * camera.fov_rad()[2] * margin
     return catalog.cone_stars(centre, min(radius, np.pi / 2), mag_limit=mag_limit)
-
-
-def _predicted(catalog, camera, R, parity, rows, vectors=None):
-    """Pixel positions (18) of the deep-list ``rows`` that fall in the frame, and
-    those rows; stars beyond the frame's edges are left out.  ``vectors`` are the
-    rows' unit vectors when already gathered."""
-    xy, inside = project_in_frame(R, camera.focal_length_px, camera.principal_point_px,
-                                  parity, catalog.stars.vectors[rows] if vectors is None
-                                  else vectors, (camera.width, camera.height))
-    return np.take(xy, inside, axis=0), rows[inside]  # np.take: 3x faster than xy[inside]
 
 
 def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
