@@ -436,7 +436,7 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
                               sigma, 3.0 * 3, size, 4, True, fit_centre, max_centre_sigma)
     got = finish_rounds(start, 1.003 * focal, 511.5, 383.5, float(parity), e_deep, stars,
                         sigma, 9.0, *map(float, size), 4, True, fit_centre, max_centre_sigma,
-                        10)
+                        10, 1e9)
     R_got, focal_got, cx, cy, A, rr, fit_stars, with_focal, with_centre, refits = got[:10]
     R_ref, focal_ref, centre_ref, refined, inside_ref, pairs_ref = expected
     assert refits >= 1 and fit_stars == 55  # the five moved stars left out
@@ -446,7 +446,8 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
     np.testing.assert_allclose([cx, cy], centre_ref, atol=1e-8)
     assert with_centre == refined.principal_point_fitted
     np.testing.assert_array_equal(got[11], inside_ref)
-    pairs = Neighbours(*got[12:])
+    pairs = Neighbours(*got[12])
+    assert got[13] == tuple(pairs.counts().as_dict().values())
     (t, g, d), (t_ref, g_ref, d_ref) = pairs.mutual(), pairs_ref.mutual()
     np.testing.assert_array_equal(t, t_ref)
     np.testing.assert_array_equal(g, g_ref)

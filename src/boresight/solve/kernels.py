@@ -568,25 +568,20 @@ def verify_candidate(R, focal, cx, cy, parity, e_deep, t_xy, radius, width, heig
     projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
     g_xy = projected[inside]
     found = neighbours_within(t_xy, g_xy, radius)
-    per_t, per_g, brightest_g = found[0], found[1], found[5]
-    t0 = t1 = t2 = g0 = g1 = g2 = gt = 0
-    for k in range(per_t.shape[0]):
-        n = per_t[k]
-        gt += n
-        if n == 0:
-            t0 += 1
-        elif n == 1:
-            t1 += 1
-        else:
-            t2 += 1
-    for k in range(per_g.shape[0]):
-        n = per_g[k]
-        if n == 0:
-            g0 += 1
-        elif n == 1:
-            g1 += 1
-        else:
-            g2 += 1
+    brightest_g = found[5]
     probability = chance_of_ranks(brightest_g[others], g_xy.shape[0], radius, width * height,
                                   trials, cuts)
-    return g_xy, inside, found, (t0, t1, t2, g0, g1, g2, gt), probability
+    return g_xy, inside, found, paper_counts(found[0], found[1]), probability
+
+
+@numba.njit(cache=True, nogil=True)
+def paper_counts(per_t, per_g):
+    """The paper's (T0, T1, T2, G0, G1, G2, GT) from each star's number of partners
+    (:meth:`boresight.solve.verify.Neighbours.counts`)."""
+    t = np.zeros(3, dtype=np.int64)
+    g = np.zeros(3, dtype=np.int64)
+    for k in range(per_t.shape[0]):
+        t[min(per_t[k], 2)] += 1
+    for k in range(per_g.shape[0]):
+        g[min(per_g[k], 2)] += 1
+    return t[0], t[1], t[2], g[0], g[1], g[2], per_t.sum()

@@ -61,7 +61,7 @@ from scipy.special import pdtrc  # pdtrc(k, m) = P(X > k), X ~ Poisson(m)
 from boresight.camera import CameraModel
 from boresight.errors import InputError
 from boresight.geometry import pointing_from_camera
-from boresight.solve.refine import ITERATIONS, fit_sigma, project, refine_camera
+from boresight.solve.refine import ITERATIONS, fit_sigma, refine_camera
 from boresight.solve.verify import BRIGHTEST_CUTS, MatchCounts, Neighbours
 
 CRITERIA = ("probability", "paper")
@@ -571,35 +571,27 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     if deep is None:
         deep, deep_e = _deep_list(search.catalog, camera, R, camera.parity, search.mag_limit,
                                   margin=1.05)
-    # Of the cone (a circle) only the stars near the frame (a rectangle) can match in
-    # any round: the rounds project those alone.
-    xy_deep = project(R, camera.focal_length_px, camera.principal_point_px, camera.parity,
-                      deep_e)
-    slack = 2.0 * radius + 0.01 * max(camera.width, camera.height)
-    near = np.flatnonzero((xy_deep[:, 0] >= -slack) & (xy_deep[:, 0] <= camera.width + slack)
-                          & (xy_deep[:, 1] >= -slack) & (xy_deep[:, 1] <= camera.height + slack))
-    deep, deep_e = deep[near], np.take(deep_e, near, axis=0)
     from boresight.solve.rounds import finish_rounds  # numba, imported when first needed
 
     weights = np.ones(len(xy)) if sigma_px is None else sigma_px
     cx, cy = map(float, camera.principal_point_px)
     rounds = FINISH_ROUNDS if settings.refine else 0
+    slack = 2.0 * radius + 0.01 * max(camera.width, camera.height)
     (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy, inside,
-     *found) = finish_rounds(
+     found, counts) = finish_rounds(
         np.ascontiguousarray(R, dtype=np.float64), float(camera.focal_length_px), cx, cy,
         float(camera.parity), np.ascontiguousarray(deep_e), xy, weights, float(radius),
         float(camera.width), float(camera.height), rounds, bool(settings.fit_focal_length),
         bool(settings.fit_principal_point), float(settings.max_principal_point_sigma_px),
-        ITERATIONS)
+        ITERATIONS, slack)
     if refits:
         camera = replace(camera, focal_length_px=float(focal), principal_point_px=(cx, cy))
         sigma = fit_sigma(A, rr, fit_stars, focal_fitted, centre_fitted)
     rows = deep[inside]
-    pairs = Neighbours(*found)
-    t, g, _ = pairs.mutual()
+    t, g, _ = Neighbours(*found).mutual()
     residual = xy[t] - g_xy[g]
-    counts = pairs.counts()
-    rmse = float(np.sqrt(np.mean(np.sum(residual**2, axis=1)))) if len(t) else float("nan")
+    counts = MatchCounts(*counts)
+    rmse = float(np.sqrt(residual.ravel() @ residual.ravel() / len(t))) if len(t) else float("nan")
     search.timing["refine_ms"] += 1e3 * (time.perf_counter() - start)
     matches = {"star": t, "row": rows[g], "x": xy[t, 0], "y": xy[t, 1],
                "predicted_x": g_xy[g, 0], "predicted_y": g_xy[g, 1],

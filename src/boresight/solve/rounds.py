@@ -12,7 +12,13 @@ on the same candidates and compares the matches and the camera.
 import numba
 import numpy as np
 
-from boresight.solve.kernels import gauss_newton, neighbours_within, parameter_errors, pinhole
+from boresight.solve.kernels import (
+    gauss_newton,
+    neighbours_within,
+    paper_counts,
+    parameter_errors,
+    pinhole,
+)
 
 RAYLEIGH_MEDIAN = float(np.sqrt(np.log(4.0)))
 """The median of a Rayleigh distribution of unit σ: a 2-D error's median over its σ."""
@@ -77,22 +83,30 @@ def _fit(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, max_cent
 
 @numba.njit(cache=True, nogil=True)
 def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, height,
-                  rounds, fit_focal, fit_centre, max_centre_sigma, iterations):
+                  rounds, fit_focal, fit_centre, max_centre_sigma, iterations, slack):
     """Up to ``rounds`` rounds of matching and refitting (see the module docstring).
 
     ``e_deep`` are the deep list's unit vectors, ``xy`` the frame's stars, ``sigma``
-    each star's σ (ones for equal weights).  A round matches the stars with the
-    deep list projected in the frame and stops the rounds when fewer than four
-    match or the matches did not change; otherwise it fits (Wahba's attitude
-    first in round 0), drops the matches beyond ``max(3·scale·σ, 0.1·ΔR)``, with
-    scale the Rayleigh σ of the errors in units of σ, and fits again if any were.
+    each star's σ (ones for equal weights).  Of the deep list (a cone) only the
+    stars that fall within ``slack`` pixels of the frame (a rectangle) with the
+    camera given can match in any round: the rounds project those alone.
+
+    A round matches the stars with the deep list projected in the frame and stops
+    the rounds when fewer than four match or the matches did not change; otherwise
+    it fits (Wahba's attitude first in round 0), drops the matches beyond
+    ``max(3·scale·σ, 0.1·ΔR)``, with scale the Rayleigh σ of the errors in units
+    of σ, and fits again if any were.
 
     Returns R, Φ, the centre, JᵀJ and rᵀr of the last fit with its star count
     and whether it fitted Φ and the centre (``refits`` 0 when none was made),
     then the final projection: positions of the deep list in the frame, their
-    indices into ``e_deep``, and :func:`~boresight.solve.kernels.neighbours_within`
-    of the frame's stars with them.
+    indices into ``e_deep``, :func:`~boresight.solve.kernels.neighbours_within`
+    of the frame's stars with them, and the paper's counts of those pairs.
     """
+    projected = pinhole(R, focal, cx, cy, parity, e_deep, 0.0, 0.0)[0]
+    near = np.flatnonzero((projected[:, 0] >= -slack) & (projected[:, 0] <= width + slack)
+                          & (projected[:, 1] >= -slack) & (projected[:, 1] <= height + slack))
+    e_deep = e_deep[near]
     R = R.copy()
     A = np.zeros((3, 3))
     rr = 0.0
@@ -110,7 +124,7 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
         if t.shape[0] < 4 or (round_ > 0 and t.shape[0] == previous_t.shape[0]
                               and np.all(t == previous_t) and np.all(rows == previous_rows)):
             return (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits,
-                    g_xy, inside) + found
+                    g_xy, near[inside], found, paper_counts(found[0], found[1]))
         previous_t, previous_rows = t, rows
         e = e_deep[rows]
         matched_xy = xy[t]
@@ -141,5 +155,6 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
         refits += 1
     projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
     g_xy = projected[inside]
-    return ((R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy,
-             inside) + neighbours_within(xy, g_xy, radius))
+    found = neighbours_within(xy, g_xy, radius)
+    return (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy,
+            near[inside], found, paper_counts(found[0], found[1]))
