@@ -552,9 +552,10 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     Each round matches the frame's stars with the deep list G (mutual nearest
     within ΔR) and refits on those matches: Wahba's attitude in the first round,
     then Gauss-Newton on attitude and focal length, refitted once without the
-    matches beyond 3σ; the rounds stop when the matches no longer change.  With
-    ``sigma_px`` both are weighted by 1/σ² and the 3σ are in units of each
-    star's own σ.
+    matches beyond 3 robust σ (4.4σ of Gaussian errors: see
+    :func:`~boresight.solve.rounds.finish_rounds`); the rounds stop when the
+    matches no longer change.  With ``sigma_px`` both are weighted by 1/σ² and the
+    σ are in units of each star's own σ.  The rounds are one compiled call.
     """
     start = time.perf_counter()
     settings, camera = search.settings, search.camera

@@ -94,8 +94,10 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
     A round matches the stars with the deep list projected in the frame and stops
     the rounds when fewer than four match or the matches did not change; otherwise
     it fits (Wahba's attitude first in round 0), drops the matches beyond
-    ``max(3·scale·σ, 0.1·ΔR)``, with scale the Rayleigh σ of the errors in units
-    of σ, and fits again if any were.
+    ``max(3·scale·σ, 0.1·ΔR)`` and fits again if any were.  ``scale`` is
+    1.4826 × the median error (in units of each star's σ) / √ln 4, the Rayleigh
+    median's σ times 1.4826, as the Python rounds had it: the cut is at 4.4σ of
+    Gaussian errors, not 3σ.
 
     Returns R, Φ, the centre, JᵀJ and rᵀr of the last fit with its star count
     and whether it fitted Φ and the centre (``refits`` 0 when none was made),
