@@ -342,15 +342,20 @@ def test_the_compiled_normal_equations_are_the_jacobians(fit_focal, fit_centre):
 
 def test_neighbours_are_every_pair_closer_than_the_radius():
     """The grid search of verify.neighbours against all pairs, on clustered and spread
-    points, with points beyond the grid and a NaN (a star behind the camera)."""
+    points, with points beyond the grid and a NaN (a star behind the camera), and on
+    integer lattices where many distances tie (the lowest index must win)."""
     from boresight.solve.verify import neighbours
 
     rng = np.random.default_rng(8)
-    for n_t, n_g, spread, radius in [(30, 3000, 1000.0, 3.0), (5, 50, 10.0, 2.0),
-                                     (200, 400, 100.0, 7.5), (1, 10, 0.0, 1.0)]:
+    for n_t, n_g, spread, radius, lattice in [
+            (30, 3000, 1000.0, 3.0, False), (5, 50, 10.0, 2.0, False),
+            (200, 400, 100.0, 7.5, False), (1, 10, 0.0, 1.0, False),
+            (40, 2000, 60.0, 2.5, True), (1600, 300, 1000.0, 3.0, True)]:
         t = rng.uniform(0, spread, (n_t, 2))
         g = np.r_[rng.uniform(-50, spread + 50, (n_g, 2)),
                   t[: n_t // 2] + rng.normal(0, radius / 2, (n_t // 2, 2)), [[np.nan, 1.0]]]
+        if lattice:
+            t, g = np.round(t), np.round(g)
         d = np.hypot(t[:, None, 0] - g[None, :, 0], t[:, None, 1] - g[None, :, 1])
         close = d < radius
         found = neighbours(t, g, radius)

@@ -100,12 +100,17 @@ def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_
 def neighbours_within(t_xy, g_xy, radius):
     """Every pair of a frame star t and a predicted star g closer than ``radius``.
 
-    The predicted stars (thousands) are binned, by a counting sort, in square cells
-    no smaller than ``radius`` over the frame stars' extent; each t (tens) looks only
-    at the g of its own and the eight neighbouring cells.  The cost is
-    O(n_t + n_g + pairs) with no comparison sort, and the loops whose trip counts
-    the data decide are the few per t, not one per g.  The distance test is strict
-    (``d < radius``), as the paper's ΔR window (20).
+    The frame stars (tens) are binned, by a counting sort, in square cells no
+    smaller than ``radius`` (at most about 16,000 of them) over their extent, and
+    the cells within one of a frame star are marked.  Each predicted star
+    (thousands) then reads one mark, and only those in a marked cell (a few
+    percent) look at the frame stars of the 3×3 cells around.  The cost is
+    O(n_t + n_g + pairs) with no comparison sort, and the one branch per
+    predicted star is nearly always the same way.  Binning the predicted stars
+    instead, and reading the 3×3 cells of each frame star, took as long for 30
+    frame stars and 2,400 predicted ones (20 µs), and three times as long for
+    1,600 and 1,000 (200 µs).  The distance test is strict (``d < radius``), as
+    the paper's ΔR window (20).
 
     Returns
     -------
@@ -128,54 +133,66 @@ def neighbours_within(t_xy, g_xy, radius):
     brightest_g = np.full(n_t, -1, dtype=np.int64)
     if n_t == 0 or n_g == 0 or not radius > 0:
         return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
-    distance_g = np.full(n_g, np.inf)
     x0, y0 = t_xy[0, 0], t_xy[0, 1]
     x1, y1 = x0, y0
     for i in range(n_t):
         x0, x1 = min(x0, t_xy[i, 0]), max(x1, t_xy[i, 0])
         y0, y1 = min(y0, t_xy[i, 1]), max(y1, t_xy[i, 1])
-    # A margin of one cell around the frame stars; cells of at least the radius and
-    # about four predicted stars each.
-    size = max(radius, np.sqrt((x1 - x0 + 2 * radius) * (y1 - y0 + 2 * radius)
-                               / (0.25 * n_g + 1.0)))
+    # A margin of one cell around the frame stars: every g within the radius of one
+    # lies on the grid.
+    # (A hair above the radius: no rounding of the cell coordinates puts a pair closer
+    # than the radius two cells apart.)
+    size = max(radius * (1.0 + 1e-9),
+               np.sqrt((x1 - x0 + 2 * radius) * (y1 - y0 + 2 * radius) / 16384.0))
+    inverse = 1.0 / size
     x0, y0 = x0 - size, y0 - size
     nx = int((x1 - x0) / size) + 2
     ny = int((y1 - y0) / size) + 2
-    outside = nx * ny  # the bin of the g beyond the margin (and NaN)
-    cell = np.empty(n_g, dtype=np.int64)
-    start = np.zeros(outside + 2, dtype=np.int64)
-    for g in range(n_g):
-        u, v = (g_xy[g, 0] - x0) / size, (g_xy[g, 1] - y0) / size
-        inside = u >= 0.0 and v >= 0.0 and u < nx and v < ny  # False for NaN
-        cell[g] = int(v) * nx + int(u) if inside else outside
-        start[cell[g] + 1] += 1
-    for c in range(outside + 1):
-        start[c + 1] += start[c]
-    members = np.empty(n_g, dtype=np.int64)
-    filled = start[:-1].copy()
-    for g in range(n_g):  # ascending within each cell
-        members[filled[cell[g]]] = g
-        filled[cell[g]] += 1
+    cells = nx * ny
+    cell = np.empty(n_t, dtype=np.int64)
+    start = np.zeros(cells + 1, dtype=np.int64)
+    marked = np.zeros(cells, dtype=np.uint8)
     for t in range(n_t):
-        tx, ty = t_xy[t, 0], t_xy[t, 1]
-        cx, cy = int((tx - x0) / size), int((ty - y0) / size)
+        cx, cy = int((t_xy[t, 0] - x0) * inverse), int((t_xy[t, 1] - y0) * inverse)
+        cell[t] = cy * nx + cx
+        start[cell[t] + 1] += 1
+        for j in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for i in range(max(cx - 1, 0), min(cx + 2, nx)):
+                marked[j * nx + i] = 1
+    for c in range(cells):
+        start[c + 1] += start[c]
+    members = np.empty(n_t, dtype=np.int64)
+    filled = start[:-1].copy()
+    for t in range(n_t):  # ascending within each cell
+        members[filled[cell[t]]] = t
+        filled[cell[t]] += 1
+    for g in range(n_g):
+        gx, gy = g_xy[g, 0], g_xy[g, 1]
+        u, v = (gx - x0) * inverse, (gy - y0) * inverse
+        if not (u >= 0.0 and v >= 0.0 and u < nx and v < ny):  # off the grid, or NaN
+            continue
+        cx, cy = int(u), int(v)
+        if marked[cy * nx + cx] == 0:
+            continue
+        best_d = np.inf
         for j in range(max(cy - 1, 0), min(cy + 2, ny)):
             for i in range(max(cx - 1, 0), min(cx + 2, nx)):
                 c = j * nx + i
                 for s in range(start[c], start[c + 1]):
-                    g = members[s]
-                    dx, dy = g_xy[g, 0] - tx, g_xy[g, 1] - ty
+                    t = members[s]
+                    dx, dy = gx - t_xy[t, 0], gy - t_xy[t, 1]
                     d = np.sqrt(dx * dx + dy * dy)
                     if d < radius:
                         per_t[t] += 1
                         per_g[g] += 1
-                        if d < distance_t[t] or (d == distance_t[t] and g < nearest_g[t]):
+                        # g ascends: the first g of equal distance is the lowest.
+                        if d < distance_t[t]:
                             distance_t[t] = d
                             nearest_g[t] = g
-                        if d < distance_g[g]:  # t ascends: the lowest of equals stays
-                            distance_g[g] = d
+                        if d < best_d or (d == best_d and t < nearest_t[g]):
+                            best_d = d
                             nearest_t[g] = t
-                        if brightest_g[t] < 0 or g < brightest_g[t]:
+                        if brightest_g[t] < 0:
                             brightest_g[t] = g
     return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
 
