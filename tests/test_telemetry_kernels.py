@@ -18,26 +18,53 @@ def median_of_finite(x):
         return np.where(count > 0, 0.5 * (low + high), np.nan)
 
 
-def numpy_scatter(q, rows, around, offsets, weights_list):
-    """Windows of windows cut from one gather of the rows about each row."""
+def lagrange_weights(at, knots, fixed):
+    """Lagrange weights at ``at`` on the ``knots`` whose fixed weight is not 0 (the
+    others 0); the fixed weights where two of those knots coincide."""
+    used = np.flatnonzero(fixed != 0)
+    if len(np.unique(knots[used])) < len(used):
+        return fixed
+    out = np.zeros(len(fixed))
+    for i in used:
+        others = [j for j in used if j != i]
+        out[i] = np.prod([(at - knots[j]) / (knots[i] - knots[j]) for j in others])
+    return out
+
+
+def numpy_scatter(q, rows, around, offsets, weights_list, times=None):
+    """Windows of windows cut from one gather of the rows about each row; with
+    ``times``, each residual's weights are the Lagrange weights on its knots' times."""
     n = len(q)
     reach = int(np.max(np.abs(around)) + np.max(np.abs(offsets)))
     index = np.clip(rows[:, None] + np.arange(-reach, reach + 1)[None, :], 0, n - 1)
     block = q[index]
     middle = block[:, reach + around]
     others = block[:, reach + around[:, None] + offsets[None, :]]
+    out = []
     with np.errstate(invalid="ignore"):
         signs = np.where(np.einsum("rwk,rwok->rwo", middle, others) < 0, -1.0, 1.0)
         others = others * signs[..., None]
-        return np.stack([1.482602218505602 * median_of_finite(
-            np.abs(middle - np.einsum("o,rwok->rwk", w, others))) for w in weights_list])
+        for w in weights_list:
+            if times is None:
+                weights = np.broadcast_to(w, others.shape[:3])
+            else:
+                t = times[index]
+                weights = np.array([[lagrange_weights(t[r, reach + a], t[r, reach + a + offsets],
+                                                      w) for a in around]
+                                    for r in range(len(rows))])
+            fit = np.einsum("rwo,rwok->rwk", weights, others)
+            out.append(1.482602218505602 * median_of_finite(np.abs(middle - fit)))
+    return np.stack(out)
 
 
-@pytest.mark.parametrize("layout,reach", [("C", 16), ("F", 16), ("C", 22)])
-def test_local_scatter_is_the_robust_sigma_of_both_predictors_residuals(layout, reach):
+@pytest.mark.parametrize("layout,reach,timed", [("C", 16, False), ("F", 16, False),
+                                                ("C", 22, False), ("C", 16, True),
+                                                ("F", 22, True)])
+def test_local_scatter_is_the_robust_sigma_of_both_predictors_residuals(layout, reach, timed):
     """Random quaternions with sign flips (the other hemisphere), NaN and inf samples,
     rows at both ends of the series (clipped windows), in both memory layouts; 28
-    residuals a window (the sorting network) and 40 (the medians by rank)."""
+    residuals a window (the sorting network) and 40 (the medians by rank); evenly
+    spaced, and at jittered times (PX4-like 8/12 ms steps) with Lagrange weights."""
     rng = np.random.default_rng(3)
     n = 400
     q = np.cumsum(rng.normal(0, 0.01, (n, 4)), axis=0) + [1, 0, 0, 0]
@@ -51,8 +78,11 @@ def test_local_scatter_is_the_robust_sigma_of_both_predictors_residuals(layout, 
     around = np.concatenate([np.arange(-reach, -2), np.arange(3, reach + 1)])
     offsets = np.array([-2, -1, 1, 2])
     weights = (restore._LINEAR, restore._CUBIC)
-    got = local_scatter(q, rows, around, offsets, *weights)
-    expected = numpy_scatter(q, rows, around, offsets, weights)
+    times = (np.cumsum(np.where(np.arange(n) % 2, 0.012, 0.008)
+                       + rng.uniform(0, 0.002, n)) if timed else None)
+    got = local_scatter(q, rows, around, offsets, *weights,
+                        np.zeros(0) if times is None else times)
+    expected = numpy_scatter(q, rows, around, offsets, weights, times)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15)
     if reach == 16:  # row 220: component 1 has no finite residual in its window
         assert np.isnan(got[:, 5]).any()

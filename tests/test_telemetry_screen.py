@@ -96,6 +96,37 @@ def test_one_corrupted_quaternion_component_is_found_by_continuity_and_restored(
     assert np.mean(error < 1e-4) >= 0.95
 
 
+def test_jittered_sampling_does_not_pass_for_noise():
+    """A 40°/s slew sampled at PX4's alternating 8 and 12 ms, float32 words: 1000 σ
+    spikes on one component are named and restored.  The prediction's scatter comes from
+    its neighbours' residuals under the same predictors, with Lagrange weights on their
+    own times; with the evenly spaced weights used before, the steps' unevenness made
+    a scatter of 6,500 σ there and 5 % of these spikes were attributed."""
+    from boresight.telemetry.restore import quaternion_attribution
+
+    rng = np.random.default_rng(4)
+    n, sigma = 4000, 4.5e-8
+    t = np.cumsum(np.where(np.arange(n) % 2, 0.012, 0.008))
+    axis = np.array([0.3, -0.5, 0.81]) / np.linalg.norm([0.3, -0.5, 0.81])
+    angle = np.radians(40.0) * t + 0.2 * np.sin(np.pi * t)
+    q = np.column_stack([np.cos(angle / 2), np.sin(angle / 2)[:, None] * axis])
+    q = (q + rng.normal(0, sigma, q.shape)).astype(np.float32).astype(np.float64)
+    rows = rng.choice(np.arange(30, n - 30), 40, replace=False)
+    component = rng.integers(0, 4, len(rows))
+    corrupted = q.copy()
+    corrupted[rows, component] += 1000 * sigma * rng.choice([-1, 1], len(rows))
+    flagged = np.zeros(n, dtype=bool)
+    flagged[rows] = True
+    culprit, _, scatter = quaternion_attribution(corrupted, t, flagged)
+    assert np.median(scatter) < 5 * sigma
+    assert np.mean(culprit[rows] == component) >= 0.95
+    check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
+    result = screen_columns(_columns(q=corrupted), [check], time=t)
+    restored = np.column_stack([result.clean[name] for name in QUATERNION])
+    error = np.abs(restored - q)[rows, component]
+    assert np.median(error) < 3 * sigma
+
+
 def _corrupted_quaternions(seed, count, fault, replace=False, n=20_000):
     """A noisy slew with ``count`` components corrupted by ``fault(rows, component, rng)``
     (added, or put in their place with ``replace``), screened by the norm with restore."""

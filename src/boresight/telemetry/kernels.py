@@ -43,14 +43,43 @@ the first ``width`` of them (the others would hold +inf and never move)."""
 
 
 @numba.njit(cache=True, nogil=True)
-def local_scatter(q, rows, around, offsets, linear, cubic):
+def _lagrange(times, centre, offsets, fixed, out):
+    """Lagrange weights at ``times[centre]`` on the knots ``times[centre + o]`` for the
+    offsets o whose ``fixed`` weight is not 0 (the others 0), into ``out``; False
+    (``out`` undefined) where two of those times are not strictly apart."""
+    n = offsets.shape[0]
+    at = times[centre]
+    for i in range(n):
+        if fixed[i] == 0.0:
+            out[i] = 0.0
+            continue
+        ti = times[centre + offsets[i]]
+        weight = 1.0
+        for j in range(n):
+            if j == i or fixed[j] == 0.0:
+                continue
+            tj = times[centre + offsets[j]]
+            if not ti != tj:
+                return False
+            weight *= (at - tj) / (ti - tj)
+        out[i] = weight
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def local_scatter(q, rows, around, offsets, linear, cubic, times):
     """Robust σ, per component, of the leave-one-out residuals of two predictors about
     each of ``rows`` (see :func:`boresight.telemetry.restore.quaternion_prediction`).
 
     For each row r and each offset a of ``around``, the sample m = q[r + a] is
     predicted from q[r + a + o] for o in ``offsets`` (each turned to m's hemisphere
     when their dot product is negative), with the weights ``linear`` and ``cubic``;
-    row indices are clipped to the series.  Returns ``(2, len(rows), k)``: 1.4826 ×
+    row indices are clipped to the series.  With ``times`` (one per row of q; empty
+    for evenly spaced samples) each predictor's weights are instead the Lagrange
+    weights at m's time on the times of the samples it reads (those of non-zero
+    weight), so that jittered sampling (PX4's 8 and 12 ms steps) does not pass for
+    noise; where two of those times coincide (a window clipped at the series' end)
+    the fixed weights stand.  Returns ``(2, len(rows), k)``: 1.4826 ×
     the median of the finite |residual| over the offsets, for each predictor (NaN
     where none is finite).  The medians come from a sorting network run on every
     component at once (up to 32 offsets; by rank beyond).
@@ -68,12 +97,18 @@ def local_scatter(q, rows, around, offsets, linear, cubic):
     low = min(around.min() + offsets.min(), 0)
     high = max(around.max() + offsets.max(), 0)
     block = np.empty((high - low + 1, k))
+    timed = times.shape[0] > 0
+    tblock = np.empty(high - low + 1)
+    weights_linear = np.empty(n_off)
+    weights_cubic = np.empty(n_off)
     signs = np.empty(n_off)
     for r in range(m_rows):
         for b in range(high - low + 1):
             at = min(max(rows[r] + low + b, 0), n - 1)
             for c in range(k):
                 block[b, c] = q[at, c]
+            if timed:
+                tblock[b] = times[at]
         counts[:, :] = 0
         for w in range(width):
             centre = around[w] - low
@@ -83,13 +118,17 @@ def local_scatter(q, rows, around, offsets, linear, cubic):
                 for c in range(k):
                     dot += block[centre, c] * block[centre + offsets[o], c]
                 signs[o] = -1.0 if dot < 0.0 else 1.0
+            if not (timed and _lagrange(tblock, centre, offsets, linear, weights_linear)):
+                weights_linear[:] = linear
+            if not (timed and _lagrange(tblock, centre, offsets, cubic, weights_cubic)):
+                weights_cubic[:] = cubic
             for c in range(k):
                 fit_linear = 0.0
                 fit_cubic = 0.0
                 for o in range(n_off):
                     other = signs[o] * block[centre + offsets[o], c]
-                    fit_linear += linear[o] * other
-                    fit_cubic += cubic[o] * other
+                    fit_linear += weights_linear[o] * other
+                    fit_cubic += weights_cubic[o] * other
                 # A non-finite residual is left out: +inf sorts after every other.
                 a = abs(block[centre, c] - fit_linear)
                 finite = np.isfinite(a)

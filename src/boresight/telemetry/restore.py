@@ -254,8 +254,9 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray | None, invalid: np.nd
 
     About each row, the leave-one-out residuals of its ±16 neighbours under linear
     interpolation (from one sample on either side) and under cubic interpolation
-    (two on either side) measure how well each predicts there: a cubic follows a
-    fast manoeuvre that a chord cuts, a chord averages more noise.  The one with
+    (two on either side), each in time when ``time`` is given, measure how well each
+    predicts there: a cubic follows a fast manoeuvre that a chord cuts, a chord
+    averages more noise.  The one with
     the smaller residuals (per row) then predicts the row from its nearest valid
     samples in time (Lagrange polynomial through them), and its residuals' robust σ,
     per component, is the scatter, grown by the gap when the nearest valid samples
@@ -289,7 +290,8 @@ def quaternion_prediction(q: np.ndarray, time: np.ndarray | None, invalid: np.nd
     # Local residuals of both predictors about each row (its own ±2 left out: a fault
     # there enters their predictions).
     around = np.concatenate([np.arange(-_SCALE_WINDOW, -2), np.arange(3, _SCALE_WINDOW + 1)])
-    spreads = local_scatter(near, rows_near, around, _OFFSETS, _LINEAR, _CUBIC)
+    times = np.zeros(0) if time is None else _at(time, needed)
+    spreads = local_scatter(near, rows_near, around, _OFFSETS, _LINEAR, _CUBIC, times)
     linear_better = ~(np.nansum(spreads[1] ** 2, axis=1) < np.nansum(spreads[0] ** 2, axis=1))
     spread = np.where(linear_better[:, None], spreads[0], spreads[1])
     both_sides = present[:, 1] & present[:, 2]
