@@ -357,8 +357,9 @@ class _Search:
         # The stars the quick test looks at: the brightest, less each triangle's three.
         self.quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), len(x))
         self.quick_mag, self.quick_expected = self._quick_test_plan()
-        # P(X > k), X ~ Poisson(expected), for every k a triangle's quick test can need.
-        self.quick_tails = pdtrc(np.arange(1, len(x) + 1), self.quick_expected)
+        # P(X > k), X ~ Poisson(expected), for every k a triangle's quick test can need
+        # (its other stars: at most quick_stars).
+        self.quick_tails = pdtrc(np.arange(1, self.quick_stars + 1), self.quick_expected)
         # The grid's cells serve every candidate's ΔR (kernels.screen_candidates).
         self.grid = catalog.grid(1.5 * self.radius_px / camera.focal_length_px, self.quick_mag)
         self.triangles = self.candidates = 0
