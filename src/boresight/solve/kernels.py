@@ -209,16 +209,17 @@ def _angle(a, b):
 @numba.njit(cache=True, nogil=True)
 def _triad(v0, v1, out):
     """The paper's basis of two directions as the columns of ``out`` (see
-    :func:`boresight.solve.attitude.triad_basis`)."""
+    :func:`boresight.solve.attitude.triad_basis`), in scalars (no array is made)."""
     n0 = np.sqrt(v0[0] ** 2 + v0[1] ** 2 + v0[2] ** 2)
-    b0 = v0 / n0
-    b2 = np.array([b0[1] * v1[2] - b0[2] * v1[1], b0[2] * v1[0] - b0[0] * v1[2],
-                   b0[0] * v1[1] - b0[1] * v1[0]])
-    b2 /= np.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2)
-    b1 = np.array([b2[1] * b0[2] - b2[2] * b0[1], b2[2] * b0[0] - b2[0] * b0[2],
-                   b2[0] * b0[1] - b2[1] * b0[0]])
-    for i in range(3):
-        out[i, 0], out[i, 1], out[i, 2] = b0[i], b1[i], b2[i]
+    a0, a1, a2 = v0[0] / n0, v0[1] / n0, v0[2] / n0
+    c0 = a1 * v1[2] - a2 * v1[1]
+    c1 = a2 * v1[0] - a0 * v1[2]
+    c2 = a0 * v1[1] - a1 * v1[0]
+    n2 = np.sqrt(c0 ** 2 + c1 ** 2 + c2 ** 2)
+    c0, c1, c2 = c0 / n2, c1 / n2, c2 / n2
+    out[0, 0], out[1, 0], out[2, 0] = a0, a1, a2
+    out[0, 1], out[1, 1], out[2, 1] = c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0
+    out[0, 2], out[1, 2], out[2, 2] = c0, c1, c2
 
 
 @numba.njit(cache=True, nogil=True)
@@ -262,7 +263,7 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
         sky = _angle(e0, e1) + _angle(e0, e2) + _angle(e1, e2)
         phi = focal_px * measured_px_sum / sky
         focal[c] = phi
-        for s in range(k):
+        for s in range(min(k, 3 + first)):  # the rest only when the quick test goes on
             norm = np.sqrt(dx[s] * dx[s] + dy[s] * dy[s] + phi * phi)
             f[s, 0], f[s, 1], f[s, 2] = p * dx[s] / norm, dy[s] / norm, phi / norm
         _triad(e0, e1, be)
@@ -273,8 +274,12 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
         cos_radius = np.cos(min(radius_px / phi, band_height))  # the grid serves up to h
         count = 0
         for s in range(3, k):
-            if s == 3 + first and count == 0:
-                break
+            if s == 3 + first:
+                if count == 0:
+                    break
+                for r in range(s, k):
+                    norm = np.sqrt(dx[r] * dx[r] + dy[r] * dy[r] + phi * phi)
+                    f[r, 0], f[r, 1], f[r, 2] = p * dx[r] / norm, dy[r] / norm, phi / norm
             ex = R[c, 0, 0] * f[s, 0] + R[c, 1, 0] * f[s, 1] + R[c, 2, 0] * f[s, 2]
             ey = R[c, 0, 1] * f[s, 0] + R[c, 1, 1] * f[s, 1] + R[c, 2, 1] * f[s, 2]
             ez = R[c, 0, 2] * f[s, 0] + R[c, 1, 2] * f[s, 1] + R[c, 2, 2] * f[s, 2]
