@@ -278,6 +278,23 @@ def test_a_mirrored_image_is_identified_with_parity_minus_one(catalog):
     assert only_plus.status == "no_match"
 
 
+def test_without_refinement_the_verified_candidate_is_the_solution(catalog):
+    """``refine=False``: no round of the finish runs; the attitude and focal length are
+    the verified candidate's (two stars' R, Φ from the given value), still within a
+    pixel of the truth, and the matches are those of its projection."""
+    camera = CameraModel(4000.0, 1024, 768)
+    R = camera_from_pointing(np.radians(120.0), np.radians(35.0), np.radians(-70.0))
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=6).to_frame())
+    plain = solve_lost_in_space(stars.x, stars.y, 1024, 768, 4000.0, catalog,
+                                settings=SolveSettings(refine=False))
+    refined = solve_lost_in_space(stars.x, stars.y, 1024, 768, 4000.0, catalog)
+    assert plain.solved and refined.solved
+    assert plain.camera.focal_length_px == 4000.0 and plain.sigma == {}
+    assert angle_between(plain.camera_from_icrs[2], R[2]) * 4000 < 1.0
+    assert angle_between(refined.camera_from_icrs[2], R[2]) * 4000 < 0.05
+    assert len(plain.matches["star"]) >= 0.8 * len(refined.matches["star"])
+
+
 def test_bad_settings_and_input_are_refused(catalog):
     from boresight.errors import InputError
 
