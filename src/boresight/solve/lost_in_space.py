@@ -575,14 +575,14 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
                                   margin=1.05)
     from boresight.solve.rounds import finish_rounds  # numba, imported when first needed
 
-    weights = np.ones(len(xy)) if sigma_px is None else sigma_px
+    star_sigma = np.ones(len(xy)) if sigma_px is None else sigma_px  # all 1: equal weights
     cx, cy = map(float, camera.principal_point_px)
     rounds = FINISH_ROUNDS if settings.refine else 0
     slack = 2.0 * radius + 0.01 * max(camera.width, camera.height)
     (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy, inside,
      found, counts) = finish_rounds(
         np.ascontiguousarray(R, dtype=np.float64), float(camera.focal_length_px), cx, cy,
-        float(camera.parity), np.ascontiguousarray(deep_e), xy, weights, float(radius),
+        float(camera.parity), np.ascontiguousarray(deep_e), xy, star_sigma, float(radius),
         float(camera.width), float(camera.height), rounds, bool(settings.fit_focal_length),
         bool(settings.fit_principal_point), float(settings.max_principal_point_sigma_px),
         ITERATIONS, slack)

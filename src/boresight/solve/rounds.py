@@ -3,7 +3,8 @@
 Each round of :func:`~boresight.solve.lost_in_space._finish` projects the deep
 list with the current camera, matches it with the frame's stars (mutual nearest
 within ΔR), fits attitude and focal length (and principal point) on the matches,
-drops those beyond 3σ and fits again.  As numpy and Python that was a hundred
+drops those beyond 3 robust σ (4.4σ of Gaussian errors, see :func:`finish_rounds`)
+and fits again.  As numpy and Python that was a hundred
 calls of a few microseconds each, most of the solve's time; here it is one call.
 It computes exactly what the Python rounds did: ``tests/test_solve.py`` runs both
 on the same candidates and compares the matches and the camera.
