@@ -222,6 +222,15 @@ def _triad(v0, v1, out):
     out[0, 2], out[1, 2], out[2, 2] = c0, c1, c2
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _camera_vectors(dx, dy, phi, parity, start, stop, out):
+    """Rows ``start:stop`` of ``out``: the unit camera vectors (7)-(9) of the pixel
+    offsets ``dx, dy`` from the principal point at focal length Φ and parity."""
+    for s in range(start, stop):
+        norm = np.sqrt(dx[s] * dx[s] + dy[s] * dy[s] + phi * phi)
+        out[s, 0], out[s, 1], out[s, 2] = parity * dx[s] / norm, dy[s] / norm, phi / norm
+
+
 @numba.njit(cache=True, nogil=True)
 def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, parity_only,
                       radius_px, first, vectors, cell_start, band_offset, n_ra, band_height):
@@ -263,9 +272,7 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
         sky = _angle(e0, e1) + _angle(e0, e2) + _angle(e1, e2)
         phi = focal_px * measured_px_sum / sky
         focal[c] = phi
-        for s in range(min(k, 3 + first)):  # the rest only when the quick test goes on
-            norm = np.sqrt(dx[s] * dx[s] + dy[s] * dy[s] + phi * phi)
-            f[s, 0], f[s, 1], f[s, 2] = p * dx[s] / norm, dy[s] / norm, phi / norm
+        _camera_vectors(dx, dy, phi, p, 0, min(k, 3 + first), f)  # the rest when needed
         _triad(e0, e1, be)
         _triad(f[0], f[1], bf)
         for i in range(3):
@@ -277,9 +284,7 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
             if s == 3 + first:
                 if count == 0:
                     break
-                for r in range(s, k):
-                    norm = np.sqrt(dx[r] * dx[r] + dy[r] * dy[r] + phi * phi)
-                    f[r, 0], f[r, 1], f[r, 2] = p * dx[r] / norm, dy[r] / norm, phi / norm
+                _camera_vectors(dx, dy, phi, p, s, k, f)
             ex = R[c, 0, 0] * f[s, 0] + R[c, 1, 0] * f[s, 1] + R[c, 2, 0] * f[s, 2]
             ey = R[c, 0, 1] * f[s, 0] + R[c, 1, 1] * f[s, 1] + R[c, 2, 1] * f[s, 2]
             ez = R[c, 0, 2] * f[s, 0] + R[c, 1, 2] * f[s, 1] + R[c, 2, 2] * f[s, 2]
@@ -435,8 +440,9 @@ def solve_normal(A, b):
 def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, iterations):
     """Gauss–Newton steps on :func:`normal_equations` until a step moves the attitude by
     less than 1e-7 px and Φ and the centre by less than 1e-7 px, at most ``iterations``
-    (the loop of ``refine._gauss_newton``, compiled).  Returns R (made exactly
-    orthonormal by its SVD), Φ, the centre, and JᵀJ and rᵀr at the solution.  Where
+    (the loop of ``refine._gauss_newton``, compiled).  Returns R (made orthonormal to
+    the last bit, :func:`_orthonormal`), Φ, the centre, and JᵀJ and rᵀr at the
+    solution.  Where
     JᵀJ is singular the step is the least-squares (minimum-norm) one
     (:func:`solve_normal`)."""
     R = R.copy()

@@ -19,6 +19,7 @@ import numpy as np
 ITERATIONS = 10
 """Gauss–Newton steps at most (they stop sooner, once a step moves nothing by 1e-7 px)."""
 
+
 @dataclass(frozen=True)
 class Refinement:
     """The refined camera and its statistics.

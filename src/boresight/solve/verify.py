@@ -56,10 +56,11 @@ class Neighbours:
     brightest_g: np.ndarray
 
     def counts(self) -> MatchCounts:
-        """The paper's T0/T1/T2, G0/G1/G2 and GT."""
-        t0, t1, t2 = np.bincount(np.minimum(self.per_t, 2), minlength=3).tolist()
-        g0, g1, g2 = np.bincount(np.minimum(self.per_g, 2), minlength=3).tolist()
-        return MatchCounts(t0, t1, t2, g0, g1, g2, int(self.per_t.sum()))
+        """The paper's T0/T1/T2, G0/G1/G2 and GT (:func:`~boresight.solve.kernels.paper_counts`,
+        which the compiled verification and finish use too)."""
+        from boresight.solve.kernels import paper_counts  # numba, imported when needed
+
+        return MatchCounts(*(int(n) for n in paper_counts(self.per_t, self.per_g)))
 
     def mutual(self):
         """Pairs (t, g) that are each other's nearest neighbour: index arrays into the
