@@ -415,6 +415,10 @@ def build_series(root, quick, rng) -> list[Series]:
     rv, rg, rgm = orbit_series(orbit, rng)
     series += [rv, rg, rgm]
     series += thrust_series(root, read_table, quaternions, quick)
+    # Beyond the paper's filters: (1) screened by the cubic through the neighbours.  Last,
+    # so that every other row's faults are drawn as before it was added.
+    series.append(replace(rv, key="orbit_rv-smooth", check={"filter": "smooth"},
+                          source=rv.source + "; filter = smooth (cubic through ±2 neighbours)"))
     if quick:
         for s in series:
             n = min(len(s.clean), QUICK_SAMPLES)
@@ -887,13 +891,17 @@ def main() -> None:
                         help=f"first {QUICK_SAMPLES} samples, fewer repetitions")
     parser.add_argument("--seed", type=int, default=SEED)
     parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
+    parser.add_argument("--only", metavar="KEY", action="append",
+                        help="run only the series whose key starts with KEY (repeatable; the "
+                             "faults drawn then differ from a whole run's)")
     args = parser.parse_args()
     mode = "quick" if args.quick else "full"
     data = data_dir("bench_telemetry_faults")
     root = data / "telemetry"
     command = (f"BORESIGHT_DATA={data} {sys.executable} bench/bench_telemetry_faults.py"
                + (" --quick" if args.quick else "") + f" --seed {args.seed}"
-               + (f" --json {args.json}" if args.json else ""))
+               + (f" --json {args.json}" if args.json else "")
+               + "".join(f" --only {key}" for key in args.only or ()))
     versions = {p: version(p) for p in PACKAGES}
     print(command)
     print("versions: " + ", ".join(f"{p} {v}" for p, v in versions.items()))
@@ -903,6 +911,8 @@ def main() -> None:
     start = time.perf_counter()
     rng = np.random.default_rng(args.seed)
     series_list = build_series(root, args.quick, rng)
+    if args.only:
+        series_list = [s for s in series_list if s.key.startswith(tuple(args.only))]
     print(f"series built in {time.perf_counter() - start:.1f} s")
     results = {}
     for series in series_list:

@@ -20,7 +20,9 @@ from boresight.telemetry.rules import (
     difference_filter,
     hampel,
     robust_sigma,
+    smooth_filter,
     tolerance_window,
+    whole_series_scales,
 )
 
 N = 100_000
@@ -262,6 +264,70 @@ def test_difference_filter_ends_nan_and_short_series(rng):
     np.testing.assert_array_equal(difference_filter([np.nan, 5.0]), [True, False])
 
 
+# --- smooth_filter ------------------------------------------------------------------
+
+def _orbit_like(rng, n=50_000, sigma=1e-5):
+    """A smooth function that moves ~100 noise σ a sample (an orbit's (1) at 1 Hz)."""
+    t = np.arange(n, dtype=np.float64)
+    clean = 0.9 * np.sin(2 * np.pi * t / 5700) + 0.3 * np.cos(2 * np.pi * t / 1900)
+    return clean + rng.normal(0.0, sigma, n)
+
+
+def test_smooth_filter_finds_spikes_under_the_step_that_hides_them_from_medians(rng):
+    """Spikes of 30 noise σ on a function moving 100 σ a sample: the cubic residual
+    finds ≥ 99 % of them with < 0.1 % of the valid samples lost; Hampel's threshold
+    holds a step and the difference filter's σ is that of the steps, so neither
+    finds a fifth of them (where the function turns, its steps are smaller)."""
+    y = _orbit_like(rng)
+    assert np.median(np.abs(np.diff(y))) > 50 * 1e-5
+    spikes = isolated_indices(rng, len(y), 500, spacing=10)
+    y[spikes] += 30 * 1e-5 * rng.choice([-1.0, 1.0], 500)
+    truth = np.zeros(len(y), dtype=bool)
+    truth[spikes] = True
+    recall, false_rate = recall_and_false_rate(smooth_filter(y), truth)
+    assert recall >= 0.99
+    assert false_rate < 1e-3
+    assert recall_and_false_rate(apply_preset("slow", y), truth)[0] < 0.2
+    assert recall_and_false_rate(difference_filter(y), truth)[0] < 0.2
+
+
+def test_smooth_filter_finds_faults_side_by_side_and_keeps_their_neighbours(rng):
+    """Two equal spikes side by side throw their outer neighbours' cubics off by half
+    of themselves, more than their own third: both are found, the neighbours kept;
+    a huge spike costs no neighbour."""
+    y = _orbit_like(rng, 5_000)
+    y[[1000, 1001]] += 1e-3  # 100 σ each, the same sign
+    y[[2000, 2001]] += [1e-3, -1e-3]
+    y[[3000, 3002]] += [5e-4, 8e-4]
+    y[4000] += 1e3
+    np.testing.assert_array_equal(np.flatnonzero(smooth_filter(y)),
+                                  [1000, 1001, 2000, 2001, 3000, 3002, 4000])
+
+
+def test_smooth_filter_on_a_step_nan_ends_and_components(rng):
+    y = _orbit_like(rng, 5_000)
+    y[2500:] += 0.5  # a genuine step costs the samples about it, at most four
+    stepped = np.flatnonzero(smooth_filter(y))
+    assert 1 <= len(stepped) <= 4 and np.all(np.abs(stepped - 2499.5) < 2.5)
+    y = _orbit_like(rng, 5_000)
+    y[[0, 4999]] += 1e-3  # the ends, judged by an extrapolated quadratic
+    y[1500] = np.nan
+    np.testing.assert_array_equal(np.flatnonzero(smooth_filter(y)), [0, 1500, 4999])
+    both = np.column_stack([_orbit_like(rng, 5_000), _orbit_like(rng, 5_000)])
+    both[700, 0] += 1e-3
+    both[900, 1] -= 1e-3
+    np.testing.assert_array_equal(np.flatnonzero(smooth_filter(both)), [700, 900])
+
+
+def test_smooth_filter_with_the_whole_series_scales_of_another(rng):
+    first, second = _orbit_like(rng, 20_000), _orbit_like(rng, 20_000)
+    second[[5000, 12000]] += 1e-3
+    scales = whole_series_scales("smooth_filter", first)
+    assert scales["sigma_floor"][0] == pytest.approx(0.75e-5, rel=0.05)
+    np.testing.assert_array_equal(np.flatnonzero(smooth_filter(second, **scales)),
+                                  [5000, 12000])
+
+
 # --- presets, errors, inputs --------------------------------------------------------
 
 def test_presets_cover_the_papers_kinds_and_raise_nothing_on_clean_data(rng):
@@ -295,6 +361,8 @@ def test_presets_cover_the_papers_kinds_and_raise_nothing_on_clean_data(rng):
     (lambda: hampel(np.zeros(50), n_sigma=-3), "n_sigma"),
     (lambda: difference_filter(np.zeros((5, 2, 2))), "y must have shape"),
     (lambda: difference_filter(np.zeros(50), n_sigma=np.nan), "n_sigma"),
+    (lambda: smooth_filter(np.zeros(50), window=4), "window must be an odd integer"),
+    (lambda: smooth_filter(np.zeros(50), n_sigma=0), "n_sigma"),
     (lambda: apply_preset("medium", np.zeros(50)), "not a preset; use one of slow, fast"),
 ])
 def test_wrong_arguments_raise_input_error(call, message):
@@ -306,6 +374,7 @@ def test_wrong_arguments_raise_input_error(call, message):
     lambda y: tolerance_window(y, 0.0),
     hampel,
     difference_filter,
+    smooth_filter,
 ])
 def test_rules_do_not_modify_their_input(rng, rule):
     y = rng.normal(size=(1000, 2))
@@ -319,6 +388,7 @@ def test_rules_do_not_modify_their_input(rng, rule):
     lambda y: tolerance_window(y, 0.0)[0],
     hampel,
     difference_filter,
+    smooth_filter,
 ])
 def test_rules_on_empty_and_all_bad_series(rule):
     assert rule(np.zeros(0)).shape == (0,)

@@ -54,6 +54,7 @@ CHECKS = [
     Check("total", "dcm_total", DCM),
     Check("total-local", "dcm_total", DCM, filter="local"),
     Check("rate", "expression", ("rate",), expression="rate", filter="fast", restore=True),
+    Check("rate-smooth", "expression", ("rate",), expression="rate", filter="smooth"),
     Check("temperature", "expression", ("temperature",), expression="temperature",
           filter="slow", restore=True),
 ]

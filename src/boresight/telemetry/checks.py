@@ -49,7 +49,7 @@ COUNTS = {"quaternion_norm": 4, "quaternion_continuity": 4, "sin_cos": 2, "dcm_r
           "dcm_columns": 9, "dcm_total": 9, "dcm_cofactor": 9, "gravity_meridian": 6,
           "thrust_axis": 6}
 
-FILTERS = ("window", "local", "hampel", "difference", "slow", "fast", "signal")
+FILTERS = ("window", "local", "hampel", "difference", "smooth", "slow", "fast", "signal")
 
 _KEYS = {"name", "function", "arguments", "tolerance", "expected", "n_sigma", "filter",
          "window", "restore", "expression", "transform"}
@@ -79,14 +79,16 @@ class Check:
     n_sigma : float
         The estimated Δ in robust sigmas (and the filters' threshold).
     filter : str, optional
-        For functions that are not constant: "hampel", "difference", or a preset
-        "slow", "fast", "signal"; "window" forces the tolerance window.  For a
+        For functions that are not constant: "hampel", "difference", "smooth" (a
+        function smooth over five samples that moves more than its noise between
+        them, such as (1) on an orbit: :func:`~boresight.telemetry.rules.smooth_filter`),
+        or a preset "slow", "fast", "signal"; "window" forces the tolerance window.  For a
         constant function whose noise comes in bursts (thrust under vibration):
         "local", the window about the constant with a half-width of ``n_sigma``
         local robust σ (:func:`~boresight.telemetry.rules.local_window`).
     window : int, optional
         Samples in the running window of the Hampel filter, or of the local scale
-        of ``filter = "local"`` (31 by default).
+        of ``filter = "local"`` (31 by default) or ``"smooth"`` (501).
     restore : bool
         Restore the corrupted values (by the function's own properties where it has
         them, else by interpolation).

@@ -353,3 +353,153 @@ def cofactor_matched(m, residual):
                         norm += slope * slope
                 z[s, 3 * i + j] = total / np.sqrt(norm)
     return z
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _smooth_residual(y, excluded, i, reach, near, knots):
+    """``(y_i − P(i)) / √(1 + Σw²)`` for sample i (see :func:`smooth_residuals`), or NaN
+    when fewer than two knots are within ``reach``.  ``near`` (6,) and ``knots`` (4,)
+    are int64 scratch."""
+    n = y.shape[0]
+    left = 0
+    j = i - 1
+    while j >= 0 and j >= i - reach and left < 3:
+        if not excluded[j]:
+            near[left] = j
+            left += 1
+        j -= 1
+    right = 0
+    j = i + 1
+    while j < n and j <= i + reach and right < 3:
+        if not excluded[j]:
+            near[3 + right] = j
+            right += 1
+        j += 1
+    count = 0
+    if left > 0 and right > 0:  # up to two on either side: interpolation
+        for k in range(min(left, 2)):
+            knots[count] = near[k]
+            count += 1
+        for k in range(min(right, 2)):
+            knots[count] = near[3 + k]
+            count += 1
+    elif left >= 2:  # none on one side (an end): the nearest three, extrapolated
+        for k in range(left):
+            knots[count] = near[k]
+            count += 1
+    elif right >= 2:
+        for k in range(right):
+            knots[count] = near[3 + k]
+            count += 1
+    if count < 2:
+        return np.nan
+    prediction = 0.0
+    variance = 1.0
+    for a in range(count):
+        da = float(knots[a] - i)
+        w = 1.0
+        for b in range(count):
+            if b != a:
+                db = float(knots[b] - i)
+                w *= -db / (da - db)
+        prediction += w * y[knots[a]]
+        variance += w * w
+    return (y[i] - prediction) / np.sqrt(variance)
+
+
+@numba.njit(cache=True, nogil=True)
+def smooth_residuals(y, excluded, reach):
+    """Each sample's standardised residual from the polynomial through its neighbours.
+
+    For sample i the knots are the nearest samples not ``excluded`` within
+    ``reach`` on either side: two on each side (the cubic through four; fewer
+    where a side has only one), or, at an end with none on one side, the nearest
+    three on the other (a quadratic, extrapolated).  The residual y_i − P(i) is
+    divided by √(1 + Σw²), w the Lagrange weights at i, so that it has the noise σ
+    of one sample whatever the knots (√(1 + 34/36) = 1.39 for the centred cubic);
+    NaN where fewer than two knots are in reach.  ``y`` float64 (N,), whose
+    non-finite samples must be ``excluded``; ``excluded`` bool (N,).
+    """
+    n = y.shape[0]
+    out = np.empty(n)
+    near = np.empty(6, dtype=np.int64)
+    knots = np.empty(4, dtype=np.int64)
+    for i in range(n):
+        out[i] = _smooth_residual(y, excluded, i, reach, near, knots)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def isolated_outliers(y, excluded, threshold, reach, passes):
+    """The samples the smooth filter rejects, given its threshold at each sample.
+
+    The first pass takes the residuals of :func:`smooth_residuals`.  A spike of e
+    leaves e/1.39 at its own sample but also −0.48·e at either neighbour and
+    0.12·e two away, so of the samples beyond ``threshold`` only those that are
+    the largest of the candidates within two samples (the earlier on a tie) are
+    rejected.  Each further pass, up to ``passes``, leaves the rejected samples
+    out of the knots and takes again the residuals of the candidates within
+    ``reach`` of them: a neighbour that was only the spike's echo falls below the
+    threshold, a second fault beside the first stays above it and is rejected in
+    its turn.  Only first-pass candidates are ever rejected, so a genuine step,
+    whose echo would follow the rejections outwards, costs at most the four
+    samples about it.  Two faults side by side leave their largest echoes on
+    their outer neighbours (−e/2 there against e/3 of their own, for two equal
+    spikes), which are rejected first; so at the end each rejected sample is
+    judged once more from knots without the other rejected ones, and kept valid
+    if it is within its threshold there (sweeps repeated, up to ``passes``, while
+    that changes anything).
+    """
+    n = y.shape[0]
+    left_out = excluded.copy()
+    residual = smooth_residuals(y, left_out, reach)
+    candidate = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        candidate[i] = (not excluded[i]) and abs(residual[i]) > threshold[i]
+    rejected = np.zeros(n, dtype=np.bool_)
+    new = np.zeros(n, dtype=np.bool_)
+    near = np.empty(6, dtype=np.int64)
+    knots = np.empty(4, dtype=np.int64)
+    for _ in range(passes):
+        found = False
+        for i in range(n):
+            new[i] = False
+            if not candidate[i]:
+                continue
+            size = abs(residual[i])
+            largest = True
+            for j in range(max(i - 2, 0), min(i + 3, n)):
+                if j != i and candidate[j]:
+                    other = abs(residual[j])
+                    if other > size or (other == size and j < i):
+                        largest = False
+            new[i] = largest
+            found = found or largest
+        if not found:
+            break
+        for i in range(n):
+            if new[i]:
+                rejected[i] = True
+                candidate[i] = False
+                left_out[i] = True
+        for i in range(n):
+            if not candidate[i]:
+                continue
+            for j in range(max(i - reach, 0), min(i + reach + 1, n)):
+                if new[j]:
+                    residual[i] = _smooth_residual(y, left_out, i, reach, near, knots)
+                    candidate[i] = abs(residual[i]) > threshold[i]
+                    break
+    for _ in range(passes):  # echoes of two faults side by side, rejected before them
+        changed = False
+        for i in range(n):
+            if rejected[i]:
+                left_out[i] = False
+                if abs(_smooth_residual(y, left_out, i, reach, near, knots)) <= threshold[i]:
+                    rejected[i] = False
+                    changed = True
+                else:
+                    left_out[i] = True
+        if not changed:
+            break
+    return rejected

@@ -65,6 +65,7 @@ __all__ = [
     "hampel",
     "local_window",
     "robust_sigma",
+    "smooth_filter",
     "tolerance_window",
     "whole_series_scales",
 ]
@@ -79,6 +80,12 @@ DIFFERENCE_WINDOW = 101
 """Default differences of the rolling median that sets :func:`difference_filter`'s σ."""
 LOCAL_WINDOW = 31
 """Default samples of the rolling median that sets :func:`local_window`'s scale."""
+SMOOTH_WINDOW = 501
+"""Default residuals of the rolling median that sets :func:`smooth_filter`'s σ."""
+SMOOTH_REACH = 8
+"""How far (samples) :func:`smooth_filter` looks on either side for its four knots."""
+SMOOTH_PASSES = 8
+"""Passes of :func:`smooth_filter` that each take the rejected samples out of the knots."""
 
 def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=None,
                      shared: bool = False):
@@ -469,6 +476,94 @@ def _local_floor(raw: np.ndarray, size: np.ndarray) -> np.ndarray:
     return np.maximum(0.75 * overall, _lowest_scale(raw, None))
 
 
+def smooth_filter(y, n_sigma: float = 5.0, window: int = SMOOTH_WINDOW, *, floor=None,
+                  sigma_floor=None) -> np.ndarray:
+    """Flag samples far from the cubic through their neighbours, for smooth functions.
+
+    The finite-difference filter of a higher order (paper 001 refs. [2–8]), for a
+    function that is smooth over a few samples but changes by far more than its
+    noise from one sample to the next: an orbit's formula (1) at 1 Hz moves 174
+    noise σ a sample, which :func:`hampel` (whose threshold holds one local step)
+    and :func:`difference_filter` (whose σ is that of the steps) cannot see under.
+    Each sample is compared with the cubic through its two nearest neighbours on
+    either side, y_i − (−y_{i−2} + 4y_{i−1} + 4y_{i+1} − y_{i+2})/6, whose error
+    on a smooth function is of the fourth differences only; the residual is
+    divided by √(1 + 34/36) to the noise of one sample
+    (:func:`~boresight.telemetry.kernels.smooth_residuals`: other knots where
+    samples are missing, a quadratic extrapolated at the ends).  The threshold
+    is ``n_sigma`` × σ_i, σ_i = 1.4826 × the rolling median of |residual| over
+    ``window`` samples, floored at 3/4 of the whole series' (and at ``floor``,
+    default the rounding floor ``1e-12 + 1e-9·median|y|``).
+
+    A spike also throws its neighbours' cubics off (by 0.48 of its own residual
+    at ±1, 0.12 at ±2), so only the largest residual among the candidates within
+    two samples is rejected, and the neighbours are judged again without it
+    (:func:`~boresight.telemetry.kernels.isolated_outliers`): a large spike
+    costs no valid neighbour, and two faults side by side are both found.  A
+    genuine step in y, which no smooth function has, costs the four samples about
+    it.  Spikes of 6 noise σ of y are found; the noise of y must be white
+    (a Gaussian sum) for ``n_sigma`` to mean its usual rate.  Non-finite samples
+    are flagged and are never knots.
+
+    Parameters
+    ----------
+    y : array_like, shape (N,) or (N, k)
+        The function, uniformly sampled.
+    n_sigma : float
+        Threshold in robust σ of the residuals.
+    window : int
+        Odd number of residuals of the rolling median that sets σ_i, ≥ 3.
+    floor : float, optional
+        Lower bound of σ in the unit of y.
+    sigma_floor : array_like, optional
+        The whole-series floor of σ, one per component, as
+        :func:`whole_series_scales` measures it (to screen a series in pieces).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (N,)
+        True where the sample is rejected.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> y = np.sin(np.arange(200.0) / 15.0) + rng.normal(0.0, 1e-4, 200)  # steps of 0.07
+    >>> y[[50, 51, 120]] += [2e-3, -1.5e-3, 1e-3]
+    >>> np.flatnonzero(smooth_filter(y))
+    array([ 50,  51, 120])
+    """
+    from boresight.telemetry import kernels  # numba is imported only when needed
+
+    n_sigma = positive(n_sigma, "n_sigma")
+    window = odd_window(window)
+    raw = as_series(y)
+    bad = ~np.isfinite(raw)
+    flags = bad.copy()
+    if len(raw) == 0:
+        return np.zeros(0, dtype=bool)
+    given = None if sigma_floor is None else _per_component(sigma_floor, raw, "sigma_floor")
+    for j in range(raw.shape[1]):
+        column = np.ascontiguousarray(np.where(bad[:, j], 0.0, raw[:, j]), dtype=np.float64)
+        residual = np.abs(kernels.smooth_residuals(column, bad[:, j], SMOOTH_REACH))
+        lowest = (_smooth_floor(raw[:, j:j + 1], residual[:, None], floor)[0]
+                  if given is None else given[j])
+        size = fill_nearest(residual[:, None])
+        local = MAD_TO_SIGMA * rolling_median(size, window, mode="mirror")[:, 0]
+        threshold = n_sigma * np.maximum(local, lowest)
+        flags[:, j] |= kernels.isolated_outliers(column, bad[:, j], threshold, SMOOTH_REACH,
+                                                 SMOOTH_PASSES)
+    return flags.any(axis=1)
+
+
+def _smooth_floor(raw: np.ndarray, residual: np.ndarray, floor) -> np.ndarray:
+    """3/4 of the whole series' robust σ of the smooth residuals, at least ``floor`` (or
+    the rounding floor): :func:`smooth_filter`'s lower bound of σ, per column."""
+    with np.errstate(invalid="ignore"):
+        overall = np.array([np.median(c[np.isfinite(c)]) if np.isfinite(c).any() else 0.0
+                            for c in np.abs(residual).T]) * MAD_TO_SIGMA
+    return np.maximum(0.75 * overall, _lowest_scale(raw, floor))
+
+
 def whole_series_scales(method: str, y, **settings) -> dict:
     """The statistics of the whole series that rule ``method`` measures, as keywords.
 
@@ -490,7 +585,8 @@ def whole_series_scales(method: str, y, **settings) -> dict:
     -------
     dict
         ``tolerance`` for :func:`tolerance_window` (needs ``expected``);
-        ``sigma_floor`` for :func:`hampel` and :func:`local_window`; ``trend`` and
+        ``sigma_floor`` for :func:`hampel`, :func:`local_window` and
+        :func:`smooth_filter`; ``trend`` and
         ``threshold`` for :func:`difference_filter`.
 
     Examples
@@ -519,6 +615,14 @@ def whole_series_scales(method: str, y, **settings) -> dict:
         if method == "difference_filter":
             n_sigma = positive(settings.get("n_sigma", 5.0), "n_sigma")
             return _difference_scales(raw, np.diff(x, axis=0), n_sigma, settings.get("floor"))
+        if method == "smooth_filter":
+            from boresight.telemetry import kernels
+
+            bad = ~np.isfinite(raw)
+            residual = np.column_stack([
+                kernels.smooth_residuals(np.ascontiguousarray(x[:, j]), bad[:, j], SMOOTH_REACH)
+                for j in range(raw.shape[1])]) if len(raw) else np.zeros(raw.shape)
+            return {"sigma_floor": _smooth_floor(raw, residual, settings.get("floor"))}
         return {"sigma_floor": _local_floor(raw, np.abs(x))}
 
 
@@ -527,6 +631,7 @@ RULES: dict[str, Callable[..., object]] = {
     "hampel": hampel,
     "difference_filter": difference_filter,
     "local_window": local_window,
+    "smooth_filter": smooth_filter,
 }
 """The rules by name, as :attr:`Preset.method` names them."""
 

@@ -435,7 +435,7 @@ def _rule(check: Check, y: np.ndarray, expected, scales: dict):
     if check.filter in (None, "window"):
         raise InputError(f"check {check.name!r}: {check.function} has no known constant "
                          "value; give expected = <value> for a tolerance window, or a filter "
-                         "(hampel, difference, slow, fast, signal)")
+                         "(hampel, difference, smooth, slow, fast, signal)")
     series = y if y.ndim == 1 else np.sqrt(np.sum(y * y, axis=1))
     method, settings = filter_settings(check)
     if not scales:
@@ -483,9 +483,11 @@ def filter_settings(check: Check) -> tuple[str, dict]:
     if name in rules.PRESETS:
         preset = rules.PRESETS[name]
         return preset.method, dict(preset.settings)
+    settings = {} if check.window is None else {"window": check.window}
     if name == "hampel":
-        settings = {} if check.window is None else {"window": check.window}
         return "hampel", {"n_sigma": check.n_sigma, **settings}
+    if name == "smooth":
+        return "smooth_filter", {"n_sigma": check.n_sigma, **settings}
     return "difference_filter", {"n_sigma": check.n_sigma}
 
 

@@ -104,6 +104,8 @@ def context_rows(check: Check) -> int:
         window = (rules.PRESETS[check.filter].settings["window"]
                   if check.filter in rules.PRESETS else check.window or rules.HAMPEL_WINDOW)
         return rules._noise_window(int(window)) // 2 + 2
+    if check.filter == "smooth":  # the rolling median; knots, and their knots, in reach
+        return (check.window or rules.SMOOTH_WINDOW) // 2 + 3 * rules.SMOOTH_REACH
     if check.filter in ("fast", "difference"):
         return rules.DIFFERENCE_WINDOW // 2 + 2  # the rolling median, a spike's two
     return 1
