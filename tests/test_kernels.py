@@ -179,3 +179,29 @@ def test_median3_is_the_3x3_median_of_the_mesh_continued_linearly(shape):
                      axis=-1)
     expected = np.sort(stack, axis=-1)[..., 4].astype(np.float32)
     np.testing.assert_array_equal(median3(mesh), expected)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 8, 63, 64, 65])
+def test_sorted_median_and_mad_are_numpys_median_of_the_row_and_of_its_deviations(n):
+    """Against numpy in float32, to the bit: sorted rows of Gaussian values, of small
+    integers (ties, a MAD of 0) and with one side far off (the run of the nearest
+    values away from the middle)."""
+    rng = np.random.default_rng(n)
+    rows = np.concatenate([rng.normal(100.0, 3.0, (40, n)),
+                           rng.integers(0, 4, (40, n)).astype(float),
+                           np.where(rng.random((40, n)) < 0.4, 1e4, rng.normal(0, 1, (40, n)))])
+    rows = np.sort(rows.astype(np.float32), axis=1)
+
+    def median(values):  # numpy's way: the mean of the two middle values, in float32
+        middle = values.shape[1] // 2
+        ordered = np.sort(values, axis=1)
+        if values.shape[1] % 2:
+            return ordered[:, middle]
+        return np.float32(0.5) * (ordered[:, middle - 1] + ordered[:, middle])
+
+    expected_median = median(rows)
+    expected_mad = median(np.abs(rows - expected_median[:, None]))
+    got_median, got_mad = kernels.sorted_median_and_mad(rows)
+    np.testing.assert_array_equal(got_median, expected_median)
+    np.testing.assert_array_equal(got_mad, expected_mad)
+    np.testing.assert_allclose(got_median, np.median(rows, axis=1), rtol=1e-6)

@@ -598,3 +598,49 @@ def _median9(p0, p1, p2, p3, p4, p5, p6, p7, p8):
     p4, p2 = min(p4, p2), max(p4, p2)
     p4 = max(p6, p4)
     return min(p4, p2)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _kth_deviation(x, m, k):
+    """The k-th smallest |x_i − m| (k ≥ 1) of a sorted row x: the k values nearest m are
+    a contiguous run of it, found by bisection on where it starts; the k-th is the
+    farther of its two ends."""
+    low, high = 0, x.shape[0] - k
+    while low < high:
+        mid = (low + high) // 2
+        if abs(x[mid] - m) > abs(x[mid + k] - m):
+            low = mid + 1
+        else:
+            high = mid
+    return max(abs(x[low] - m), abs(x[low + k - 1] - m))
+
+
+@numba.njit(cache=True, nogil=True)
+def sorted_median_and_mad(ordered):
+    """Median and median absolute deviation of each row of a 2-D float32 array whose
+    rows are sorted, in float32 as numpy takes them: the median of an even count is
+    ``0.5·(a + b)`` of the two middle values, and the MAD the median of
+    ``|x − median|`` likewise.
+
+    The deviations of a sorted row fall and then rise along it, so the k smallest
+    are a contiguous run, found by bisection (:func:`_kth_deviation`): the row is
+    not sorted again, and a merge of the two runs of deviations, one step per
+    value, was slower than numpy's second sort.
+    """
+    rows, n = ordered.shape
+    median = np.empty(rows, dtype=np.float32)
+    mad = np.empty(rows, dtype=np.float32)
+    half = np.float32(0.5)
+    middle = n // 2
+    for r in range(rows):
+        x = ordered[r]
+        if n == 0:
+            median[r], mad[r] = np.nan, np.nan
+        elif n % 2:
+            median[r] = x[middle]
+            mad[r] = _kth_deviation(x, x[middle], middle + 1)
+        else:
+            m = half * (x[middle - 1] + x[middle])
+            median[r] = m
+            mad[r] = half * (_kth_deviation(x, m, middle) + _kth_deviation(x, m, middle + 1))
+    return median, mad
