@@ -65,13 +65,17 @@ class Mesh:
         return len(self.y_centres), len(self.x_centres)
 
     def at(self, values: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Bilinear value of a mesh of cell ``values`` at pixels (x, y), float64."""
+        """Bilinear value of a mesh of cell ``values`` at pixels (x, y), float64.
+
+        ``values`` may be a stack ``(..., ny, nx)`` of meshes on the same cells: the
+        result is then ``(..., len(x))``, each mesh at the same pixels.
+        """
         x0, tx = interpolation_axis(x, self.x_centres)
         y0, ty = interpolation_axis(y, self.y_centres)
         x1 = np.minimum(x0 + 1, len(self.x_centres) - 1)
         y1 = np.minimum(y0 + 1, len(self.y_centres) - 1)
-        top = values[y0, x0] * (1 - tx) + values[y0, x1] * tx
-        bottom = values[y1, x0] * (1 - tx) + values[y1, x1] * tx
+        top = values[..., y0, x0] * (1 - tx) + values[..., y0, x1] * tx
+        bottom = values[..., y1, x0] * (1 - tx) + values[..., y1, x1] * tx
         return (top * (1 - ty) + bottom * ty).astype(np.float64)
 
     def along_x(self, values: np.ndarray, width: int) -> np.ndarray:
