@@ -164,6 +164,9 @@ class Series:
     check: dict = field(default_factory=dict)
     scatter: np.ndarray | None = None
     sigma_note: str = ""
+    # More checks screened together with the series' own: (function, arguments, settings).
+    # A sample counts as detected when any check rejects it.
+    extra: tuple = ()
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -414,11 +417,24 @@ def build_series(root, quick, rng) -> list[Series]:
     orbit = load_orbit(root, read_table, quick)
     rv, rg, rgm = orbit_series(orbit, rng)
     series += [rv, rg, rgm]
-    series += thrust_series(root, read_table, quaternions, quick)
-    # Beyond the paper's filters: (1) screened by the cubic through the neighbours.  Last,
-    # so that every other row's faults are drawn as before it was added.
+    thrust = thrust_series(root, read_table, quaternions, quick)
+    series += thrust
+    # Beyond the paper's filters: (1) and (4) screened by the cubic through the neighbours
+    # (for (4) each component, with the scale over 31 samples to follow the vibration's
+    # bursts).  Last, so that every other row's faults are drawn as before they were added.
     series.append(replace(rv, key="orbit_rv-smooth", check={"filter": "smooth"},
                           source=rv.source + "; filter = smooth (cubic through ±2 neighbours)"))
+    smooth = {"filter": "smooth", "window": 31}
+    series += [replace(s, key=s.key + "-smooth", check=smooth,
+                       source=s.source + "; filter = smooth, window = 31")
+               for s in thrust[:2]]
+    # (4) cannot see an error along the thrust: the magnitude can (formula (1)'s sum of
+    # squares, smooth under steady thrust), screened beside it.
+    series += [replace(s, key=s.key + "-smooth+magnitude", check=smooth,
+                       extra=(("sum_of_squares", s.arguments[:3], smooth),),
+                       source=s.source + "; filter = smooth, window = 31; with "
+                       "sum_of_squares(a), the same filter")
+               for s in thrust[:2]]
     if quick:
         for s in series:
             n = min(len(s.clean), QUICK_SAMPLES)
@@ -504,18 +520,20 @@ def label(kind, amplitude) -> str:
 
 # ----------------------------------------------------------------------------- methods
 
-def make_check(series: Series):
+def make_checks(series: Series) -> list:
     from boresight.telemetry.checks import Check
 
-    return Check(series.key.replace("/", "-"), series.function, series.arguments,
-                 restore=True, **series.check)
+    name = series.key.replace("/", "-")
+    return [Check(name, series.function, series.arguments, restore=True, **series.check),
+            *(Check(f"{name}-{function}", function, arguments, restore=True, **settings)
+              for function, arguments, settings in series.extra)]
 
 
 def screen(series: Series, faulty: np.ndarray):
     from boresight.telemetry.screen import screen_columns
 
     columns = {name: faulty[:, k] for k, name in enumerate(series.arguments)}
-    return screen_columns(columns, [make_check(series)], time=series.time)
+    return screen_columns(columns, make_checks(series), time=series.time)
 
 
 def hampel_flags(series: Series, faulty: np.ndarray, n_sigma: float, cache: dict):
@@ -581,7 +599,7 @@ def run_once(series: Series, kind, amplitude, rng) -> dict:
     injection = inject(series, kind, amplitude, rng)
     result = screen(series, injection.faulty)
     check = result.results[0]
-    flags = check.flags
+    flags = result.rejected if series.extra else check.flags
     n = len(flags)
     injected = np.zeros(n, dtype=bool)
     injected[injection.rows] = True

@@ -271,6 +271,36 @@ def test_a_local_window_keeps_bursts_of_vibration_and_rejects_the_spikes(report)
                                        filter="local")])
 
 
+def test_the_smooth_filter_sees_spikes_under_a_wandering_thrust_direction(report):
+    """(4) while the thrust direction wanders by 0.02 rad, 70 times the noise of a/|a|:
+    a window wide enough for the wander passes 10 σ transverse spikes, the smooth
+    filter (each component against the cubic through its neighbours) finds them, and
+    loses no valid sample."""
+    n = 5_000
+    rng = np.random.default_rng(12)
+    angle = 0.02 * np.sin(2 * np.pi * np.arange(n) / 600)
+    a = 30.0 * np.column_stack([np.sin(angle), np.zeros(n), np.cos(angle)])
+    a += rng.normal(0.0, 0.01, (n, 3))  # σ/|a| = 3.3e-4
+    m1 = np.tile([0.0, 0.0, 1.0], (n, 1))
+    spikes = np.sort(rng.choice(np.arange(10, n - 10), 50, replace=False))
+    a[spikes, 0] += rng.choice([-0.1, 0.1], 50)  # 10 σ, across the axis, along the wander
+    columns = {"a1": a[:, 0], "a2": a[:, 1], "a3": a[:, 2],
+               "m11": m1[:, 0], "m12": m1[:, 1], "m13": m1[:, 2]}
+    arguments = ("a1", "a2", "a3", "m11", "m12", "m13")
+    window = screen_columns(columns, [Check("t", "thrust_axis", arguments)]).results[0]
+    smooth = screen_columns(columns, [Check("t", "thrust_axis", arguments,
+                                            filter="smooth")]).results[0]
+    valid = np.ones(n, dtype=bool)
+    valid[spikes] = False
+    report(f"thrust_axis, direction wandering 70 σ: 10 σ spikes found "
+           f"{window.flags[spikes].mean():.0%} with the window, "
+           f"{smooth.flags[spikes].mean():.0%} with filter = 'smooth'; valid lost "
+           f"{window.flags[valid].mean():.3%} / {smooth.flags[valid].mean():.3%}")
+    assert window.flags[spikes].mean() < 0.1
+    assert smooth.flags[spikes].mean() >= 0.95
+    assert smooth.flags[valid].mean() < 1e-3
+
+
 def test_checks_are_refused_with_a_message_that_says_what_to_fix():
     with pytest.raises(InputError, match="quaternion_norm takes 4 arguments"):
         parse_check({"name": "a", "function": "quaternion_norm", "arguments": ["q0", "q1"]})

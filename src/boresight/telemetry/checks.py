@@ -82,7 +82,11 @@ class Check:
         For functions that are not constant: "hampel", "difference", "smooth" (a
         function smooth over five samples that moves more than its noise between
         them, such as (1) on an orbit: :func:`~boresight.telemetry.rules.smooth_filter`),
-        or a preset "slow", "fast", "signal"; "window" forces the tolerance window.  For a
+        or a preset "slow", "fast", "signal"; "window" forces the tolerance window.
+        A filter screens the magnitude of a function of several components, except
+        "smooth", which screens each component (also for a constant function such
+        as (4), whose value then only has to be smooth: a thrust direction that
+        wanders).  For a
         constant function whose noise comes in bursts (thrust under vibration):
         "local", the window about the constant with a half-width of ``n_sigma``
         local robust σ (:func:`~boresight.telemetry.rules.local_window`).

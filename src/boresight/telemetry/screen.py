@@ -411,7 +411,8 @@ def _rule(check: Check, y: np.ndarray, expected, scales: dict):
     statistics come from ``scales`` when it has them; those measured are put in it."""
     if check.filter == "local":
         return _local_rule(check, y, expected, scales)
-    if check.function == "thrust_axis":  # (4) axis by axis, each on what is left
+    if check.function == "thrust_axis" and check.filter in (None, "window"):
+        # (4) axis by axis, each on what is left
         flags = np.zeros(len(y), dtype=bool)
         given = scales.get("tolerance")
         used = []
@@ -436,8 +437,11 @@ def _rule(check: Check, y: np.ndarray, expected, scales: dict):
         raise InputError(f"check {check.name!r}: {check.function} has no known constant "
                          "value; give expected = <value> for a tolerance window, or a filter "
                          "(hampel, difference, smooth, slow, fast, signal)")
-    series = y if y.ndim == 1 else np.sqrt(np.sum(y * y, axis=1))
     method, settings = filter_settings(check)
+    # A filter sees one series: the magnitude of a function of several components, except
+    # the smooth filter, which screens each component (a cubic per component fits what
+    # the magnitude of a function near 0 would fold over).
+    series = y if y.ndim == 1 or method == "smooth_filter" else np.sqrt(np.sum(y * y, axis=1))
     if not scales:
         scales.update(rules.whole_series_scales(method, series, **settings))
     return rules.RULES[method](series, **settings, **scales), None
