@@ -205,3 +205,25 @@ def test_sorted_median_and_mad_are_numpys_median_of_the_row_and_of_its_deviation
     np.testing.assert_array_equal(got_median, expected_median)
     np.testing.assert_array_equal(got_mad, expected_mad)
     np.testing.assert_allclose(got_median, np.median(rows, axis=1), rtol=1e-6)
+
+
+@pytest.mark.parametrize("shape", [(24, 32), (1, 5), (4, 1)])
+def test_mesh_at_is_the_bilinear_interpolation_of_numpy(shape):
+    """Mesh.at (compiled) against numpy's searchsorted and weights, to the bit: inside
+    the cells' centres, beyond them (extrapolation) and on meshes one cell wide."""
+    from boresight.frames.background import Mesh, interpolation_axis
+
+    rng = np.random.default_rng(7)
+    mesh = Mesh.for_frame((shape[0] * 32, shape[1] * 32), 32)
+    values = rng.normal(100.0, 5.0, (2, *mesh.shape)).astype(np.float32)
+    x = rng.uniform(-3, shape[1] * 32 + 3, 500).round(1)
+    y = rng.uniform(-3, shape[0] * 32 + 3, 500).round(1)
+    x0, tx = interpolation_axis(x, mesh.x_centres)
+    y0, ty = interpolation_axis(y, mesh.y_centres)
+    x1 = np.minimum(x0 + 1, len(mesh.x_centres) - 1)
+    y1 = np.minimum(y0 + 1, len(mesh.y_centres) - 1)
+    top = values[:, y0, x0] * (1 - tx) + values[:, y0, x1] * tx
+    bottom = values[:, y1, x0] * (1 - tx) + values[:, y1, x1] * tx
+    expected = top * (1 - ty) + bottom * ty
+    np.testing.assert_array_equal(mesh.at(values, x, y), expected)
+    np.testing.assert_array_equal(mesh.at(values[1], x, y), expected[1])

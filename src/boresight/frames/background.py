@@ -68,15 +68,20 @@ class Mesh:
         """Bilinear value of a mesh of cell ``values`` at pixels (x, y), float64.
 
         ``values`` may be a stack ``(..., ny, nx)`` of meshes on the same cells: the
-        result is then ``(..., len(x))``, each mesh at the same pixels.
+        result is then ``(..., len(x))``, each mesh at the same pixels.  Between the
+        cells' centres it interpolates, beyond the outermost it extrapolates
+        linearly (:func:`interpolation_axis`); compiled
+        (:func:`~boresight.frames.kernels.bilinear_at`: numpy's dozen small
+        operations took 0.1-0.2 ms for a frame's few hundred peaks).
         """
-        x0, tx = interpolation_axis(x, self.x_centres)
-        y0, ty = interpolation_axis(y, self.y_centres)
-        x1 = np.minimum(x0 + 1, len(self.x_centres) - 1)
-        y1 = np.minimum(y0 + 1, len(self.y_centres) - 1)
-        top = values[..., y0, x0] * (1 - tx) + values[..., y0, x1] * tx
-        bottom = values[..., y1, x0] * (1 - tx) + values[..., y1, x1] * tx
-        return (top * (1 - ty) + bottom * ty).astype(np.float64)
+        from boresight.frames import kernels  # numba is imported only when needed
+
+        values = np.asarray(values)
+        stack = np.ascontiguousarray(values.reshape((-1, *values.shape[-2:])))
+        x = np.ascontiguousarray(np.ravel(x), dtype=np.float64)
+        y = np.ascontiguousarray(np.ravel(y), dtype=np.float64)
+        out = kernels.bilinear_at(stack, self.x_centres, self.y_centres, x, y)
+        return out.reshape((*values.shape[:-2], len(x)))
 
     def along_x(self, values: np.ndarray, width: int) -> np.ndarray:
         """Each mesh row interpolated to every column: float32 ``(rows, width)``."""

@@ -644,3 +644,34 @@ def sorted_median_and_mad(ordered):
             median[r] = m
             mad[r] = half * (_kth_deviation(x, m, middle) + _kth_deviation(x, m, middle + 1))
     return median, mad
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _axis_weight(centres, position):
+    """The lower cell and the fraction towards the next, as
+    :func:`boresight.frames.background.interpolation_axis` gives them."""
+    n = centres.shape[0]
+    if n == 1:
+        return 0, 0.0
+    lower = np.searchsorted(centres, position, side="right") - 1
+    lower = min(max(lower, 0), n - 2)
+    return lower, (position - centres[lower]) / (centres[lower + 1] - centres[lower])
+
+
+@numba.njit(cache=True, nogil=True)
+def bilinear_at(values, x_centres, y_centres, x, y):
+    """Each of a stack ``(k, ny, nx)`` of float32 meshes at the pixels (x, y), float64
+    ``(k, len(x))``: :meth:`boresight.frames.background.Mesh.at`, in the same
+    arithmetic (float64 from the float32 cell values, the same order of operations)."""
+    k = values.shape[0]
+    ny, nx = y_centres.shape[0], x_centres.shape[0]
+    out = np.empty((k, x.shape[0]))
+    for p in range(x.shape[0]):
+        x0, tx = _axis_weight(x_centres, float(x[p]))
+        y0, ty = _axis_weight(y_centres, float(y[p]))
+        x1, y1 = min(x0 + 1, nx - 1), min(y0 + 1, ny - 1)
+        for m in range(k):
+            top = values[m, y0, x0] * (1 - tx) + values[m, y0, x1] * tx
+            bottom = values[m, y1, x0] * (1 - tx) + values[m, y1, x1] * tx
+            out[m, p] = top * (1 - ty) + bottom * ty
+    return out
