@@ -244,6 +244,19 @@ def _cached_weights(n_pixels: int, centres: bytes) -> np.ndarray:
     return weights
 
 
+@functools.lru_cache(maxsize=16)
+def _cached_axis(n_pixels: int, centres: bytes) -> tuple[np.ndarray, np.ndarray]:
+    lower, fraction = interpolation_axis(np.arange(n_pixels), np.frombuffer(centres))
+    return lower.astype(np.int64), fraction.astype(np.float32)
+
+
+def pixel_axis(n_pixels: int, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`interpolation_axis` of every pixel 0 … n_pixels − 1, as int64 cells and
+    float32 fractions (cached: a session's frames share their size; not to be
+    modified)."""
+    return _cached_axis(n_pixels, np.asarray(centres, dtype=np.float64).tobytes())
+
+
 def _weights(n_pixels: int, centres: np.ndarray) -> np.ndarray:
     """The (n_pixels, n_cells) matrix of linear interpolation weights (cached)."""
     return _cached_weights(n_pixels, np.asarray(centres, dtype=np.float64).tobytes())

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.special import erf
 
 from boresight.errors import InputError
-from boresight.frames.background import Mesh, cell_statistics, interpolation_axis, median3
+from boresight.frames.background import Mesh, cell_statistics, median3, pixel_axis
 from boresight.frames.centroid import stamp_radius
 
 log = logging.getLogger(__name__)
@@ -186,7 +186,7 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
     order = order[_strongest_apart(stars["x"][order], stars["y"][order], None,
                                    max(1.0, sigma))][:max_stars]
     return StarList(**{k: v[order] for k, v in stars.items()}, defect_x=defect_x,
-                    defect_y=defect_y, noise=float(np.median(mesh.noise)),
+                    defect_y=defect_y, noise=float(_median(mesh.noise)),
                     psf_sigma_px=float(sigma))
 
 
@@ -259,8 +259,7 @@ def _peaks_above_threshold(image, mesh: "_MeshStatistics", threshold_sigma: floa
     height, width = image.shape
     level = mesh.level_smooth + threshold_sigma * mesh.noise_smooth
     along_x = mesh.mesh.along_x(level, width)
-    rows, row_fraction = interpolation_axis(np.arange(height), mesh.mesh.y_centres)
-    rows, row_fraction = rows.astype(np.int64), row_fraction.astype(np.float32)
+    rows, row_fraction = pixel_axis(height, mesh.mesh.y_centres)
     find = _kernels().find_peaks
     edges = np.linspace(0, height, pool.parts + 1).astype(int)
     strips = pool.map(lambda k: find(image, along_x, rows, row_fraction, edges[k], edges[k + 1]))
@@ -297,6 +296,14 @@ def _mesh_statistics(image: np.ndarray, cell_px: int, pool) -> _MeshStatistics:
     level_s, noise_s, noise = median3(np.stack([level_s, noise_s, noise]))
     level = level_s / 9.0
     return _MeshStatistics(mesh, level, noise, level_s, noise_s, np.stack([level, noise]))
+
+
+def _median(values: np.ndarray):
+    """``np.median`` of a small 1-D array, to the bit (the mean of the two middle values
+    for an even count), without its 25-30 µs of overhead."""
+    ordered = np.sort(values, axis=None)
+    middle = len(ordered) // 2
+    return ordered[middle] if len(ordered) % 2 else np.mean(ordered[middle - 1:middle + 1])
 
 
 def _strongest_apart(x, y, strength, radius_px: float) -> np.ndarray:
@@ -393,7 +400,7 @@ def _psf_core(image, x, y, background, noise, saturation, sigma):
         curvature = _core_curvature(image, x, y, background, step, saturation)
         if len(curvature) < 3 or sigma is not None:
             break
-        estimate = step / np.sqrt(-np.median(curvature))
+        estimate = step / np.sqrt(-_median(curvature))
         wanted = max(1, int(round(estimate)))
         if wanted == step:
             break
