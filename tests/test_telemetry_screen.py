@@ -237,6 +237,14 @@ def test_the_matched_cofactor_test_finds_small_single_element_faults(report):
     assert len(matched.results[0].scales["matched_sigma"]) == 9
 
 
+THRUST = ("a1", "a2", "a3", "m11", "m12", "m13")
+
+
+def _thrust_columns(a, m1):
+    """The columns of (4): the apparent acceleration and the DCM's first row."""
+    return dict(zip(THRUST, np.column_stack([a, m1]).T, strict=True))
+
+
 def test_a_local_window_keeps_bursts_of_vibration_and_rejects_the_spikes(report):
     """(4) under thrust with a noise that swells tenfold and back every 2,000 samples:
     a window from the whole series' robust σ rejects the loud stretches; the local
@@ -248,11 +256,9 @@ def test_a_local_window_keeps_bursts_of_vibration_and_rejects_the_spikes(report)
     a = 60.0 * m1 + rng.normal(size=(n, 3)) * scale[:, None]
     spikes = rng.choice(n, 40, replace=False)
     a[spikes, rng.integers(0, 2, 40)] += 0.5  # transverse: 50 σ at the loudest
-    columns = {"a1": a[:, 0], "a2": a[:, 1], "a3": a[:, 2],
-               "m11": m1[:, 0], "m12": m1[:, 1], "m13": m1[:, 2]}
-    arguments = ("a1", "a2", "a3", "m11", "m12", "m13")
-    fixed = screen_columns(columns, [Check("t", "thrust_axis", arguments)]).results[0]
-    local = screen_columns(columns, [Check("t", "thrust_axis", arguments,
+    columns = _thrust_columns(a, m1)
+    fixed = screen_columns(columns, [Check("t", "thrust_axis", THRUST)]).results[0]
+    local = screen_columns(columns, [Check("t", "thrust_axis", THRUST,
                                            filter="local")]).results[0]
     valid = np.ones(n, dtype=bool)
     valid[spikes] = False
@@ -267,7 +273,7 @@ def test_a_local_window_keeps_bursts_of_vibration_and_rejects_the_spikes(report)
     assert lost_local < 0.006 and lost_local < lost_fixed / 5
     assert len(local.tolerance) == 3  # the median half-width, per axis
     with pytest.raises(InputError, match="drop tolerance"):
-        screen_columns(columns, [Check("t", "thrust_axis", arguments, tolerance=1e-3,
+        screen_columns(columns, [Check("t", "thrust_axis", THRUST, tolerance=1e-3,
                                        filter="local")])
 
 
@@ -284,11 +290,9 @@ def test_the_smooth_filter_sees_spikes_under_a_wandering_thrust_direction(report
     m1 = np.tile([0.0, 0.0, 1.0], (n, 1))
     spikes = np.sort(rng.choice(np.arange(10, n - 10), 50, replace=False))
     a[spikes, 0] += rng.choice([-0.1, 0.1], 50)  # 10 σ, across the axis, along the wander
-    columns = {"a1": a[:, 0], "a2": a[:, 1], "a3": a[:, 2],
-               "m11": m1[:, 0], "m12": m1[:, 1], "m13": m1[:, 2]}
-    arguments = ("a1", "a2", "a3", "m11", "m12", "m13")
-    window = screen_columns(columns, [Check("t", "thrust_axis", arguments)]).results[0]
-    smooth = screen_columns(columns, [Check("t", "thrust_axis", arguments,
+    columns = _thrust_columns(a, m1)
+    window = screen_columns(columns, [Check("t", "thrust_axis", THRUST)]).results[0]
+    smooth = screen_columns(columns, [Check("t", "thrust_axis", THRUST,
                                             filter="smooth")]).results[0]
     valid = np.ones(n, dtype=bool)
     valid[spikes] = False
