@@ -245,6 +245,16 @@ def _thrust_columns(a, m1):
     return dict(zip(THRUST, np.column_stack([a, m1]).T, strict=True))
 
 
+def _window_and_filter(columns, spikes, filter_):
+    """(4) screened with its window and with ``filter_``, and which samples are valid."""
+    window = screen_columns(columns, [Check("t", "thrust_axis", THRUST)]).results[0]
+    other = screen_columns(columns, [Check("t", "thrust_axis", THRUST,
+                                           filter=filter_)]).results[0]
+    valid = np.ones(len(window.flags), dtype=bool)
+    valid[spikes] = False
+    return window, other, valid
+
+
 def test_a_local_window_keeps_bursts_of_vibration_and_rejects_the_spikes(report):
     """(4) under thrust with a noise that swells tenfold and back every 2,000 samples:
     a window from the whole series' robust σ rejects the loud stretches; the local
@@ -257,11 +267,7 @@ def test_a_local_window_keeps_bursts_of_vibration_and_rejects_the_spikes(report)
     spikes = rng.choice(n, 40, replace=False)
     a[spikes, rng.integers(0, 2, 40)] += 0.5  # transverse: 50 σ at the loudest
     columns = _thrust_columns(a, m1)
-    fixed = screen_columns(columns, [Check("t", "thrust_axis", THRUST)]).results[0]
-    local = screen_columns(columns, [Check("t", "thrust_axis", THRUST,
-                                           filter="local")]).results[0]
-    valid = np.ones(n, dtype=bool)
-    valid[spikes] = False
+    fixed, local, valid = _window_and_filter(columns, spikes, "local")
     assert local.flags[spikes].all() and fixed.flags[spikes].all()
     lost_fixed, lost_local = fixed.flags[valid].mean(), local.flags[valid].mean()
     report(f"thrust_axis, noise swelling tenfold: {lost_fixed:.2%} of the valid samples lost "
@@ -290,12 +296,7 @@ def test_the_smooth_filter_sees_spikes_under_a_wandering_thrust_direction(report
     m1 = np.tile([0.0, 0.0, 1.0], (n, 1))
     spikes = np.sort(rng.choice(np.arange(10, n - 10), 50, replace=False))
     a[spikes, 0] += rng.choice([-0.1, 0.1], 50)  # 10 σ, across the axis, along the wander
-    columns = _thrust_columns(a, m1)
-    window = screen_columns(columns, [Check("t", "thrust_axis", THRUST)]).results[0]
-    smooth = screen_columns(columns, [Check("t", "thrust_axis", THRUST,
-                                            filter="smooth")]).results[0]
-    valid = np.ones(n, dtype=bool)
-    valid[spikes] = False
+    window, smooth, valid = _window_and_filter(_thrust_columns(a, m1), spikes, "smooth")
     report(f"thrust_axis, direction wandering 70 σ: 10 σ spikes found "
            f"{window.flags[spikes].mean():.0%} with the window, "
            f"{smooth.flags[spikes].mean():.0%} with filter = 'smooth'; valid lost "
