@@ -101,8 +101,10 @@ OUTPUTS = ("flags.csv", "clean.csv", "clean.parquet", "restored.csv", "summary.j
 
 def _report(summary: dict, restored: int, out: Path) -> int:
     for name, check in summary["checks"].items():
+        rule = ("a filter" if check["tolerance"] is None
+                else f"tolerance {check['tolerance']}")
         print(f"{name}: {check['function']}, {check['flagged']} of {check['samples']} samples "
-              f"flagged, tolerance {check['tolerance']}", file=sys.stderr)
+              f"flagged, {rule}", file=sys.stderr)
     print(f"boresight: {summary['rejected']} of {summary['samples']} samples rejected, "
           f"{restored} values restored; wrote {out}/", file=sys.stderr)
     return 1 if summary["rejected"] else 0
