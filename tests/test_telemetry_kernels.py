@@ -243,7 +243,7 @@ def test_cofactor_matched_projects_on_the_numerical_fault_patterns():
     np.testing.assert_allclose(z[:, 4], 1e-3 * np.sqrt(2 + m[:, 4] ** 2), rtol=1e-2)
 
 
-def _smooth_reference(y, excluded, i, reach):
+def _smooth_reference(y, excluded, i, reach, times):
     """The residual of sample i from the polynomial through its knots, by numpy."""
     left = [j for j in range(i - 1, max(i - reach, 0) - 1, -1) if not excluded[j]][:3]
     right = [j for j in range(i + 1, min(i + reach, len(y) - 1) + 1) if not excluded[j]][:3]
@@ -253,7 +253,7 @@ def _smooth_reference(y, excluded, i, reach):
         knots = left if len(left) >= 2 else right if len(right) >= 2 else []
     if len(knots) < 2:
         return np.nan
-    offsets = np.array(knots, dtype=float) - i
+    offsets = times[knots] - times[i]
     # Lagrange weights at 0: the row that reproduces polynomials of degree < len(knots).
     vandermonde = np.vander(offsets, len(knots), increasing=True).T
     weights = np.linalg.solve(vandermonde, np.eye(len(knots))[0])
@@ -261,19 +261,22 @@ def _smooth_reference(y, excluded, i, reach):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_smooth_residuals_are_the_lagrange_residuals_of_numpy(seed):
+@pytest.mark.parametrize("timed", [False, True])
+def test_smooth_residuals_are_the_lagrange_residuals_of_numpy(seed, timed):
     rng = np.random.default_rng(seed)
     y = rng.normal(size=300)
     excluded = rng.random(300) < (0.05, 0.3, 0.7)[seed]
-    got = kernels.smooth_residuals(y, excluded, 8)
-    expected = [_smooth_reference(y, excluded, i, 8) for i in range(300)]
+    times = np.cumsum(rng.uniform(0.5, 2.0, 300)) if timed else np.arange(300.0)
+    given = times if timed else np.zeros(0)
+    got = kernels.smooth_residuals(y, excluded, 8, given)
+    expected = [_smooth_reference(y, excluded, i, 8, times) for i in range(300)]
     np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)
-    line = 0.3 - 2.0 * np.arange(300.0)  # exact for a line, whatever the knots
-    residual = kernels.smooth_residuals(line, excluded, 8)
+    line = 0.3 - 2.0 * times  # exact for a line, whatever the knots
+    residual = kernels.smooth_residuals(line, excluded, 8, given)
     assert np.isfinite(residual).sum() > 50
     np.testing.assert_allclose(residual[np.isfinite(residual)], 0.0, atol=1e-9)
-    cubic = np.polynomial.Polynomial([0.3, -2.0, 0.5, 0.01])(np.arange(300.0))
-    residual = kernels.smooth_residuals(cubic, np.zeros(300, dtype=np.bool_), 8)
+    cubic = np.polynomial.Polynomial([0.3, -2.0, 0.5, 0.01])(times)
+    residual = kernels.smooth_residuals(cubic, np.zeros(300, dtype=np.bool_), 8, given)
     np.testing.assert_allclose(residual[2:-2], 0.0, atol=1e-6)  # four knots: exact
 
 
@@ -281,5 +284,6 @@ def test_isolated_outliers_rejects_the_fault_not_its_echo():
     y = np.zeros(60)
     y[[20, 21]] = 1.0  # two faults side by side: their outer neighbours echo −1/2
     y[40] = -5.0
-    flags = kernels.isolated_outliers(y, np.zeros(60, dtype=np.bool_), np.full(60, 0.1), 8, 8)
+    flags = kernels.isolated_outliers(y, np.zeros(60, dtype=np.bool_), np.full(60, 0.1), 8, 8,
+                                      np.zeros(0))
     np.testing.assert_array_equal(np.flatnonzero(flags), [20, 21, 40])

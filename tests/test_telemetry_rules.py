@@ -319,6 +319,29 @@ def test_smooth_filter_on_a_step_nan_ends_and_components(rng):
     np.testing.assert_array_equal(np.flatnonzero(smooth_filter(both)), [700, 900])
 
 
+def test_smooth_filter_on_the_samples_own_times(rng):
+    """A series with 3 % of its samples dropped and its clock jittered by 10 %: on the
+    sample index the cubic across each gap is off by tens of σ and valid samples are
+    rejected; on the samples' times none is, and the spikes are still found."""
+    t = np.cumsum(rng.uniform(0.9, 1.1, 20_000))
+    t = np.delete(t, rng.choice(np.arange(10, 19_990), 600, replace=False))
+    y = 0.9 * np.sin(2 * np.pi * t / 5700) + rng.normal(0.0, 1e-5, len(t))
+    spikes = isolated_indices(rng, len(t), 200, spacing=20)
+    y[spikes] += 30e-5 * rng.choice([-1.0, 1.0], 200)
+    truth = np.zeros(len(t), dtype=bool)
+    truth[spikes] = True
+    on_index = recall_and_false_rate(smooth_filter(y), truth)
+    on_times = recall_and_false_rate(smooth_filter(y, times=t), truth)
+    assert on_index[1] > 1e-2
+    assert on_times[0] >= 0.99 and on_times[1] < 1e-3
+    scales = whole_series_scales("smooth_filter", y, times=t)
+    np.testing.assert_array_equal(smooth_filter(y, times=t, **scales), smooth_filter(y, times=t))
+    with pytest.raises(InputError, match="strictly increasing"):
+        smooth_filter(y, times=t[::-1])
+    with pytest.raises(InputError, match="one value per sample"):
+        smooth_filter(y, times=t[:10])
+
+
 def test_smooth_filter_with_the_whole_series_scales_of_another(rng):
     first, second = _orbit_like(rng, 20_000), _orbit_like(rng, 20_000)
     second[[5000, 12000]] += 1e-3

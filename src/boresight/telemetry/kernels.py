@@ -356,10 +356,10 @@ def cofactor_matched(m, residual):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _smooth_residual(y, excluded, i, reach, near, knots):
-    """``(y_i − P(i)) / √(1 + Σw²)`` for sample i (see :func:`smooth_residuals`), or NaN
-    when fewer than two knots are within ``reach``.  ``near`` (6,) and ``knots`` (4,)
-    are int64 scratch."""
+def _smooth_residual(y, excluded, i, reach, near, knots, times):
+    """``(y_i − P(t_i)) / √(1 + Σw²)`` for sample i (see :func:`smooth_residuals`), or
+    NaN when fewer than two knots are within ``reach``.  ``near`` (6,) and ``knots``
+    (4,) are int64 scratch; ``times`` empty for the sample index."""
     n = y.shape[0]
     left = 0
     j = i - 1
@@ -395,12 +395,13 @@ def _smooth_residual(y, excluded, i, reach, near, knots):
         return np.nan
     prediction = 0.0
     variance = 1.0
+    timed = times.shape[0] > 0
     for a in range(count):
-        da = float(knots[a] - i)
+        da = times[knots[a]] - times[i] if timed else float(knots[a] - i)
         w = 1.0
         for b in range(count):
             if b != a:
-                db = float(knots[b] - i)
+                db = times[knots[b]] - times[i] if timed else float(knots[b] - i)
                 w *= -db / (da - db)
         prediction += w * y[knots[a]]
         variance += w * w
@@ -408,7 +409,7 @@ def _smooth_residual(y, excluded, i, reach, near, knots):
 
 
 @numba.njit(cache=True, nogil=True)
-def smooth_residuals(y, excluded, reach):
+def smooth_residuals(y, excluded, reach, times):
     """Each sample's standardised residual from the polynomial through its neighbours.
 
     For sample i the knots are the nearest samples not ``excluded`` within
@@ -417,20 +418,22 @@ def smooth_residuals(y, excluded, reach):
     three on the other (a quadratic, extrapolated).  The residual y_i − P(i) is
     divided by √(1 + Σw²), w the Lagrange weights at i, so that it has the noise σ
     of one sample whatever the knots (√(1 + 34/36) = 1.39 for the centred cubic);
-    NaN where fewer than two knots are in reach.  ``y`` float64 (N,), whose
-    non-finite samples must be ``excluded``; ``excluded`` bool (N,).
+    NaN where fewer than two knots are in reach.  The polynomial is Lagrange's on
+    the samples' ``times`` (strictly increasing float64), or on their index when
+    ``times`` is empty.  ``y`` float64 (N,), whose non-finite samples must be
+    ``excluded``; ``excluded`` bool (N,).
     """
     n = y.shape[0]
     out = np.empty(n)
     near = np.empty(6, dtype=np.int64)
     knots = np.empty(4, dtype=np.int64)
     for i in range(n):
-        out[i] = _smooth_residual(y, excluded, i, reach, near, knots)
+        out[i] = _smooth_residual(y, excluded, i, reach, near, knots, times)
     return out
 
 
 @numba.njit(cache=True, nogil=True)
-def isolated_outliers(y, excluded, threshold, reach, passes):
+def isolated_outliers(y, excluded, threshold, reach, passes, times):
     """The samples the smooth filter rejects, given its threshold at each sample.
 
     The first pass takes the residuals of :func:`smooth_residuals`.  A spike of e
@@ -448,11 +451,11 @@ def isolated_outliers(y, excluded, threshold, reach, passes):
     spikes), which are rejected first; so at the end each rejected sample is
     judged once more from knots without the other rejected ones, and kept valid
     if it is within its threshold there (sweeps repeated, up to ``passes``, while
-    that changes anything).
+    that changes anything).  ``times`` as for :func:`smooth_residuals`.
     """
     n = y.shape[0]
     left_out = excluded.copy()
-    residual = smooth_residuals(y, left_out, reach)
+    residual = smooth_residuals(y, left_out, reach, times)
     candidate = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         candidate[i] = (not excluded[i]) and abs(residual[i]) > threshold[i]
@@ -487,7 +490,7 @@ def isolated_outliers(y, excluded, threshold, reach, passes):
                 continue
             for j in range(max(i - reach, 0), min(i + reach + 1, n)):
                 if new[j]:
-                    residual[i] = _smooth_residual(y, left_out, i, reach, near, knots)
+                    residual[i] = _smooth_residual(y, left_out, i, reach, near, knots, times)
                     candidate[i] = abs(residual[i]) > threshold[i]
                     break
     for _ in range(passes):  # echoes of two faults side by side, rejected before them
@@ -495,7 +498,8 @@ def isolated_outliers(y, excluded, threshold, reach, passes):
         for i in range(n):
             if rejected[i]:
                 left_out[i] = False
-                if abs(_smooth_residual(y, left_out, i, reach, near, knots)) <= threshold[i]:
+                if abs(_smooth_residual(y, left_out, i, reach, near, knots,
+                                        times)) <= threshold[i]:
                     rejected[i] = False
                     changed = True
                 else:

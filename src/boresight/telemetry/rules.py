@@ -476,8 +476,8 @@ def _local_floor(raw: np.ndarray, size: np.ndarray) -> np.ndarray:
     return np.maximum(0.75 * overall, _lowest_scale(raw, None))
 
 
-def smooth_filter(y, n_sigma: float = 5.0, window: int = SMOOTH_WINDOW, *, floor=None,
-                  sigma_floor=None) -> np.ndarray:
+def smooth_filter(y, n_sigma: float = 5.0, window: int = SMOOTH_WINDOW, *, times=None,
+                  floor=None, sigma_floor=None) -> np.ndarray:
     """Flag samples far from the cubic through their neighbours, for smooth functions.
 
     The finite-difference filter of a higher order (paper 001 refs. [2–8]), for a
@@ -490,7 +490,9 @@ def smooth_filter(y, n_sigma: float = 5.0, window: int = SMOOTH_WINDOW, *, floor
     on a smooth function is of the fourth differences only; the residual is
     divided by √(1 + 34/36) to the noise of one sample
     (:func:`~boresight.telemetry.kernels.smooth_residuals`: other knots where
-    samples are missing, a quadratic extrapolated at the ends).  The threshold
+    samples are missing, a quadratic extrapolated at the ends; with ``times``, the
+    Lagrange polynomial on the samples' own times, so that a dropped sample or
+    jittered sampling is not taken for a fault).  The threshold
     is ``n_sigma`` × σ_i, σ_i = 1.4826 × the rolling median of |residual| over
     ``window`` samples, floored at 3/4 of the whole series' (and at ``floor``,
     default the rounding floor ``1e-12 + 1e-9·median|y|``).
@@ -501,18 +503,22 @@ def smooth_filter(y, n_sigma: float = 5.0, window: int = SMOOTH_WINDOW, *, floor
     (:func:`~boresight.telemetry.kernels.isolated_outliers`): a large spike
     costs no valid neighbour, and two faults side by side are both found.  A
     genuine step in y, which no smooth function has, costs the four samples about
-    it.  Spikes of 6 noise σ of y are found; the noise of y must be white
-    (a Gaussian sum) for ``n_sigma`` to mean its usual rate.  Non-finite samples
-    are flagged and are never knots.
+    it.  On white noise, with the defaults, spikes of 10 noise σ of y are found
+    94 % of the time and of 30 σ 99.8 %; the noise of y must be white (a Gaussian
+    sum) for ``n_sigma`` to mean its usual rate.  Non-finite samples are flagged
+    and are never knots.
 
     Parameters
     ----------
     y : array_like, shape (N,) or (N, k)
-        The function, uniformly sampled.
+        The function.
     n_sigma : float
         Threshold in robust σ of the residuals.
     window : int
         Odd number of residuals of the rolling median that sets σ_i, ≥ 3.
+    times : array_like, shape (N,), optional
+        Strictly increasing sample times; the sample index (uniform sampling) when
+        not given.
     floor : float, optional
         Lower bound of σ in the unit of y.
     sigma_floor : array_like, optional
@@ -542,17 +548,32 @@ def smooth_filter(y, n_sigma: float = 5.0, window: int = SMOOTH_WINDOW, *, floor
     if len(raw) == 0:
         return np.zeros(0, dtype=bool)
     given = None if sigma_floor is None else _per_component(sigma_floor, raw, "sigma_floor")
+    times = _smooth_times(times, len(raw))
     for j in range(raw.shape[1]):
         column = np.ascontiguousarray(np.where(bad[:, j], 0.0, raw[:, j]), dtype=np.float64)
-        residual = np.abs(kernels.smooth_residuals(column, bad[:, j], SMOOTH_REACH))
+        residual = np.abs(kernels.smooth_residuals(column, bad[:, j], SMOOTH_REACH, times))
         lowest = (_smooth_floor(raw[:, j:j + 1], residual[:, None], floor)[0]
                   if given is None else given[j])
         size = fill_nearest(residual[:, None])
         local = MAD_TO_SIGMA * rolling_median(size, window, mode="mirror")[:, 0]
         threshold = n_sigma * np.maximum(local, lowest)
         flags[:, j] |= kernels.isolated_outliers(column, bad[:, j], threshold, SMOOTH_REACH,
-                                                 SMOOTH_PASSES)
+                                                 SMOOTH_PASSES, times)
     return flags.any(axis=1)
+
+
+def _smooth_times(times, n: int) -> np.ndarray:
+    """The sample times as float64 for the kernels (empty for the sample index)."""
+    if times is None:
+        return np.zeros(0)
+    times = np.ascontiguousarray(times, dtype=np.float64)
+    if times.shape != (n,):
+        raise InputError(f"times must have one value per sample ({n}); got shape "
+                         f"{times.shape}")
+    with np.errstate(invalid="ignore"):
+        if not (np.all(np.isfinite(times)) and np.all(np.diff(times) > 0)):
+            raise InputError("times must be finite and strictly increasing")
+    return times
 
 
 def _smooth_floor(raw: np.ndarray, residual: np.ndarray, floor) -> np.ndarray:
@@ -619,8 +640,10 @@ def whole_series_scales(method: str, y, **settings) -> dict:
             from boresight.telemetry import kernels
 
             bad = ~np.isfinite(raw)
+            times = _smooth_times(settings.get("times"), len(raw))
             residual = np.column_stack([
-                kernels.smooth_residuals(np.ascontiguousarray(x[:, j]), bad[:, j], SMOOTH_REACH)
+                kernels.smooth_residuals(np.ascontiguousarray(x[:, j]), bad[:, j],
+                                         SMOOTH_REACH, times)
                 for j in range(raw.shape[1])]) if len(raw) else np.zeros(raw.shape)
             return {"sigma_floor": _smooth_floor(raw, residual, settings.get("floor"))}
         return {"sigma_floor": _local_floor(raw, np.abs(x))}

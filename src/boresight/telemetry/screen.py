@@ -224,7 +224,7 @@ def _run_check(check: Check, clean: ScreenedColumns, time, restored: list, n: in
             flags = ~(np.abs(y) <= local).all(axis=1)
         tolerance = np.median(local, axis=0).tolist() if len(y) else None
     else:
-        flags, tolerance = _rule(check, y, expected, scales)
+        flags, tolerance = _rule(check, y, expected, scales, time)
     # What cannot be checked is not valid (one fast pass: NaN and ±inf survive a sum).
     # A sum of squares is itself non-finite where an argument is, and a window rejects
     # it: no pass needed.
@@ -406,7 +406,7 @@ def _function_value(check: Check, args: np.ndarray) -> np.ndarray:
     return functions.FUNCTIONS[name](args)
 
 
-def _rule(check: Check, y: np.ndarray, expected, scales: dict):
+def _rule(check: Check, y: np.ndarray, expected, scales: dict, time=None):
     """The rule A(y) about ``expected``: flags and the tolerance used.  The whole-series
     statistics come from ``scales`` when it has them; those measured are put in it."""
     if check.filter == "local":
@@ -438,6 +438,8 @@ def _rule(check: Check, y: np.ndarray, expected, scales: dict):
                          "value; give expected = <value> for a tolerance window, or a filter "
                          "(hampel, difference, smooth, slow, fast, signal)")
     method, settings = filter_settings(check)
+    if method == "smooth_filter" and time is not None:  # its cubic on the samples' times
+        settings["times"] = time
     # A filter sees one series: the magnitude of a function of several components, except
     # the smooth filter, which screens each component (a cubic per component fits what
     # the magnitude of a function near 0 would fold over).
