@@ -55,6 +55,7 @@ def test_screen_writes_flags_clean_values_restorations_and_a_summary(tmp_path, c
     assert [k for k, r in enumerate(rows) if r["rejected"] == "1"] == [100, 700, 1200, 1500]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["checks"]["attitude"]["flagged"] == 4
+    assert summary["checks"]["attitude"]["filter"] == "window"
     names = ["qx", "qy", "qz", "qw"]
     attributed = summary["checks"]["attitude"]["attributed"]
     assert attributed == {names[k]: 1 for k in bad.values()}

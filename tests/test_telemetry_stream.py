@@ -100,7 +100,7 @@ def test_blocks_give_what_the_whole_series_gives_with_the_same_scales(piece_rows
     summary, expected = stream.summary(), whole.summary()
     assert summary["rejected"] == expected["rejected"]
     for name, check in expected["checks"].items():
-        for key in ("samples", "flagged", "attributed", "invalidated"):
+        for key in ("samples", "flagged", "filter", "attributed", "invalidated"):
             assert summary["checks"][name][key] == check[key], (name, key)
     assert summary["restored"] == expected["restored"]
     for name, values in columns.items():  # the input is read-only

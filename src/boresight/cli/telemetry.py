@@ -101,7 +101,7 @@ OUTPUTS = ("flags.csv", "clean.csv", "clean.parquet", "restored.csv", "summary.j
 
 def _report(summary: dict, restored: int, out: Path) -> int:
     for name, check in summary["checks"].items():
-        rule = ("a filter" if check["tolerance"] is None
+        rule = (f"filter {check['filter']}" if check["tolerance"] is None
                 else f"tolerance {check['tolerance']}")
         print(f"{name}: {check['function']}, {check['flagged']} of {check['samples']} samples "
               f"flagged, {rule}", file=sys.stderr)

@@ -117,7 +117,8 @@ class ScreenResult:
     restored: list
 
     def summary(self) -> dict:
-        """Per check: samples, flagged, the tolerance used, attributions, invalidations."""
+        """Per check: samples, flagged, the rule (``filter``: "window" for the tolerance
+        window), the tolerance used, attributions, invalidations."""
         checks = {}
         for r in self.results:
             tolerance = r.tolerance
@@ -128,7 +129,7 @@ class ScreenResult:
             checks[r.check.name] = {
                 "function": r.check.function, "arguments": list(r.check.arguments),
                 "samples": int(len(r.flags)), "flagged": int(r.flags.sum()),
-                "tolerance": tolerance,
+                "filter": r.check.filter or "window", "tolerance": tolerance,
                 "attributed": {k: int(v) for k, v in r.attributed.items() if v},
                 "invalidated": {k: r.invalidated.count(k) for k in r.invalidated},
             }

@@ -200,7 +200,7 @@ class StreamScreen:
             checks[check.name] = {
                 "function": check.function, "arguments": list(check.arguments),
                 "samples": self._done, "flagged": self._counts[check.name],
-                "tolerance": tolerance,
+                "filter": check.filter or "window", "tolerance": tolerance,
                 "attributed": {a: v for a, v in self._attributed[check.name].items() if v},
                 "invalidated": dict(self._invalidated[check.name]),
             }
