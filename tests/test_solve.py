@@ -209,6 +209,31 @@ def test_simulated_frames_are_solved_accurately(simulated_solves, report):
     assert np.max(focal_ppm) <= 500
 
 
+@pytest.mark.parametrize("fov_deg", [30.0, 40.0])
+def test_wide_fields_are_solved(catalog, fov_deg, report):
+    """At 30-40° the brightest ten stars are mostly more than the pair catalog's 10°
+    apart, so few of their triples can be looked up (at 40°, none in some frames):
+    fainter stars join the triples, and every frame is solved."""
+    rng = np.random.default_rng(int(fov_deg))
+    width, height = 1024, 768
+    focal = 0.5 * width / np.tan(np.radians(fov_deg) / 2)
+    camera = CameraModel(focal, width, height)
+    axis_px = []
+    for k in range(10):
+        R = camera_from_pointing(rng.uniform(0, 2 * np.pi), np.arcsin(rng.uniform(-1, 1)),
+                                 rng.uniform(0, 2 * np.pi))
+        simulated = simulate_frame(catalog, camera, R, SimulationSettings(false_objects=0.05),
+                                   seed=100 + k, sensor_seed=k)
+        stars = detect_stars(simulated.to_frame())
+        solution = solve_lost_in_space(stars.x, stars.y, width, height, focal, catalog,
+                                       position_sigma_px=stars.position_sigma_px())
+        assert solution.solved, (fov_deg, k, solution.status, solution.triangles)
+        axis_px.append(angle_between(solution.camera_from_icrs[2], R[2]) * focal)
+    report(f"{fov_deg:.0f}° fields: 10/10 solved, optical axis median {np.median(axis_px):.4f} px, "
+           f"max {np.max(axis_px):.4f} px")
+    assert np.max(axis_px) < 1.0 and np.median(axis_px) <= 0.05
+
+
 RANDOM_FRAMES = 1000
 
 

@@ -52,6 +52,7 @@ Beyond the paper:
   re-estimated from them.
 """
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 
@@ -103,7 +104,9 @@ class SolveSettings:
     deep_mag_limit : float, optional
         G_max of the deep list G; the catalog's own limit (G < 10) by default.
     triangle_stars : int
-        How many of the brightest stars form triangles.
+        How many of the brightest stars form triangles: C(triangle_stars, 3) of
+        them are tried at most, fainter stars joining in where some of those
+        triples cannot be looked up (sides beyond the pair catalog's 10°).
     verify_stars : int
         How many of the brightest stars form the list T of the verification.
     criterion : str
@@ -367,13 +370,30 @@ class _Search:
         self.best = None  # (false-match probability, R, parity) of the best candidate verified
 
     def run(self):
-        n = min(self.settings.triangle_stars, len(self.x))
-        f = self.vectors[:n]
-        angles = np.arccos(np.clip(f @ f.T, -1.0, 1.0))  # (13)
-        sides_px = np.hypot(self.x[:n, None] - self.x[None, :n],
-                            self.y[:n, None] - self.y[None, :n])
+        """Triples i0 < i1 < i2 in the paper's order, the brightest first, until one is
+        accepted or the stars or the budget run out.
+
+        The budget is the number of triples of the brightest ``triangle_stars``
+        stars, C(triangle_stars, 3) triangles tried.  Where some of their triples
+        cannot be looked up (a side beyond the pair catalog's 10°, or shorter than
+        ``min_side_px``: the brightest stars of a 40° field are mostly more than 10°
+        apart), fainter stars go on forming triples until that many were tried,
+        as the paper goes on "until the stars run out"; so no frame is given up
+        untried, and none costs more than one whose triples are all usable.
+        """
+        count = len(self.x)
+        budget = math.comb(min(self.settings.triangle_stars, count), 3)
         largest = self.catalog.info.max_separation_rad - self.tolerance
-        for i2 in range(2, n):
+        angles = sides_px = None
+        for i2 in range(2, count):
+            if i2 >= self.settings.triangle_stars and self.triangles >= budget:
+                break
+            if angles is None or i2 >= len(angles):  # the sides (13) of the stars so far
+                m = min(count, max(self.settings.triangle_stars, 2 * (i2 + 1)))
+                f = self.vectors[:m]
+                angles = np.arccos(np.clip(f @ f.T, -1.0, 1.0))
+                sides_px = np.hypot(self.x[:m, None] - self.x[None, :m],
+                                    self.y[:m, None] - self.y[None, :m])
             for i1 in range(1, i2):
                 for i0 in range(i1):
                     triple = (i0, i1, i2)
@@ -381,16 +401,18 @@ class _Search:
                     if any(angles[a, b] >= largest or sides_px[a, b] < self.settings.min_side_px
                            for a, b in pairs):
                         continue
+                    if self.triangles >= budget:
+                        return None
                     if self._timed_out():
                         self.status = "timeout"
                         return None
                     self.triangles += 1
                     examined = 0
-                    for count in self.tiers(i2 + 1):
-                        found = self._try_triangle(triple, angles, count, examined)
+                    for stars in self.tiers(i2 + 1):
+                        found = self._try_triangle(triple, angles, stars, examined)
                         if found is not None:
                             return found
-                        examined = count
+                        examined = stars
         return None
 
     def tiers(self, rank: int) -> list[int]:
