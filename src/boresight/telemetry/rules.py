@@ -504,7 +504,7 @@ def smooth_filter(y, n_sigma: float = 5.0, window: int = SMOOTH_WINDOW, *, times
     costs no valid neighbour, and two faults side by side are both found.  A
     genuine step in y, which no smooth function has, costs the four samples about
     it.  On white noise, with the defaults, spikes of 10 noise σ of y are found
-    94 % of the time and of 30 σ 99.8 %; the noise of y must be white (a Gaussian
+    94 % of the time and of 30 σ 99.7 %; the noise of y must be white (a Gaussian
     sum) for ``n_sigma`` to mean its usual rate.  Non-finite samples are flagged
     and are never knots.
 
