@@ -284,6 +284,7 @@ def test_isolated_outliers_rejects_the_fault_not_its_echo():
     y = np.zeros(60)
     y[[20, 21]] = 1.0  # two faults side by side: their outer neighbours echo −1/2
     y[40] = -5.0
-    flags = kernels.isolated_outliers(y, np.zeros(60, dtype=np.bool_), np.full(60, 0.1), 8, 8,
-                                      np.zeros(0))
+    none = np.zeros(60, dtype=np.bool_)
+    first = kernels.smooth_residuals(y, none, 8, np.zeros(0))
+    flags = kernels.isolated_outliers(y, none, first, np.full(60, 0.1), 8, 8, np.zeros(0))
     np.testing.assert_array_equal(np.flatnonzero(flags), [20, 21, 40])

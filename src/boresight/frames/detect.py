@@ -163,7 +163,7 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
     px, py = _kernels().brightest_nearby(image, px, py)
     # The mesh is extrapolated linearly beyond its outer cells' centres: never below
     # the floor of its cells there.
-    background, noise = mesh.at(mesh.level_and_noise, px, py)
+    background, noise = mesh.at(np.stack([mesh.level, mesh.noise]), px, py)
     noise = np.maximum(noise, 1e-6)
     sigma = psf_sigma_px
     if sigma is None:
@@ -273,7 +273,6 @@ class _MeshStatistics:
     noise: np.ndarray
     level_smooth: np.ndarray
     noise_smooth: np.ndarray
-    level_and_noise: np.ndarray
 
     def at(self, values: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return self.mesh.at(values, x, y)
@@ -294,8 +293,7 @@ def _mesh_statistics(image: np.ndarray, cell_px: int, pool) -> _MeshStatistics:
     parts = pool.map(lambda k: cell_statistics(image, mesh, slice(edges[k], edges[k + 1])))
     (_, level_s), (noise, noise_s) = np.concatenate(parts, axis=2)
     level_s, noise_s, noise = median3(np.stack([level_s, noise_s, noise]))
-    level = level_s / 9.0
-    return _MeshStatistics(mesh, level, noise, level_s, noise_s, np.stack([level, noise]))
+    return _MeshStatistics(mesh, level_s / 9.0, noise, level_s, noise_s)
 
 
 def _median(values: np.ndarray):

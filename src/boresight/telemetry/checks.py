@@ -81,7 +81,7 @@ class Check:
     filter : str, optional
         For functions that are not constant: "hampel", "difference", "smooth" (a
         function smooth over five samples that moves more than its noise between
-        them, such as (1) on an orbit: :func:`~boresight.telemetry.rules.smooth_filter`),
+        them, such as (1) on an orbit: :func:`~boresight.telemetry.smooth.smooth_filter`),
         or a preset "slow", "fast", "signal"; "window" forces the tolerance window.
         A filter screens the magnitude of a function of several components, except
         "smooth", which screens each component (also for a constant function such

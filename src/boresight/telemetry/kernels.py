@@ -433,10 +433,12 @@ def smooth_residuals(y, excluded, reach, times):
 
 
 @numba.njit(cache=True, nogil=True)
-def isolated_outliers(y, excluded, threshold, reach, passes, times):
+def isolated_outliers(y, excluded, residual, threshold, reach, passes, times):
     """The samples the smooth filter rejects, given its threshold at each sample.
 
-    The first pass takes the residuals of :func:`smooth_residuals`.  A spike of e
+    The first pass takes ``residual``, those of :func:`smooth_residuals` with only
+    the ``excluded`` samples left out (made by the caller, which also sets the
+    threshold from them; not modified).  A spike of e
     leaves e/1.39 at its own sample but also −0.48·e at either neighbour and
     0.12·e two away, so of the samples beyond ``threshold`` only those that are
     the largest of the candidates within two samples (the earlier on a tie) are
@@ -455,7 +457,7 @@ def isolated_outliers(y, excluded, threshold, reach, passes, times):
     """
     n = y.shape[0]
     left_out = excluded.copy()
-    residual = smooth_residuals(y, left_out, reach, times)
+    residual = residual.copy()
     candidate = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         candidate[i] = (not excluded[i]) and abs(residual[i]) > threshold[i]

@@ -173,3 +173,20 @@ def smaller_step(x: np.ndarray) -> np.ndarray:
         step[0], step[-1] = d[0], d[-1]
         step[1:-1] = np.minimum(d[1:], d[:-1])
     return step
+
+
+def per_component(value, raw: np.ndarray, name: str) -> np.ndarray:
+    """``value`` (a number, or one per column) broadcast to the k columns of (N, k) ``raw``;
+    :class:`InputError` naming ``name`` otherwise."""
+    try:
+        return np.broadcast_to(np.asarray(value, dtype=np.float64), (raw.shape[1],))
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a number or one per component ({raw.shape[1]}); "
+                         f"got {value!r}.") from exc
+
+
+def lowest_scale(raw: np.ndarray, given) -> np.ndarray:
+    """Return the per-column lower bound of a filter's scale: ``given`` or the rounding floor."""
+    if given is not None:
+        return np.full(raw.shape[1], float(given))
+    return per_column(lambda column: rounding_floor(median_abs(column)), raw)

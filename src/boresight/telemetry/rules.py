@@ -43,10 +43,11 @@ from boresight.telemetry.robust import (
     SAMPLE,
     as_series,
     fill_nearest,
-    median_abs,
+    lowest_scale,
     median_and_sigma,
     odd_window,
     per_column,
+    per_component,
     positive,
     robust_sigma,
     rolling_median,
@@ -54,6 +55,7 @@ from boresight.telemetry.robust import (
     second_difference,
     smaller_step,
 )
+from boresight.telemetry.smooth import smooth_filter, smooth_scales
 
 __all__ = [
     "MAD_TO_SIGMA",
@@ -80,12 +82,6 @@ DIFFERENCE_WINDOW = 101
 """Default differences of the rolling median that sets :func:`difference_filter`'s σ."""
 LOCAL_WINDOW = 31
 """Default samples of the rolling median that sets :func:`local_window`'s scale."""
-SMOOTH_WINDOW = 501
-"""Default residuals of the rolling median that sets :func:`smooth_filter`'s σ."""
-SMOOTH_REACH = 8
-"""How far (samples) :func:`smooth_filter` looks on either side for its four knots."""
-SMOOTH_PASSES = 8
-"""Passes of :func:`smooth_filter` that each take the rejected samples out of the knots."""
 
 def tolerance_window(y, expected, tolerance=None, n_sigma: float = 5.0, floor=None,
                      shared: bool = False):
@@ -293,7 +289,7 @@ def hampel(y, window: int = HAMPEL_WINDOW, n_sigma: float = 3.0, min_sigma=None,
         local_sigma = rolling_median(d2, _noise_window(window)) * _D2_TO_SIGMA
         if sigma_floor is None:
             sigma_floor = _hampel_floor(raw, d2, min_sigma)
-        sigma = np.maximum(local_sigma, _per_component(sigma_floor, raw, "sigma_floor"))
+        sigma = np.maximum(local_sigma, per_component(sigma_floor, raw, "sigma_floor"))
         step = rolling_median(smaller_step(x), window)
         flags = deviation > n_sigma * sigma + step
     return (flags | ~np.isfinite(raw)).any(axis=1)
@@ -309,22 +305,7 @@ def _hampel_floor(raw: np.ndarray, d2: np.ndarray, min_sigma) -> np.ndarray:
     floor): :func:`hampel`'s lower bound of σ, per column."""
     with np.errstate(invalid="ignore", over="ignore"):
         global_sigma = np.median(d2, axis=0) * _D2_TO_SIGMA
-    return np.maximum(0.75 * global_sigma, _lowest_scale(raw, min_sigma))
-
-
-def _per_component(value, raw: np.ndarray, name: str) -> np.ndarray:
-    try:
-        return np.broadcast_to(np.asarray(value, dtype=np.float64), (raw.shape[1],))
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a number or one per component ({raw.shape[1]}); "
-                         f"got {value!r}.") from exc
-
-
-def _lowest_scale(raw: np.ndarray, given) -> np.ndarray:
-    """Return the per-column lower bound of a filter's scale: ``given`` or the rounding floor."""
-    if given is not None:
-        return np.full(raw.shape[1], float(given))
-    return per_column(lambda column: rounding_floor(median_abs(column)), raw)
+    return np.maximum(0.75 * global_sigma, lowest_scale(raw, min_sigma))
 
 
 def difference_filter(y, n_sigma: float = 5.0, floor=None, window: int = DIFFERENCE_WINDOW,
@@ -399,9 +380,9 @@ def difference_filter(y, n_sigma: float = 5.0, floor=None, window: int = DIFFERE
             measured = _difference_scales(raw, d, n_sigma, floor)
             trend = measured["trend"] if trend is None else trend
             threshold = measured["threshold"] if threshold is None else threshold
-        u = d - _per_component(trend, raw, "trend")
+        u = d - per_component(trend, raw, "trend")
         local = n_sigma * MAD_TO_SIGMA * rolling_median(np.abs(u), window, mode="mirror")
-        big = np.abs(u) > np.maximum(local, _per_component(threshold, raw, "threshold"))
+        big = np.abs(u) > np.maximum(local, per_component(threshold, raw, "threshold"))
         flags = np.zeros_like(bad)
         flags[1:-1] = big[:-1] & big[1:] & (u[:-1] * u[1:] < 0)
     flags[0], flags[-1] = big[0], big[-1]
@@ -414,7 +395,7 @@ def _difference_scales(raw: np.ndarray, d: np.ndarray, n_sigma: float, floor) ->
     with np.errstate(invalid="ignore", over="ignore"):
         trend = np.median(d, axis=0) if len(d) else np.zeros(raw.shape[1])
         threshold = np.maximum(0.75 * n_sigma * per_column(robust_sigma, d),
-                               _lowest_scale(raw, floor))
+                               lowest_scale(raw, floor))
     return {"trend": trend, "threshold": threshold}
 
 
@@ -463,7 +444,7 @@ def local_window(y, n_sigma: float = 5.0, window: int = LOCAL_WINDOW, *, sigma_f
     local = rolling_median(size, window) * MAD_TO_SIGMA
     if sigma_floor is None:
         sigma_floor = _local_floor(raw, size)
-    tolerance = n_sigma * np.maximum(local, _per_component(sigma_floor, raw, "sigma_floor"))
+    tolerance = n_sigma * np.maximum(local, per_component(sigma_floor, raw, "sigma_floor"))
     with np.errstate(invalid="ignore"):
         flags = (np.abs(raw) > tolerance) | ~np.isfinite(raw)
     return flags.any(axis=1), tolerance
@@ -473,116 +454,7 @@ def _local_floor(raw: np.ndarray, size: np.ndarray) -> np.ndarray:
     """3/4 of the whole series' scale, at least the rounding floor: :func:`local_window`'s
     lower bound of the scale, per column."""
     overall = np.median(size, axis=0) * MAD_TO_SIGMA
-    return np.maximum(0.75 * overall, _lowest_scale(raw, None))
-
-
-def smooth_filter(y, n_sigma: float = 5.0, window: int = SMOOTH_WINDOW, *, times=None,
-                  floor=None, sigma_floor=None) -> np.ndarray:
-    """Flag samples far from the cubic through their neighbours, for smooth functions.
-
-    The finite-difference filter of a higher order (paper 001 refs. [2–8]), for a
-    function that is smooth over a few samples but changes by far more than its
-    noise from one sample to the next: an orbit's formula (1) at 1 Hz moves 174
-    noise σ a sample, which :func:`hampel` (whose threshold holds one local step)
-    and :func:`difference_filter` (whose σ is that of the steps) cannot see under.
-    Each sample is compared with the cubic through its two nearest neighbours on
-    either side, y_i − (−y_{i−2} + 4y_{i−1} + 4y_{i+1} − y_{i+2})/6, whose error
-    on a smooth function is of the fourth differences only; the residual is
-    divided by √(1 + 34/36) to the noise of one sample
-    (:func:`~boresight.telemetry.kernels.smooth_residuals`: other knots where
-    samples are missing, a quadratic extrapolated at the ends; with ``times``, the
-    Lagrange polynomial on the samples' own times, so that a dropped sample or
-    jittered sampling is not taken for a fault).  The threshold
-    is ``n_sigma`` × σ_i, σ_i = 1.4826 × the rolling median of |residual| over
-    ``window`` samples, floored at 3/4 of the whole series' (and at ``floor``,
-    default the rounding floor ``1e-12 + 1e-9·median|y|``).
-
-    A spike also throws its neighbours' cubics off (by 0.48 of its own residual
-    at ±1, 0.12 at ±2), so only the largest residual among the candidates within
-    two samples is rejected, and the neighbours are judged again without it
-    (:func:`~boresight.telemetry.kernels.isolated_outliers`): a large spike
-    costs no valid neighbour, and two faults side by side are both found.  A
-    genuine step in y, which no smooth function has, costs the four samples about
-    it.  On white noise, with the defaults, spikes of 10 noise σ of y are found
-    94 % of the time and of 30 σ 99.7 %; the noise of y must be white (a Gaussian
-    sum) for ``n_sigma`` to mean its usual rate.  Non-finite samples are flagged
-    and are never knots.
-
-    Parameters
-    ----------
-    y : array_like, shape (N,) or (N, k)
-        The function.
-    n_sigma : float
-        Threshold in robust σ of the residuals.
-    window : int
-        Odd number of residuals of the rolling median that sets σ_i, ≥ 3.
-    times : array_like, shape (N,), optional
-        Strictly increasing sample times; the sample index (uniform sampling) when
-        not given.
-    floor : float, optional
-        Lower bound of σ in the unit of y.
-    sigma_floor : array_like, optional
-        The whole-series floor of σ, one per component, as
-        :func:`whole_series_scales` measures it (to screen a series in pieces).
-
-    Returns
-    -------
-    numpy.ndarray of bool, shape (N,)
-        True where the sample is rejected.
-
-    Examples
-    --------
-    >>> rng = np.random.default_rng(0)
-    >>> y = np.sin(np.arange(200.0) / 15.0) + rng.normal(0.0, 1e-4, 200)  # steps of 0.07
-    >>> y[[50, 51, 120]] += [2e-3, -1.5e-3, 1e-3]
-    >>> np.flatnonzero(smooth_filter(y))
-    array([ 50,  51, 120])
-    """
-    from boresight.telemetry import kernels  # numba is imported only when needed
-
-    n_sigma = positive(n_sigma, "n_sigma")
-    window = odd_window(window)
-    raw = as_series(y)
-    bad = ~np.isfinite(raw)
-    flags = bad.copy()
-    if len(raw) == 0:
-        return np.zeros(0, dtype=bool)
-    given = None if sigma_floor is None else _per_component(sigma_floor, raw, "sigma_floor")
-    times = _smooth_times(times, len(raw))
-    for j in range(raw.shape[1]):
-        column = np.ascontiguousarray(np.where(bad[:, j], 0.0, raw[:, j]), dtype=np.float64)
-        residual = np.abs(kernels.smooth_residuals(column, bad[:, j], SMOOTH_REACH, times))
-        lowest = (_smooth_floor(raw[:, j:j + 1], residual[:, None], floor)[0]
-                  if given is None else given[j])
-        size = fill_nearest(residual[:, None])
-        local = MAD_TO_SIGMA * rolling_median(size, window, mode="mirror")[:, 0]
-        threshold = n_sigma * np.maximum(local, lowest)
-        flags[:, j] |= kernels.isolated_outliers(column, bad[:, j], threshold, SMOOTH_REACH,
-                                                 SMOOTH_PASSES, times)
-    return flags.any(axis=1)
-
-
-def _smooth_times(times, n: int) -> np.ndarray:
-    """The sample times as float64 for the kernels (empty for the sample index)."""
-    if times is None:
-        return np.zeros(0)
-    times = np.ascontiguousarray(times, dtype=np.float64)
-    if times.shape != (n,):
-        raise InputError(f"times must have one value per sample ({n}); got shape "
-                         f"{times.shape}")
-    with np.errstate(invalid="ignore"):
-        if not (np.all(np.isfinite(times)) and np.all(np.diff(times) > 0)):
-            raise InputError("times must be finite and strictly increasing")
-    return times
-
-
-def _smooth_floor(raw: np.ndarray, residual: np.ndarray, floor) -> np.ndarray:
-    """3/4 of the whole series' robust σ of the smooth residuals, at least ``floor`` (or
-    the rounding floor): :func:`smooth_filter`'s lower bound of σ, per column."""
-    with np.errstate(invalid="ignore"):
-        overall = np.array([np.median(c[np.isfinite(c)]) if np.isfinite(c).any() else 0.0
-                            for c in np.abs(residual).T]) * MAD_TO_SIGMA
-    return np.maximum(0.75 * overall, _lowest_scale(raw, floor))
+    return np.maximum(0.75 * overall, lowest_scale(raw, None))
 
 
 def whole_series_scales(method: str, y, **settings) -> dict:
@@ -637,15 +509,7 @@ def whole_series_scales(method: str, y, **settings) -> dict:
             n_sigma = positive(settings.get("n_sigma", 5.0), "n_sigma")
             return _difference_scales(raw, np.diff(x, axis=0), n_sigma, settings.get("floor"))
         if method == "smooth_filter":
-            from boresight.telemetry import kernels
-
-            bad = ~np.isfinite(raw)
-            times = _smooth_times(settings.get("times"), len(raw))
-            residual = np.column_stack([
-                kernels.smooth_residuals(np.ascontiguousarray(x[:, j]), bad[:, j],
-                                         SMOOTH_REACH, times)
-                for j in range(raw.shape[1])]) if len(raw) else np.zeros(raw.shape)
-            return {"sigma_floor": _smooth_floor(raw, residual, settings.get("floor"))}
+            return smooth_scales(raw, settings.get("times"), settings.get("floor"))
         return {"sigma_floor": _local_floor(raw, np.abs(x))}
 
 

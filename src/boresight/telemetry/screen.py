@@ -439,12 +439,12 @@ def _rule(check: Check, y: np.ndarray, expected, scales: dict, time=None):
                          "value; give expected = <value> for a tolerance window, or a filter "
                          "(hampel, difference, smooth, slow, fast, signal)")
     method, settings = filter_settings(check)
-    if method == "smooth_filter" and time is not None:  # its cubic on the samples' times
+    series = y
+    if method == "smooth_filter":
+        # Each component against its cubic, on the samples' times when there are any.
         settings["times"] = time
-    # A filter sees one series: the magnitude of a function of several components, except
-    # the smooth filter, which screens each component (a cubic per component fits what
-    # the magnitude of a function near 0 would fold over).
-    series = y if y.ndim == 1 or method == "smooth_filter" else np.sqrt(np.sum(y * y, axis=1))
+    elif y.ndim > 1:  # the other filters see the magnitude of a multi-component function
+        series = np.sqrt(np.sum(y * y, axis=1))
     if not scales:
         scales.update(rules.whole_series_scales(method, series, **settings))
     return rules.RULES[method](series, **settings, **scales), None

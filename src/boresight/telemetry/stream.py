@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from boresight.errors import InputError
-from boresight.telemetry import rules
+from boresight.telemetry import rules, smooth
 from boresight.telemetry.checks import Check
 from boresight.telemetry.columns import ScreenedColumns
 from boresight.telemetry.restore import PREDICTION_REACH
@@ -105,7 +105,7 @@ def context_rows(check: Check) -> int:
                   if check.filter in rules.PRESETS else check.window or rules.HAMPEL_WINDOW)
         return rules._noise_window(int(window)) // 2 + 2
     if check.filter == "smooth":  # the rolling median; knots, and their knots, in reach
-        return (check.window or rules.SMOOTH_WINDOW) // 2 + 3 * rules.SMOOTH_REACH
+        return (check.window or smooth.SMOOTH_WINDOW) // 2 + 3 * smooth.SMOOTH_REACH
     if check.filter in ("fast", "difference"):
         return rules.DIFFERENCE_WINDOW // 2 + 2  # the rolling median, a spike's two
     return 1
