@@ -12,8 +12,9 @@ Decoding is excluded for every method.  Every method gets the same pixels: the
 float32 (H, W) array of Boresight's `read_frame` (or, if that is not there yet, the
 frame decoded with Pillow, RGB(A) to luma), copied once to a writable C-contiguous
 float32 array outside the timing; no method's time includes a dtype conversion.
-Boresight is timed as `detect_stars(frame)` (one thread) and `detect_stars(frame, threads=None)`;
-the peers as their standard call on that array with their defaults:
+Boresight is timed as `detect_stars(frame)` (one thread), `detect_stars(frame, threads=None)`
+and its single-pass `detect_stars_fast(frame)` (one thread); the peers as their standard
+call on that array with their defaults:
 
 - sep: `Background(data)`, `data - bkg`, `extract(data_sub, 5.0, err=bkg.globalrms)`;
 - cedar-solve: `tetra3.get_centroids_from_image(data)` (its own extractor);
@@ -32,6 +33,10 @@ sources lie within 2 px of a Boresight detection, and how many of the stars that
 astrometry.net identified in the frame (frames/reference/astrometry_net_matches.csv)
 lie within 2 px of one of the method's brightest 50 sources (at most 31 such stars a
 frame; the cut keeps a method that returns thousands of sources from matching by chance).
+
+A time means little without what it finds, so every method is then scored on simulated
+frames whose truth is known (`simulated_quality`, skipped with --no-quality): the share
+of the SNR >= 10 stars it finds, its photocentre RMS error, and its false detections.
 """
 
 import argparse
@@ -56,6 +61,7 @@ FRAME_SETS = {"tetra3": "tetra3/*.tiff", "openstartracker": "openstartracker/img
 SEP_THRESH = 5.0
 TOP_N = 20
 MATCH_PX = 2.0
+SIM_MATCH_PX = 1.5
 REF_TOP_N = 50
 PACKAGES = ("boresight", "sep", "cedar-solve", "tetra3rs", "numpy", "scipy", "Pillow")
 
@@ -88,6 +94,7 @@ def boresight_api() -> tuple[Any, Any]:
         return None, None
     read_frame = getattr(api, "read_frame", None)
     detect_stars = getattr(api, "detect_stars", None)
+    boresight_api.fast = getattr(api, "detect_stars_fast", None)
     if read_frame is None:
         print("boresight.api has no read_frame yet: Pillow decodes the frames")
     if detect_stars is None or read_frame is None:
@@ -118,15 +125,19 @@ def load_items(data: Path, pattern: str, read_frame) -> list[Item]:
     return items
 
 
-def boresight_methods(detect_stars) -> list[Method]:
-    """Boresight with its default (one thread) and with all cores (as tetra3rs by default)."""
+def boresight_methods(detect_stars, detect_stars_fast=None) -> list[Method]:
+    """Boresight with its default (one thread) and with all cores (as tetra3rs by default),
+    and its single-pass detection (one thread) where it is there."""
 
     def xy(stars, item: Item) -> np.ndarray:
         return np.column_stack([np.asarray(stars.x), np.asarray(stars.y)]).reshape(-1, 2)
 
-    return [Method("boresight", lambda item: detect_stars(item.frame), xy),
-            Method("boresight all cores",
-                   lambda item: detect_stars(item.frame, threads=None), xy)]
+    methods = [Method("boresight", lambda item: detect_stars(item.frame), xy),
+               Method("boresight all cores",
+                      lambda item: detect_stars(item.frame, threads=None), xy)]
+    if detect_stars_fast is not None:
+        methods.append(Method("boresight fast", lambda item: detect_stars_fast(item.frame), xy))
+    return methods
 
 
 def sep_method(sep) -> Method:
@@ -256,10 +267,11 @@ def summarise(methods: list[Method], rows: list[dict]) -> dict:
             entry["ratio"] = statistics.median(r["ms"] / b["boresight"]["ms"]
                                                for r, b in zip(per_frame, rows, strict=True))
             entry["top20_near_boresight"] = summed(r["top"] for r in per_frame)
-        if "boresight all cores" in rows[0]:
-            entry["ratio_all_cores"] = statistics.median(
-                r["ms"] / b["boresight all cores"]["ms"]
-                for r, b in zip(per_frame, rows, strict=True))
+        for base, key in (("boresight all cores", "ratio_all_cores"),
+                          ("boresight fast", "ratio_fast")):
+            if base in rows[0]:
+                entry[key] = statistics.median(r["ms"] / b[base]["ms"]
+                                               for r, b in zip(per_frame, rows, strict=True))
         references = [r["ref"] for r in per_frame if r["ref"] is not None]
         entry["astrometry_net_recovered"] = summed(references) if references else None
         summary[method.name] = entry
@@ -278,14 +290,16 @@ def fraction(pair) -> str:
 def print_table(set_name: str, summary: dict) -> None:
     frames = next(iter(summary.values()))["frames"]
     print(f"\n{set_name} ({frames} frames)")
-    header = (f"{'method':<18} {'ms/frame':>9} {'ratio':>7} {'ratio AC':>8} {'sources':>8} "
+    header = (f"{'method':<20} {'ms/frame':>9} {'ratio':>7} {'ratio AC':>8} {'ratio F':>8} "
+              f"{'sources':>8} "
               f"{'top20 near boresight':>21} {'astrometry.net stars in top 50':>31}")
     print(header)
     print("-" * len(header))
     for name, entry in summary.items():
         ratio = f"{entry['ratio']:.2f}" if "ratio" in entry else "n/a"
         ratio_1 = f"{entry['ratio_all_cores']:.2f}" if "ratio_all_cores" in entry else "n/a"
-        print(f"{name:<18} {entry['median_ms']:>9.2f} {ratio:>7} {ratio_1:>8} "
+        ratio_f = f"{entry['ratio_fast']:.2f}" if "ratio_fast" in entry else "n/a"
+        print(f"{name:<20} {entry['median_ms']:>9.2f} {ratio:>7} {ratio_1:>8} {ratio_f:>8} "
               f"{entry['sources']:>8} "
               f"{fraction(entry.get('top20_near_boresight')):>21} "
               f"{fraction(entry['astrometry_net_recovered']):>31}")
@@ -309,10 +323,77 @@ def run_set(methods, items, references, repeat: int) -> list[dict]:
     return rows
 
 
+def simulated_quality(methods: list[Method]) -> dict:
+    """What each method finds on simulated frames, whose truth is known: the share of the
+    scorable stars with SNR >= 10 detected within 1.5 px, the RMS error at SNR >= 50
+    and at SNR 8-12.5, and the detections that are no real object, per true one.
+
+    The frames are the tests' (tests/test_detect_simulated.py): the real catalog through
+    Boresight's simulator, 1024x768 px at 5100 px focal length (tetra3's field), 5 %
+    false objects, three pointings from rich to sparse, Gaussian PSFs of sigma 0.7, 1 and
+    1.5 px.  "boresight all cores" gives the same stars as "boresight" and is left out.
+    """
+    import boresight.api as api
+    from boresight.frames.simulate import SimulationSettings, simulate_frame
+
+    catalog = api.load_catalog()
+    camera = api.CameraModel(5100.0, 1024, 768)
+    pointings = [(305.0, 40.0, 10.0), (160.0, -60.0, 200.0), (84.0, -3.0, 0.0)]
+    methods = [m for m in methods if m.name != "boresight all cores"]
+    quality: dict = {}
+    print("\nsimulated frames (3 pointings each): detected = SNR >= 10 stars found within "
+          f"{SIM_MATCH_PX} px; RMS px at SNR >= 50 and 8-12.5; false = not a real object")
+    print(f"{'PSF sigma':>9} {'method':<20} {'detected':>9} {'RMS 50':>8} {'RMS 10':>8} "
+          f"{'false':>8}")
+    for sigma in (0.7, 1.0, 1.5):
+        sims = [simulate_frame(catalog, camera, api.camera_from_pointing(
+            ra * api.DEG, dec * api.DEG, roll * api.DEG), SimulationSettings(
+            psf_sigma_px=sigma, false_objects=0.05), seed=100 + k, sensor_seed=7)
+            for k, (ra, dec, roll) in enumerate(pointings)]
+        items = [Item(f"sim{k}", sim.to_frame(), np.array(sim.pixels, dtype=np.float32))
+                 for k, sim in enumerate(sims)]
+        for method in methods:
+            errors, snrs, found, detectable, false, true = [], [], [], [], 0, 0
+            for sim, item in zip(sims, items, strict=True):
+                xy = method.xy(method.run(item), item)
+                truth = sim.truth
+                good = truth.scorable(3 * sigma + 2)
+                distance = (np.hypot(xy[None, :, 0] - truth.stars.x[good, None],
+                                     xy[None, :, 1] - truth.stars.y[good, None]).min(axis=1)
+                            if len(xy) else np.full(good.sum(), np.inf))
+                hit = distance < SIM_MATCH_PX
+                errors.append(distance[hit])
+                snrs.append(truth.stars.snr[good][hit])
+                found.append(hit)
+                detectable.append(truth.stars.snr[good])
+                real = truth.is_real(xy[:, 0], xy[:, 1])
+                false += int(np.sum(~real))
+                true += int(np.sum(real))
+            errors, snrs = np.concatenate(errors), np.concatenate(snrs)
+            found, detectable = np.concatenate(found), np.concatenate(detectable)
+            rms = {band: float(np.sqrt(np.mean(errors[keep] ** 2))) if keep.any() else None
+                   for band, keep in (("snr50", snrs >= 50),
+                                      ("snr10", (snrs >= 8) & (snrs < 12.5)))}
+            entry = {"detected": float(found[detectable >= 10].mean()),
+                     "rms_px_snr50": rms["snr50"], "rms_px_snr10": rms["snr10"],
+                     "false_per_true": false / max(true, 1)}
+            quality.setdefault(str(sigma), {})[method.name] = entry
+            print(f"{sigma:>9} {method.name:<20} {entry['detected']:>9.1%} "
+                  f"{_px(entry['rms_px_snr50']):>8} {_px(entry['rms_px_snr10']):>8} "
+                  f"{entry['false_per_true']:>8.2%}")
+    return quality
+
+
+def _px(value) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=15, help="timed calls per method per frame")
     parser.add_argument("--per-frame", action="store_true", help="also print each frame")
+    parser.add_argument("--no-quality", action="store_true",
+                        help="skip the accuracy of each method on simulated frames")
     args = parser.parse_args()
     data = data_dir("bench_detect")
     command = f"BORESIGHT_DATA={data} {sys.executable} bench/bench_detect.py --repeat {args.repeat}"
@@ -323,7 +404,8 @@ def main() -> None:
     warnings.filterwarnings("ignore", message="Please import", category=DeprecationWarning)
 
     read_frame, detect_stars = boresight_api()
-    methods = boresight_methods(detect_stars) if detect_stars else []
+    methods = (boresight_methods(detect_stars, getattr(boresight_api, "fast", None))
+               if detect_stars else [])
     methods += peer_methods()
     if not methods:
         sys.exit("bench_detect: nothing to time (no Boresight detect_stars, no peer imports)")
@@ -340,10 +422,13 @@ def main() -> None:
         if args.per_frame:
             print_frames(set_name, items, rows)
     print("\nratio = median over frames of (method ms / boresight ms); ratio AC the same against"
-          " boresight on all cores; sources summed over frames;"
+          " boresight on all cores, ratio F against boresight fast; sources summed over frames;"
           f" near = within {MATCH_PX} px")
+    quality = None
+    if detect_stars and not args.no_quality:
+        quality = simulated_quality(methods)
     print(json.dumps({"command": command, "versions": versions, "repeat": args.repeat,
-                      "results": results}))
+                      "results": results, "quality": quality}))
 
 
 if __name__ == "__main__":

@@ -35,18 +35,7 @@ def simulated(catalog, psf_sigma_px, k, hot_pixels_per_mp=0.0, false_objects=0.0
 
 def clean_truth(truth, margin_px):
     """Truth stars fit for scoring: inside, away from the edge, unsaturated, unblended."""
-    stars, others = truth.stars, truth.false_objects
-    x = np.r_[stars.x, others.x]
-    y = np.r_[stars.y, others.y]
-    flux = np.r_[stars.flux_e, others.flux_e]
-    distance = np.hypot(stars.x[:, None] - x[None, :], stars.y[:, None] - y[None, :])
-    np.fill_diagonal(distance[:, : len(stars.x)], np.inf)
-    blend = 5.0 * truth.settings.psf_sigma_px + 2.0
-    # A neighbour within `blend` px carrying more than 1 % of the star's light.
-    blended = ((distance < blend) & (flux[None, :] > 0.01 * stars.flux_e[:, None])).any(axis=1)
-    away = ((stars.x > margin_px) & (stars.x < CAMERA.width - 1 - margin_px)
-            & (stars.y > margin_px) & (stars.y < CAMERA.height - 1 - margin_px))
-    return stars.is_inside & away & ~stars.is_saturated & ~blended
+    return truth.scorable(margin_px)
 
 
 def match(stars, x, y):
@@ -101,19 +90,8 @@ def aperture_snr(truth):
 
 
 def is_real_detection(stars, truth):
-    """Whether each detection is light of real objects: within 2 px of a star (any SNR)
-    or false object of the simulator, or of the light-weighted centre of the objects
-    within 3 PSF sigmas + 2 px (a blend of neighbours seen as one)."""
-    real_x = np.r_[truth.stars.x, truth.false_objects.x]
-    real_y = np.r_[truth.stars.y, truth.false_objects.y]
-    flux = np.r_[truth.stars.flux_e, truth.false_objects.flux_e]
-    distance = np.hypot(stars.x[:, None] - real_x[None, :], stars.y[:, None] - real_y[None, :])
-    near = distance < 3 * truth.settings.psf_sigma_px + 2
-    weight = np.where(near, flux[None, :], 0.0)
-    total = np.maximum(weight.sum(axis=1), 1e-300)
-    cx, cy = weight @ real_x / total, weight @ real_y / total
-    blend = near.any(axis=1) & (np.hypot(stars.x - cx, stars.y - cy) < 2.0)
-    return (distance.min(axis=1) < 2.0) | blend
+    """Whether each detection is light of real objects (FrameTruth.is_real)."""
+    return truth.is_real(stars.x, stars.y)
 
 
 def match_points(x, y, px, py):

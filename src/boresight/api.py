@@ -25,6 +25,7 @@ from boresight.frames.defects import (
     write_defect_map,
 )
 from boresight.frames.detect import StarList, detect_stars
+from boresight.frames.fast import detect_stars_fast
 from boresight.frames.image import Frame, frame_from_array, read_frame, write_frame
 from boresight.geometry import (
     angle_between,
@@ -46,6 +47,7 @@ __all__ = [
     "build_defect_map",
     "camera_from_pointing",
     "detect_stars",
+    "detect_stars_fast",
     "estimate_background",
     "frame_from_array",
     "pointing_from_camera",

@@ -55,10 +55,16 @@ class Mesh:
     cell_px: int
 
     @classmethod
-    def for_frame(cls, shape: tuple[int, int], cell_px: int) -> "Mesh":
-        """The mesh of a frame of ``shape`` (cached: a session's frames share one)."""
+    def for_frame(cls, shape: tuple[int, int], cell_px: int, row_step: int = SAMPLE_STEP,
+                  column_step: int = SAMPLE_STEP) -> "Mesh":
+        """The mesh of a frame of ``shape`` (cached: a session's frames share one),
+        sampling every ``row_step``-th row and every ``column_step``-th pixel from 1."""
         check_cell(cell_px)
-        return _mesh_for(tuple(int(n) for n in shape), int(cell_px))
+        if not (cell_px % row_step == 0 and cell_px % column_step == 0):
+            raise InputError(f"cell_px={cell_px!r} must be a multiple of the sampling steps "
+                             f"({row_step}, {column_step})")
+        return _mesh_for(tuple(int(n) for n in shape), int(cell_px), int(row_step),
+                         int(column_step))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -197,28 +203,29 @@ def _clipped_deviation(deviations: np.ndarray, mean_offset: np.ndarray) -> np.nd
 
 
 @functools.lru_cache(maxsize=8)
-def _mesh_for(shape: tuple[int, int], cell_px: int) -> Mesh:
-    rows, columns = _cell_pixels(shape[0], cell_px), _cell_pixels(shape[1], cell_px)
+def _mesh_for(shape: tuple[int, int], cell_px: int, row_step: int, column_step: int) -> Mesh:
+    rows = _cell_pixels(shape[0], cell_px, row_step)
+    columns = _cell_pixels(shape[1], cell_px, column_step)
     arrays = [columns.mean(axis=1), rows.mean(axis=1), columns, rows]
     for array in arrays:
         array.flags.writeable = False
     return Mesh(*arrays, cell_px)
 
 
-def _cell_pixels(n_pixels: int, cell_px: int) -> np.ndarray:
-    """``(cells, cell_px / 4)`` pixel indices that each cell samples along one axis:
-    every fourth pixel from 1, in whole cells, then the last ``cell_px`` pixels for a
-    partial last cell (samples repeated when the frame is smaller than a cell)."""
+def _cell_pixels(n_pixels: int, cell_px: int, step: int = SAMPLE_STEP) -> np.ndarray:
+    """``(cells, cell_px / step)`` pixel indices that each cell samples along one axis:
+    every ``step``-th pixel from 1, in whole cells, then the last ``cell_px`` pixels
+    for a partial last cell (samples repeated when the frame is smaller than a cell)."""
     if n_pixels < 1:
         raise InputError("the frame has no pixels along one axis")
-    per = cell_px // SAMPLE_STEP
-    n_samples = max(1, len(range(1, n_pixels, SAMPLE_STEP)))
+    per = cell_px // step
+    n_samples = max(1, len(range(1, n_pixels, step)))
     cells = -(-n_samples // per)
     index = np.arange(cells)[:, None] * per + np.arange(per)[None, :]
     if cells * per > n_samples:
         index[-1] = np.arange(n_samples - per, n_samples)
     index = np.clip(index, 0, n_samples - 1)
-    return np.minimum(1 + SAMPLE_STEP * index, n_pixels - 1).astype(np.int64)
+    return np.minimum(1 + step * index, n_pixels - 1).astype(np.int64)
 
 
 def median3(mesh: np.ndarray) -> np.ndarray:

@@ -301,7 +301,8 @@ def _median(values: np.ndarray):
     for an even count), without its 25-30 µs of overhead."""
     ordered = np.sort(values, axis=None)
     middle = len(ordered) // 2
-    return ordered[middle] if len(ordered) % 2 else np.mean(ordered[middle - 1:middle + 1])
+    # (a + b)·0.5 in the values' own precision is what np.mean of the two gives.
+    return ordered[middle] if len(ordered) % 2 else (ordered[middle - 1] + ordered[middle]) * 0.5
 
 
 def _strongest_apart(x, y, strength, radius_px: float) -> np.ndarray:
@@ -330,9 +331,15 @@ def _apart_and_hot(image, px, py, strength, background, noise, sigma, measured=T
     neighbours are significantly darker than that sharpest PSF allows is hot too.
     """
     keep = _strongest_apart(px, py, strength, 2.0 * sigma + 1.0)
-    sharpest = min(_neighbour_ratio(max(0.5 * sigma, 0.4)), 0.5)
+    sharpest = sharpest_neighbour_ratio(sigma)
     return keep, _is_hot_pixel(image, px[keep], py[keep], background[keep], noise[keep],
                                sharpest / 3.0, sharpest if measured else 0.0)
+
+
+def sharpest_neighbour_ratio(psf_sigma_px: float) -> float:
+    """:func:`_neighbour_ratio` of the sharpest PSF taken possible for stars of PSF
+    sigma ``psf_sigma_px``: half of it, never below 0.4 px; at most 0.5."""
+    return min(_neighbour_ratio(max(0.5 * psf_sigma_px, 0.4)), 0.5)
 
 
 def _neighbour_ratio(psf_sigma_px: float) -> float:

@@ -217,6 +217,38 @@ class FrameTruth:
         """Return (RA, Dec, roll) of the optical axis, radians (see ``camera_from_pointing``)."""
         return pointing_from_camera(self.camera_from_icrs)
 
+    def scorable(self, margin_px: float) -> np.ndarray:
+        """Which stars a photocentre can be scored on: inside the frame and more than
+        ``margin_px`` from its edges, unsaturated, and with no neighbour (star or false
+        object) carrying over 1 % of its light within 5 PSF sigmas + 2 px."""
+        stars, others = self.stars, self.false_objects
+        x, y = np.r_[stars.x, others.x], np.r_[stars.y, others.y]
+        flux = np.r_[stars.flux_e, others.flux_e]
+        distance = np.hypot(stars.x[:, None] - x[None, :], stars.y[:, None] - y[None, :])
+        np.fill_diagonal(distance[:, : len(stars.x)], np.inf)
+        blend = 5.0 * self.settings.psf_sigma_px + 2.0
+        blended = ((distance < blend) & (flux[None, :] > 0.01 * stars.flux_e[:, None])).any(axis=1)
+        width, height = self.camera.width, self.camera.height
+        away = ((stars.x > margin_px) & (stars.x < width - 1 - margin_px)
+                & (stars.y > margin_px) & (stars.y < height - 1 - margin_px))
+        return stars.is_inside & away & ~stars.is_saturated & ~blended
+
+    def is_real(self, x, y) -> np.ndarray:
+        """Whether each detection at (x, y) is the light of real objects: within 2 px of a
+        star (any SNR) or false object, or of the light-weighted centre of the objects
+        within 3 PSF sigmas + 2 px (neighbours blended into one)."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        real_x = np.r_[self.stars.x, self.false_objects.x]
+        real_y = np.r_[self.stars.y, self.false_objects.y]
+        flux = np.r_[self.stars.flux_e, self.false_objects.flux_e]
+        distance = np.hypot(x[:, None] - real_x[None, :], y[:, None] - real_y[None, :])
+        near = distance < 3 * self.settings.psf_sigma_px + 2
+        weight = np.where(near, flux[None, :], 0.0)
+        total = np.maximum(weight.sum(axis=1), 1e-300)
+        cx, cy = weight @ real_x / total, weight @ real_y / total
+        blend = near.any(axis=1) & (np.hypot(x - cx, y - cy) < 2.0)
+        return (distance.min(axis=1, initial=np.inf) < 2.0) | blend
+
 
 @dataclass(frozen=True, eq=False)
 class SimulatedFrame:
