@@ -33,6 +33,20 @@ def test_simulate_then_detect_recovers_the_truth(tmp_path, capsys):
     assert np.median(offsets) < 0.05
 
 
+def test_fast_detect_finds_the_same_bright_stars(tmp_path, capsys):
+    image = tmp_path / "frame.fits"
+    run(capsys, "simulate", "-o", image, "--seed", 4)
+    truth = read_truth(tmp_path / "frame.truth.json")
+    code, out, _ = run(capsys, "detect", image, "--fast", "--json", "--max-stars", 20)
+    result = json.loads(out)
+    assert code == 0 and result["count"] == 20
+    bright = [s for s in result["stars"] if not s["is_saturated"]]
+    offsets = [np.hypot(truth.stars.x - s["x"], truth.stars.y - s["y"]).min() for s in bright]
+    assert np.median(offsets) < 0.1
+    code, _, err = run(capsys, "detect", image, "--fast", "--psf-sigma-px", 1.2)
+    assert code == 2 and "--psf-sigma-px" in err
+
+
 def test_detect_csv_and_plot(tmp_path, capsys):
     image = tmp_path / "frame.png"
     run(capsys, "simulate", "-o", image, "--bit-depth", 16)

@@ -4,7 +4,9 @@ import sys
 
 from boresight.cli.output import print_csv, print_json, print_table
 from boresight.frames.defects import build_defect_map, read_defect_map, write_defect_map
+from boresight.errors import InputError
 from boresight.frames.detect import detect_stars
+from boresight.frames.fast import detect_stars_fast
 from boresight.frames.image import read_frame
 
 
@@ -22,6 +24,9 @@ def register(commands) -> None:
     detect.add_argument("--psf-sigma-px", type=float, default=None,
                         help="PSF Gaussian sigma in pixels (default: estimated)")
     detect.add_argument("--max-stars", type=int, default=None, help="keep the N brightest")
+    detect.add_argument("--fast", action="store_true",
+                        help="one pass over the pixels, centres of light (several times faster, "
+                        "less precise for faint stars; see detect_stars_fast)")
     detect.add_argument("--gain-e-per-adu", type=float, default=None,
                         help="sensor gain, to include the stars' shot noise in the SNR")
     detect.add_argument("--plot", metavar="OUT.png", help="draw the frame with the stars circled")
@@ -50,9 +55,16 @@ def run_detect(args) -> int:
     """Detect the stars of one frame and print them."""
     frame = read_frame(args.frame)
     defects = read_defect_map(args.defects) if args.defects else None
-    stars = detect_stars(frame, threshold_sigma=args.threshold_sigma,
-                         psf_sigma_px=args.psf_sigma_px, defects=defects,
-                         max_stars=args.max_stars, gain_e_per_adu=args.gain_e_per_adu)
+    if args.fast:
+        if args.psf_sigma_px is not None:
+            raise InputError("--psf-sigma-px sets the windowed centroid's window; --fast has "
+                             "none (drop one of the two)")
+        stars = detect_stars_fast(frame, threshold_sigma=args.threshold_sigma, defects=defects,
+                                  max_stars=args.max_stars, gain_e_per_adu=args.gain_e_per_adu)
+    else:
+        stars = detect_stars(frame, threshold_sigma=args.threshold_sigma,
+                             psf_sigma_px=args.psf_sigma_px, defects=defects,
+                             max_stars=args.max_stars, gain_e_per_adu=args.gain_e_per_adu)
     columns = {name: values.tolist() for name, values in stars.columns().items()}
     if args.json:
         print_json({"frame": frame.source, "width": frame.width, "height": frame.height,

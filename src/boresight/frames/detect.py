@@ -235,17 +235,25 @@ def _kernels():
     """
     from boresight.frames import kernels
 
-    cache = getattr(kernels.measure_stars, "_cache", None)
-    folder = getattr(cache, "_cache_path", None)
-    if folder and not _kernels.checked:
+    if not _kernels.checked:
         _kernels.checked = True
-        if not any(name.startswith("kernels.measure_stars") and name.endswith(".nbi")
-                   for name in (os.listdir(folder) if os.path.isdir(folder) else ())):
-            log.warning("compiling the detection kernels (first run only, about 10 s)")
+        warn_if_compiling(kernels.measure_stars, "the detection kernels", 10)
     return kernels
 
 
 _kernels.checked = False
+
+
+def warn_if_compiling(kernel, what: str, seconds: float) -> None:
+    """Log that ``what`` is being compiled when the numba cache holds no build of
+    ``kernel`` (a dispatcher compiled with ``cache=True``) yet."""
+    folder = getattr(getattr(kernel, "_cache", None), "_cache_path", None)
+    if not folder:
+        return
+    stem = f"{kernel.__module__.rsplit('.', 1)[-1]}.{kernel.__name__}"
+    if not any(name.startswith(stem) and name.endswith(".nbi")
+               for name in (os.listdir(folder) if os.path.isdir(folder) else ())):
+        log.warning("compiling %s (first run only, about %g s)", what, seconds)
 
 
 def _peaks_above_threshold(image, mesh: "_MeshStatistics", threshold_sigma: float, pool):

@@ -32,9 +32,10 @@ to :func:`detect_stars`, whose threshold is set on a smoothed frame against that
 frame's own noise.
 
 The centre of light of a region cut at a threshold leans towards the star's core
-when the star is faint; on simulated frames its error at SNR 10 is 10-80 % larger
-than the windowed centroid's, and similar for bright stars
-(``tests/test_detect_fast.py``, README).  Use :func:`detect_stars` for calibration.
+when the star is faint; on simulated frames its RMS error is about 25 % larger than
+the windowed centroid's for bright stars and 14-100 % larger at SNR 10 (PSF sigma
+0.7-1.5 px; ``bench/bench_detect.py``, README).  Use :func:`detect_stars` for
+calibration.
 """
 
 import logging
@@ -51,6 +52,7 @@ from boresight.frames.detect import (
     _median,
     _neighbour_ratio,
     detect_stars,
+    warn_if_compiling,
 )
 
 log = logging.getLogger(__name__)
@@ -190,8 +192,15 @@ def _windowed(frame, threshold_sigma, defects, max_stars, gain_e_per_adu) -> Sta
 
 
 def _regions():
-    """The compiled region kernels, imported on first use (numba costs 0.5 s to import)."""
+    """The compiled region kernels, imported on first use (numba costs 0.5 s to import);
+    says so when they compile (the first run after installation)."""
     _kernels()  # says so when the detection kernels compile
     from boresight.frames import regions
 
+    if not _regions.checked:
+        _regions.checked = True
+        warn_if_compiling(regions.find_stars, "the single-pass detection kernels", 15)
     return regions
+
+
+_regions.checked = False
