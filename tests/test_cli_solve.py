@@ -36,6 +36,19 @@ def test_solve_a_simulated_frame_prints_the_json_of_the_mission(tmp_path, capsys
     assert (tmp_path / "solve.png").stat().st_size > 10_000
 
 
+def test_solve_with_the_single_pass_detection(tmp_path, capsys):
+    image = tmp_path / "frame.fits"
+    run(capsys, "simulate", "-o", image, "--ra-deg", 200.0, "--dec-deg", 50.0,
+        "--focal-length-px", 5100, "--seed", 5)
+    truth = read_truth(tmp_path / "frame.truth.json")
+    code, out, _ = run(capsys, "solve", image, "--focal-length-px", 5100, "--fast", "--json")
+    result = json.loads(out)
+    ra, dec, _ = np.degrees(truth.pointing_rad())
+    assert code == 0 and result["status"] == "solved"
+    assert abs(result["ra_deg"] - ra) * 3600 * np.cos(np.radians(dec)) < 2.0  # arcsec
+    assert abs(result["dec_deg"] - dec) * 3600 < 2.0
+
+
 def test_solve_a_star_list_and_several_frames(tmp_path, capsys):
     paths = []
     for seed, ra in ((1, 10.0), (2, 200.0)):

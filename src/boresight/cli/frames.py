@@ -3,8 +3,8 @@
 import sys
 
 from boresight.cli.output import print_csv, print_json, print_table
-from boresight.frames.defects import build_defect_map, read_defect_map, write_defect_map
 from boresight.errors import InputError
+from boresight.frames.defects import build_defect_map, read_defect_map, write_defect_map
 from boresight.frames.detect import detect_stars
 from boresight.frames.fast import detect_stars_fast
 from boresight.frames.image import read_frame

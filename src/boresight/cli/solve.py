@@ -13,6 +13,7 @@ from boresight.cli.output import print_json
 from boresight.errors import InputError
 from boresight.frames.defects import read_defect_map
 from boresight.frames.detect import detect_stars
+from boresight.frames.fast import detect_stars_fast
 from boresight.frames.image import read_frame
 from boresight.solve.lost_in_space import CRITERIA, SolveSettings, solve_lost_in_space
 
@@ -54,6 +55,8 @@ def register(commands) -> None:
                        help="also fit the principal point (kept where the frame fixes it "
                        "to 0.1 px)")
     solve.add_argument("--defects", metavar="MAP", help="defect map for detection")
+    solve.add_argument("--fast", action="store_true",
+                       help="detect in one pass (detect_stars_fast): for tracking")
     solve.add_argument("--threshold-sigma", type=float, default=5.0,
                        help="detection threshold in noise sigmas (default: %(default)s)")
     solve.add_argument("--timeout-s", type=float, default=None, help="give up after this long")
@@ -92,7 +95,8 @@ def run_solve(args) -> int:
             width, height, stars = args.width, args.height, None
         else:
             frame = read_frame(path)
-            stars = detect_stars(frame, threshold_sigma=args.threshold_sigma, defects=defects)
+            detect = detect_stars_fast if args.fast else detect_stars
+            stars = detect(frame, threshold_sigma=args.threshold_sigma, defects=defects)
             x, y, width, height = stars.x, stars.y, frame.width, frame.height
             sigma = stars.position_sigma_px()
         solution = solve_lost_in_space(x, y, width, height, args.focal_length_px, catalog,
