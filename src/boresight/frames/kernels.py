@@ -491,20 +491,26 @@ def lone_peaks(image, px, py, background, noise, limit_ratio, star_ratio):
     sigmas (of the neighbours' median, 0.6 noise sigmas, and of the peak) below
     ``star_ratio`` of it, what the sharpest PSF allowed puts there: a hot pixel's
     signature."""
-    height, width = image.shape
     out = np.zeros(px.shape[0], dtype=np.bool_)
-    spread = 3.0 * np.sqrt(0.36 + star_ratio * star_ratio)
     for k in range(px.shape[0]):
-        x, y = px[k], py[k]
-        a, b = image[max(y - 1, 0), x], image[min(y + 1, height - 1), x]
-        c, d = image[y, max(x - 1, 0)], image[y, min(x + 1, width - 1)]
-        middle_two = a + b + c + d - min(min(a, b), min(c, d)) - max(max(a, b), max(c, d))
-        neighbours = 0.5 * middle_two - background[k]
-        peak = image[y, x] - background[k]
-        unlike_a_star = neighbours < limit_ratio * peak or (
-            star_ratio > 0.0 and neighbours - star_ratio * peak < -spread * noise[k])
-        out[k] = unlike_a_star and neighbours < peak - 3.0 * noise[k]
+        out[k] = is_lone_peak(image, px[k], py[k], background[k], noise[k], limit_ratio,
+                              star_ratio)
     return out
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def is_lone_peak(image, x, y, background, noise, limit_ratio, star_ratio):
+    """:func:`lone_peaks` of one peak at (x, y)."""
+    height, width = image.shape
+    spread = 3.0 * np.sqrt(0.36 + star_ratio * star_ratio)
+    a, b = image[max(y - 1, 0), x], image[min(y + 1, height - 1), x]
+    c, d = image[y, max(x - 1, 0)], image[y, min(x + 1, width - 1)]
+    middle_two = a + b + c + d - min(min(a, b), min(c, d)) - max(max(a, b), max(c, d))
+    neighbours = 0.5 * middle_two - background
+    peak = image[y, x] - background
+    unlike_a_star = neighbours < limit_ratio * peak or (
+        star_ratio > 0.0 and neighbours - star_ratio * peak < -spread * noise)
+    return unlike_a_star and neighbours < peak - 3.0 * noise
 
 
 @numba.njit(cache=True, nogil=True)

@@ -14,7 +14,13 @@ import numba
 import numpy as np
 
 from boresight.frames.background import MAD_TO_SIGMA
-from boresight.frames.kernels import lone_peaks, median3_meshes, sorted_median_and_mad
+from boresight.frames.kernels import (
+    _column_sums,
+    is_lone_peak,
+    lone_peaks,
+    median3_meshes,
+    sorted_median_and_mad,
+)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -27,27 +33,27 @@ def mesh_samples(image, rows, columns):
     nine pixels) at the cell's first sampled row, ``(ny, nx, q)``: what the noise
     of a 3×3 sum is, whether or not the noise is correlated between neighbours.
     """
-    height, width = image.shape
+    width = image.shape[1]
     ny, p = rows.shape
     nx, q = columns.shape
     samples = np.empty((ny, nx, p * q), dtype=np.float32)
     boxes = np.empty((ny, nx, q), dtype=np.float32)
+    sums = np.empty(width, dtype=np.float32)
     for j in range(ny):
         for a in range(p):
             row = image[rows[j, a]]
             for i in range(nx):
                 for b in range(q):
                     samples[j, i, a * q + b] = row[columns[i, b]]
-        y = rows[j, 0]
+        n_rows = _column_sums(image, rows[j, 0], sums)  # the three rows' sums, vectorised
         for i in range(nx):
             for b in range(q):
                 x = columns[i, b]
-                total, count = 0.0, 0
-                for yy in range(max(y - 1, 0), min(y + 2, height)):
-                    for xx in range(max(x - 1, 0), min(x + 2, width)):
-                        total += image[yy, xx]
-                        count += 1
-                boxes[j, i, b] = total * 9.0 / count
+                first, final = max(x - 1, 0), min(x + 1, width - 1)
+                total = np.float32(0.0)
+                for xx in range(first, final + 1):
+                    total += sums[xx]
+                boxes[j, i, b] = total * np.float32(9.0 / (n_rows * (final - first + 1)))
     return samples, boxes
 
 
@@ -377,8 +383,8 @@ def find_stars(image, level, noise, column_lower, column_fraction, row_lower, ro
     hot = np.zeros(m, dtype=np.bool_)
     for k in range(m):
         ratio = measured if n[k] == 1 else sharpest
-        hot[k] = lone_peaks(image, px[k:k + 1], py[k:k + 1], background[k:k + 1],
-                            sigma_at[k:k + 1], ratio / 3.0, ratio)[0]
+        hot[k] = is_lone_peak(image, px[k], py[k], background[k], sigma_at[k], ratio / 3.0,
+                              ratio)
     keep = np.flatnonzero(~hot)
     if max_stars >= 0:
         keep = keep[:max_stars]
