@@ -169,6 +169,31 @@ def test_accuracy_and_completeness_on_simulated_frames(catalog, psf_sigma_px, re
     assert false <= 0.01 * true
 
 
+@pytest.mark.parametrize("psf_sigma_px", (0.7, 1.5))
+def test_position_sigma_is_near_the_errors(catalog, psf_sigma_px, report):
+    """StarList.position_sigma_px weights the solve: the centre of light's errors over it
+    (per axis) have an RMS of 1.15-1.5 from SNR 5 to 100 (the windowed centroid's:
+    0.9-1.4), so it stays a fair weight."""
+    normalised, snrs = [], []
+    for k in range(len(POINTINGS)):
+        sim = simulated(catalog, psf_sigma_px, k)
+        stars, truth = detect_stars_fast(sim.to_frame()), sim.truth
+        good = clean_truth(truth, 3 * psf_sigma_px + 2)
+        nearest_star, distance = match(stars, truth.stars.x[good], truth.stars.y[good])
+        i, found = nearest_star[distance < MATCH_PX], distance < MATCH_PX
+        sigma = stars.position_sigma_px()[i]
+        normalised.append(np.r_[(stars.x[i] - truth.stars.x[good][found]) / sigma,
+                                (stars.y[i] - truth.stars.y[good][found]) / sigma])
+        snrs.append(np.tile(truth.stars.snr[good][found], 2))
+    z, snr = np.concatenate(normalised), np.concatenate(snrs)
+    for low, high in ((5, 20), (20, 100)):
+        band = (snr >= low) & (snr < high)
+        spread = rms(z[band])
+        report(f"fast detection, PSF sigma {psf_sigma_px} px, SNR {low}-{high}: errors / "
+               f"position_sigma_px RMS {spread:.2f} per axis ({band.sum()} values)")
+        assert 0.7 <= spread <= 1.7
+
+
 def test_hot_pixels_are_never_reported_as_stars(catalog, report):
     reported = rejected = total = 0
     for k in range(len(POINTINGS)):
