@@ -19,9 +19,9 @@ from .test_detect_simulated import (
     MATCH_PX,
     POINTINGS,
     clean_truth,
+    hot_pixels_reported,
     is_real_detection,
     match,
-    match_points,
     rms,
     simulated,
 )
@@ -195,16 +195,9 @@ def test_position_sigma_is_near_the_errors(catalog, psf_sigma_px, report):
 
 
 def test_hot_pixels_are_never_reported_as_stars(catalog, report):
-    reported = rejected = total = 0
-    for k in range(len(POINTINGS)):
-        hot = simulated(catalog, 1.25, k, 1000.0)
-        stars = detect_stars_fast(hot.to_frame())
-        injected = hot.truth.defects
-        _, to_hot = match_points(stars.x, stars.y, injected.hot_x.astype(float),
-                                 injected.hot_y.astype(float))
-        reported += int(np.sum((to_hot < 1.0) & ~is_real_detection(stars, hot.truth)))
-        rejected += len(stars.defect_x)
-        total += len(injected.hot_x)
+    reported, rejected, total = hot_pixels_reported(
+        [simulated(catalog, 1.25, k, 1000.0) for k in range(len(POINTINGS))],
+        detect_stars_fast)
     report(f"fast detection: {total} hot pixels injected (1000 per MP), {rejected} rejected as "
            f"defects, {reported} reported as stars")
     assert rejected > 0.5 * total

@@ -152,10 +152,12 @@ def hot_pixel_frames(catalog):
             for k in range(len(POINTINGS))]
 
 
-def _hot_pixels_reported(hot_pixel_frames, defects=None):
+def hot_pixels_reported(hot_frames, detect=detect_stars, defects=None):
+    """Of the hot pixels injected into ``hot_frames``: how many ``detect`` reported as
+    stars, how many it rejected as defects, and how many there were."""
     reported, rejected, total = 0, 0, 0
-    for _, hot in hot_pixel_frames:
-        stars = detect_stars(hot.to_frame(), defects=defects)
+    for hot in hot_frames:
+        stars = detect(hot.to_frame(), defects=defects)
         injected = hot.truth.defects
         _, to_hot = match_points(stars.x, stars.y, injected.hot_x.astype(float),
                                  injected.hot_y.astype(float))
@@ -167,7 +169,8 @@ def _hot_pixels_reported(hot_pixel_frames, defects=None):
 
 def test_hot_pixels_are_never_reported_as_stars_with_a_defect_map(hot_pixel_frames,
                                                                   sensor_map, report):
-    reported, _, total = _hot_pixels_reported(hot_pixel_frames, sensor_map)
+    reported, _, total = hot_pixels_reported([h for _, h in hot_pixel_frames],
+                                             defects=sensor_map)
     report(f"hot pixels with the defect map: {total} injected (1000 per MP), {reported} "
            f"reported as stars (target 0)")
     assert reported == 0
@@ -177,7 +180,7 @@ def test_hot_pixels_are_never_reported_as_stars_from_one_frame(hot_pixel_frames,
     """Without a map a weak hot pixel (10 sigma) with noisy neighbours can look like a
     faint undersampled star; the test that tells them apart must not reject the stars
     of real undersampled cameras (tetra3's: sigma 0.7 px)."""
-    reported, rejected, total = _hot_pixels_reported(hot_pixel_frames)
+    reported, rejected, total = hot_pixels_reported([h for _, h in hot_pixel_frames])
     report(f"hot pixels from one frame: {total} injected (1000 per MP), {rejected} rejected as "
            f"defects, {reported} reported as stars (target 0)")
     assert reported == 0
