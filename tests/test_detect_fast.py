@@ -228,6 +228,22 @@ def test_noise_correlated_between_pixels_makes_no_stars(blur_px):
     assert len(detect_stars_fast(frame)) == 0
 
 
+def test_quantised_quiet_sky_is_handed_to_detect_stars():
+    """An 8-bit frame whose sky is one count most of the time: the cells' MAD is 0 (the
+    clipped scatter of robust_statistics stands in, 0.28 counts), and one count above
+    the sky is 3.6 of it, which 5 % of the pixels reach: the noise is not what a
+    per-pixel threshold assumes."""
+    rng = np.random.default_rng(7)
+    y, x = np.mgrid[0:192, 0:256]
+    light = 120 * np.exp(-((x - 100.3) ** 2 + (y - 80.7) ** 2) / (2 * 1.2**2))
+    pixels = np.rint(10 + light + rng.normal(0, 0.3, x.shape)).clip(0, 255).astype(np.uint8)
+    frame = frame_from_array(pixels, 8, 255.0)
+    fast, windowed = detect_stars_fast(frame), detect_stars(frame)
+    for name, values in fast.columns().items():
+        np.testing.assert_array_equal(values, windowed.columns()[name], err_msg=name)
+    assert np.hypot(fast.x[0] - 100.3, fast.y[0] - 80.7) < 0.1
+
+
 def test_heavy_tailed_noise_is_handed_to_detect_stars():
     """Noise whose tails light many more pixels than Gaussian noise, though its 2-sigma
     tail looks ordinary, is handed over after the pass."""
