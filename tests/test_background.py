@@ -5,6 +5,11 @@ import pytest
 
 from boresight.frames import kernels
 from boresight.frames.background import (
+    CLIP_HIGH,
+    CLIP_LOW,
+    CLIP_MEDIAN_OFFSET,
+    CLIP_ROUNDS,
+    CLIP_SIGMA_RATIO,
     MAD_TO_SIGMA,
     Mesh,
     cell_statistics,
@@ -44,6 +49,40 @@ def test_quantised_sky_keeps_its_own_noise_beside_a_star():
     assert np.all(sigma < 1.0)  # the plain std here: about 400
 
 
+def clipped_reference(values):
+    """The clipped statistics of robust_statistics(..., clipped=True), in plain numpy."""
+    median = np.median(values)
+    sigma = MAD_TO_SIGMA * np.median(np.abs(values - median))
+    for _ in range(CLIP_ROUNDS):
+        inside = (values >= median - CLIP_LOW * sigma) & (values <= median + CLIP_HIGH * sigma)
+        kept = values[inside]
+        median = np.median(kept)
+        sigma = MAD_TO_SIGMA * np.median(np.abs(kept - median))
+    sigma /= CLIP_SIGMA_RATIO
+    return median - CLIP_MEDIAN_OFFSET * sigma, sigma
+
+
+def test_clipped_statistics_read_as_the_plain_ones_on_gaussian_noise():
+    samples = np.random.default_rng(11).normal(50, 4, (20_000, 64)).astype(np.float32)
+    plain = robust_statistics(samples.copy())
+    clipped = robust_statistics(samples.copy(), clipped=True)
+    assert np.mean(clipped[1]) == pytest.approx(np.mean(plain[1]), rel=0.005)
+    assert abs(np.mean(clipped[0]) - np.mean(plain[0])) < 0.005 * 4
+
+
+def test_clipped_statistics_see_through_a_crowded_sky():
+    """Star light raises half of a crowded cell's samples by a few sigmas (exponentially
+    distributed, mean 2σ): the plain MAD reads 1.45 times the noise, the clipped 1.24."""
+    rng = np.random.default_rng(12)
+    samples = rng.normal(100, 5, (5_000, 64))
+    lit = rng.random(samples.shape) < 0.5
+    samples[lit] += rng.exponential(10.0, lit.sum())
+    samples = samples.astype(np.float32)
+    plain = robust_statistics(samples.copy())[1].mean()
+    clipped = robust_statistics(samples.copy(), clipped=True)[1].mean()
+    assert plain > 1.4 * 5 and clipped < 1.3 * 5
+
+
 @pytest.mark.parametrize("shape", [(96, 128), (99, 130), (10, 13)])
 def test_cell_statistics_sample_every_fourth_pixel_and_its_3x3_sum(shape):
     rng = np.random.default_rng(4)
@@ -56,7 +95,10 @@ def test_cell_statistics_sample_every_fourth_pixel_and_its_3x3_sum(shape):
         for i, columns in enumerate(mesh.columns):
             for which, image in enumerate((pixels, smooth)):
                 block = image[np.ix_(rows, columns)].astype(np.float64)
-                assert stats[0, which, j, i] == pytest.approx(np.median(block), rel=1e-6)
+                median, sigma = clipped_reference(block.ravel())
+                assert stats[0, which, j, i] == pytest.approx(median, rel=1e-6)
+                if sigma > 0:  # (a MAD of 0 takes the clipped scatter, tested above)
+                    assert stats[1, which, j, i] == pytest.approx(sigma, rel=1e-4)
     assert np.all(np.diff(mesh.rows[:-1, :], axis=1) == 4)  # whole cells
     assert mesh.rows[-1, -1] == min(shape[0] - 1, 1 + 4 * ((shape[0] - 2) // 4))
     np.testing.assert_allclose(mesh.y_centres, mesh.rows.mean(axis=1))

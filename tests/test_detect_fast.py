@@ -104,8 +104,8 @@ def test_cell_background_matches_robust_statistics():
     samples = rng.normal(100, 5, (3, 4, 128)).astype(np.float32)
     samples[0, 0, :40] += 3000  # a star in a cell
     boxes = (9 * 100 + 15 * rng.normal(size=(3, 4, 32))).astype(np.float32)
-    expected_level, expected_noise = robust_statistics(samples.copy())
-    expected_box = robust_statistics(boxes.copy())[1]
+    expected_level, expected_noise = robust_statistics(samples.copy(), clipped=True)
+    expected_box = robust_statistics(boxes.copy(), clipped=True)[1]
     samples.sort(axis=-1)
     boxes.sort(axis=-1)
     level, noise, is_flat, tail, box_factor = regions.cell_background(samples, boxes, 2.0)

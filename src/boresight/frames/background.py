@@ -158,10 +158,23 @@ def cell_statistics(pixels: np.ndarray, mesh: Mesh, cell_rows: slice = slice(Non
 
     pixels = np.ascontiguousarray(pixels, dtype=np.float32)
     samples = kernels.cell_samples(pixels, mesh.rows[cell_rows], mesh.columns)
-    return np.stack(robust_statistics(samples))
+    return np.stack(robust_statistics(samples, clipped=True))
 
 
-def robust_statistics(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS = 3.0, 2.0, 2
+"""The clipped statistics keep the samples within [median − 3σ, median + 2σ], twice."""
+
+CLIP_SIGMA_RATIO = 0.9605
+"""The clipped 1.4826·MAD over the plain one, and ..."""
+
+CLIP_MEDIAN_OFFSET = -0.0344
+"""... the clipped median less the plain one in plain σ, for Gaussian noise: measured on
+200,000 cells of 64 samples (0.964 and −0.0336 with 128; the asymptotic values are 0.967
+and −0.0325), and divided out, so that both read the same on clean sky
+(``tests/test_background.py``)."""
+
+
+def robust_statistics(samples: np.ndarray, clipped: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Median and 1.4826·MAD along the last axis (the std where the MAD is 0, never
     below 1e-6).  ``samples`` is reordered and overwritten.
 
@@ -170,12 +183,27 @@ def robust_statistics(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     rows (:func:`~boresight.frames.kernels.sorted_median_and_mad`, bisection
     instead of a second sort of the deviations: 0.50 → 0.29 ms for the 1,536 cells
     of a 1024×768 frame).
+
+    With ``clipped`` the two are made again, twice, of the samples within 3σ below
+    and 2σ above the median (:func:`~boresight.frames.kernels.sorted_clipped_median_and_mad`),
+    and scaled to read as the plain ones on Gaussian noise (CLIP_SIGMA_RATIO,
+    CLIP_MEDIAN_OFFSET).  A star's wings raise many of a crowded cell's samples by a
+    sigma or two, which the MAD takes for noise: on simulated 40° fields (3,500 stars
+    a frame) the plain noise read 1.2–1.7 times the true one, and 9 % of the isolated
+    SNR ≥ 10 stars were lost.
     """
     from boresight.frames import kernels  # numba is imported only when needed
 
     samples.sort(axis=-1)
     shape = samples.shape[:-1]
-    median, mad = kernels.sorted_median_and_mad(samples.reshape(-1, samples.shape[-1]))
+    rows = samples.reshape(-1, samples.shape[-1])
+    if clipped:
+        median, mad = kernels.sorted_clipped_median_and_mad(rows, CLIP_LOW, CLIP_HIGH,
+                                                            CLIP_ROUNDS)
+        mad = mad / np.float32(CLIP_SIGMA_RATIO)
+        median = median - np.float32(CLIP_MEDIAN_OFFSET * MAD_TO_SIGMA) * mad
+    else:
+        median, mad = kernels.sorted_median_and_mad(rows)
     median, sigma = median.reshape(shape), MAD_TO_SIGMA * mad.reshape(shape)
     flat = sigma <= 0
     if flat.any():  # quantised frames (8-bit, few counts): a clipped std stands in

@@ -652,6 +652,39 @@ def sorted_median_and_mad(ordered):
     return median, mad
 
 
+@numba.njit(cache=True, nogil=True)
+def sorted_clipped_median_and_mad(ordered, low, high, iterations):
+    """:func:`sorted_median_and_mad` of each sorted row, then ``iterations`` times again of
+    the values within [median − ``low``·s, median + ``high``·s] only (s = 1.4826·MAD of
+    the round before): the samples clipped are a contiguous run of the sorted row, so
+    nothing is sorted again.  A row whose MAD is 0, or that would keep fewer than two
+    values, keeps its estimate from the round before."""
+    median, mad = sorted_median_and_mad(ordered)
+    half = np.float32(0.5)
+    for r in range(ordered.shape[0]):
+        x = ordered[r]
+        m, d = median[r], mad[r]
+        for _ in range(iterations):
+            if not d > 0:
+                break
+            s = np.float32(1.482602218505602) * d
+            first = np.searchsorted(x, m - np.float32(low) * s, side="left")
+            stop = np.searchsorted(x, m + np.float32(high) * s, side="right")
+            k = stop - first
+            if k < 2:
+                break
+            kept = x[first:stop]
+            middle = k // 2
+            if k % 2:
+                m = kept[middle]
+                d = _kth_deviation(kept, m, middle + 1)
+            else:
+                m = half * (kept[middle - 1] + kept[middle])
+                d = half * (_kth_deviation(kept, m, middle) + _kth_deviation(kept, m, middle + 1))
+        median[r], mad[r] = m, d
+    return median, mad
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _axis_weight(centres, position):
     """The lower cell and the fraction towards the next, as

@@ -13,13 +13,20 @@ import math
 import numba
 import numpy as np
 
-from boresight.frames.background import MAD_TO_SIGMA
+from boresight.frames.background import (
+    CLIP_HIGH,
+    CLIP_LOW,
+    CLIP_MEDIAN_OFFSET,
+    CLIP_ROUNDS,
+    CLIP_SIGMA_RATIO,
+    MAD_TO_SIGMA,
+)
 from boresight.frames.kernels import (
     _column_sums,
     is_lone_peak,
     lone_peaks,
     median3_meshes,
-    sorted_median_and_mad,
+    sorted_clipped_median_and_mad,
 )
 
 
@@ -266,7 +273,9 @@ def cell_background(samples, boxes, tail_k):
     """The background of each mesh cell from its samples, sorted along the last axis
     (:func:`mesh_samples`, then sorted in place).
 
-    Returns the median and 1.4826·MAD of each cell's samples ``(ny, nx)``, whether
+    Returns the clipped median and 1.4826·MAD of each cell's samples ``(ny, nx)``, as
+    :func:`~boresight.frames.background.robust_statistics` makes them with ``clipped``,
+    whether
     some MAD is 0 (quantised or noiseless frames, which need
     :func:`~boresight.frames.background.robust_statistics`), the share of samples
     above their cell's median + ``tail_k`` sigmas, and the median over cells of the
@@ -274,10 +283,15 @@ def cell_background(samples, boxes, tail_k):
     between pixels), never below 1.
     """
     ny, nx, n = samples.shape
-    median, mad = sorted_median_and_mad(samples.reshape(ny * nx, n))
-    _, box_mad = sorted_median_and_mad(boxes.reshape(ny * nx, boxes.shape[2]))
-    level = median.reshape(ny, nx)
-    sigma = (np.float32(MAD_TO_SIGMA) * mad).reshape(ny, nx)
+    median, mad = sorted_clipped_median_and_mad(samples.reshape(ny * nx, n), CLIP_LOW,
+                                                CLIP_HIGH, CLIP_ROUNDS)
+    _, box_mad = sorted_clipped_median_and_mad(boxes.reshape(ny * nx, boxes.shape[2]),
+                                               CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS)
+    mad = mad / np.float32(CLIP_SIGMA_RATIO)
+    box_mad = box_mad / np.float32(CLIP_SIGMA_RATIO)
+    sigma = np.float32(MAD_TO_SIGMA) * mad
+    level = (median - np.float32(CLIP_MEDIAN_OFFSET) * sigma).reshape(ny, nx)
+    sigma = sigma.reshape(ny, nx)
     is_flat = (mad <= 0).any()
     ratio = box_mad / np.maximum(3.0 * mad, 1e-30)
     return level, sigma, is_flat, upper_tail(samples, level, sigma, tail_k), max(
