@@ -15,6 +15,7 @@ from boresight.frames.background import (
     cell_statistics,
     estimate_background,
     robust_statistics,
+    sky_statistics,
 )
 
 
@@ -83,22 +84,48 @@ def test_clipped_statistics_see_through_a_crowded_sky():
     assert plain > 1.4 * 5 and clipped < 1.3 * 5
 
 
+def test_sky_statistics_clip_a_crowded_sky_only():
+    """Star light, spread at the PSF's scale, lifts the 3×3 sums' upper tail above the
+    pixels'; noise skewed pixel by pixel lifts the pixels' (CROWDED_EXCESS)."""
+    stats = np.stack([np.zeros((2, 2, 3, 4)), np.ones((2, 2, 3, 4))]).astype(np.float32)
+    assert np.all(sky_statistics(stats, np.array([0.03, 0.07])) == 1)  # crowded: clipped
+    assert np.all(sky_statistics(stats, np.array([0.03, 0.035])) == 0)
+    assert np.all(sky_statistics(stats, np.array([0.14, 0.055])) == 0)  # skewed noise
+    rng = np.random.default_rng(5)
+    y, x = np.mgrid[0:256, 0:256]
+    sky = rng.normal(100, 5, x.shape)
+    crowded = sky.copy()
+    for cx, cy in rng.uniform(0, 256, (600, 2)):  # a star every 100 pixels
+        crowded += 60 * np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * 1.3**2))
+    mesh = Mesh.for_frame(x.shape, 32)
+    for image, expected in ((sky, 0), (crowded, 1)):
+        stats, tails = cell_statistics(image.astype(np.float32), mesh)
+        np.testing.assert_array_equal(sky_statistics(stats, tails), stats[expected])
+
+
 @pytest.mark.parametrize("shape", [(96, 128), (99, 130), (10, 13)])
 def test_cell_statistics_sample_every_fourth_pixel_and_its_3x3_sum(shape):
     rng = np.random.default_rng(4)
     pixels = rng.normal(100, 5, shape).astype(np.float32)
     mesh = Mesh.for_frame(shape, 32)
-    stats = cell_statistics(pixels, mesh)
+    stats, tails = cell_statistics(pixels, mesh)
     smooth = kernels.box3_sum(pixels)
-    assert stats.shape == (2, 2, *mesh.shape)
+    assert stats.shape == (2, 2, 2, *mesh.shape)
+    above = [[], []]
     for j, rows in enumerate(mesh.rows):
         for i, columns in enumerate(mesh.columns):
             for which, image in enumerate((pixels, smooth)):
-                block = image[np.ix_(rows, columns)].astype(np.float64)
-                median, sigma = clipped_reference(block.ravel())
-                assert stats[0, which, j, i] == pytest.approx(median, rel=1e-6)
+                block = image[np.ix_(rows, columns)].astype(np.float64).ravel()
+                median = np.median(block)
+                sigma = MAD_TO_SIGMA * np.median(np.abs(block - median))
+                assert stats[0, 0, which, j, i] == pytest.approx(median, rel=1e-6)
+                clipped = clipped_reference(block)
+                assert stats[1, 0, which, j, i] == pytest.approx(clipped[0], rel=1e-6)
                 if sigma > 0:  # (a MAD of 0 takes the clipped scatter, tested above)
-                    assert stats[1, which, j, i] == pytest.approx(sigma, rel=1e-4)
+                    assert stats[0, 1, which, j, i] == pytest.approx(sigma, rel=1e-4)
+                    assert stats[1, 1, which, j, i] == pytest.approx(clipped[1], rel=1e-4)
+                above[which].append(block > stats[0, 0, which, j, i] + 2 * stats[0, 1, which, j, i])
+    np.testing.assert_allclose(tails, [np.mean(a) for a in above])
     assert np.all(np.diff(mesh.rows[:-1, :], axis=1) == 4)  # whole cells
     assert mesh.rows[-1, -1] == min(shape[0] - 1, 1 + 4 * ((shape[0] - 2) // 4))
     np.testing.assert_allclose(mesh.y_centres, mesh.rows.mean(axis=1))

@@ -9,7 +9,7 @@ from scipy import ndimage
 from boresight.api import detect_stars, detect_stars_fast, read_frame
 from boresight.errors import InputError
 from boresight.frames import regions
-from boresight.frames.background import Mesh, pixel_axis, robust_statistics
+from boresight.frames.background import CROWDED_EXCESS, Mesh, pixel_axis, robust_statistics
 from boresight.frames.detect import _neighbour_ratio
 from boresight.frames.image import frame_from_array
 
@@ -104,11 +104,12 @@ def test_cell_background_matches_robust_statistics():
     samples = rng.normal(100, 5, (3, 4, 128)).astype(np.float32)
     samples[0, 0, :40] += 3000  # a star in a cell
     boxes = (9 * 100 + 15 * rng.normal(size=(3, 4, 32))).astype(np.float32)
-    expected_level, expected_noise = robust_statistics(samples.copy(), clipped=True)
-    expected_box = robust_statistics(boxes.copy(), clipped=True)[1]
+    expected_level, expected_noise = robust_statistics(samples.copy())
+    expected_box = robust_statistics(boxes.copy())[1]
     samples.sort(axis=-1)
     boxes.sort(axis=-1)
-    level, noise, is_flat, tail, box_factor = regions.cell_background(samples, boxes, 2.0)
+    level, noise, is_flat, tail, box_factor = regions.cell_background(samples, boxes, 2.0,
+                                                                     CROWDED_EXCESS)
     np.testing.assert_array_equal(level, expected_level)
     np.testing.assert_allclose(noise, expected_noise, rtol=1e-6)
     assert not is_flat
@@ -116,6 +117,12 @@ def test_cell_background_matches_robust_statistics():
     assert tail == pytest.approx(above.mean())
     assert box_factor == pytest.approx(max(np.median(expected_box / (3 * expected_noise)), 1),
                                        rel=1e-5)
+    # A crowded sky (the sums' tail far above the pixels'): the clipped statistics.
+    crowded = boxes + np.where(np.arange(32) >= 26, 200, 0).astype(np.float32)
+    level, noise = regions.cell_background(samples, crowded, 2.0, CROWDED_EXCESS)[:2]
+    clipped_level, clipped_noise = robust_statistics(samples.copy(), clipped=True)
+    np.testing.assert_allclose(level, clipped_level, rtol=1e-6)
+    np.testing.assert_allclose(noise, clipped_noise, rtol=1e-5)
 
 
 def test_compiled_twins_match_their_numpy_originals():

@@ -134,7 +134,7 @@ def estimate_background(pixels: np.ndarray, cell_px: int = 32) -> Background:
     """
     pixels = np.asarray(pixels, dtype=np.float32)
     mesh = Mesh.for_frame(pixels.shape, cell_px)
-    level, spread = median3(cell_statistics(pixels, mesh)[:, 0])
+    level, spread = median3(sky_statistics(*cell_statistics(pixels, mesh))[:, 0])
     typical = float(np.median(spread))
     relative = spread / typical if typical > 0 else np.ones_like(spread)
     return Background(mesh.interpolate(level, pixels.shape), level, relative, mesh)
@@ -147,18 +147,44 @@ def check_cell(cell_px: int) -> None:
 
 
 def cell_statistics(pixels: np.ndarray, mesh: Mesh, cell_rows: slice = slice(None)) -> np.ndarray:
-    """Median and 1.4826·MAD of the samples of each cell, of the frame and of its 3×3 sum.
+    """Median and 1.4826·MAD of the samples of each cell, of the frame and of its 3×3 sum,
+    plain and clipped, and how far each's upper tail reaches.
 
-    Returns float32 ``(2, 2, ny, nx)``: ``[0]`` median, ``[1]`` sigma; ``[:, 0]`` of
-    the frame, ``[:, 1]`` of the 3×3 sum (edges scaled to nine pixels).  Where
-    the MAD is 0 (quantised frames) the standard deviation stands in; never below
-    1e-6.  ``cell_rows`` selects rows of cells (for work split between threads).
+    Returns float32 ``(2, 2, 2, ny, nx)``: ``[0]`` plain, ``[1]`` clipped
+    (:func:`robust_statistics`); then ``[:, 0]`` median, ``[:, 1]`` sigma; then
+    ``[:, :, 0]`` of the frame, ``[:, :, 1]`` of the 3×3 sum (edges scaled to nine
+    pixels); and ``(2,)`` the share of the frame's and of the 3×3 sum's samples
+    above their cell's plain median + 2 plain sigmas (:func:`sky_statistics` chooses
+    between the two with it).  Where the MAD is 0 (quantised frames) the standard
+    deviation stands in; never below 1e-6.  ``cell_rows`` selects rows of cells (for
+    work split between threads).
     """
     from boresight.frames import kernels  # numba is imported only when needed
 
     pixels = np.ascontiguousarray(pixels, dtype=np.float32)
     samples = kernels.cell_samples(pixels, mesh.rows[cell_rows], mesh.columns)
-    return np.stack(robust_statistics(samples, clipped=True))
+    plain = robust_statistics(samples)  # sorts the samples
+    clipped = robust_statistics(samples, clipped=True)
+    tails = np.array([kernels.upper_tail(samples[k], plain[0][k], plain[1][k], 2.0)
+                      for k in range(2)])
+    return np.stack([np.stack(plain), np.stack(clipped)]), tails
+
+
+CROWDED_EXCESS = 0.01
+"""The sky is crowded, and its cells' clipped statistics taken, when the share of its
+3×3 sums 2σ above their cells' median exceeds the pixels' own share by more than this.
+Both are 2.3 % for Gaussian noise, whether or not it is correlated between pixels;
+the tetra3 frames differ by −0.5 to +0.4 points; simulated fields of 11°-40° by +0.7
+to +7 (star light is spread at the PSF's scale, which a 3×3 sum gathers); the
+openstartracker frames by −8.5 (their 8-bit noise is skewed pixel by pixel, which a
+3×3 sum averages away, and which clipping would take for star light: twice the
+detections there)."""
+
+
+def sky_statistics(stats: np.ndarray, tails) -> np.ndarray:
+    """Of :func:`cell_statistics`' plain and clipped statistics, the clipped ones where
+    the sky is crowded (CROWDED_EXCESS), else the plain ones: float32 ``(2, 2, ny, nx)``."""
+    return stats[1] if tails[1] - tails[0] > CROWDED_EXCESS else stats[0]
 
 
 CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS = 3.0, 2.0, 2
@@ -190,7 +216,8 @@ def robust_statistics(samples: np.ndarray, clipped: bool = False) -> tuple[np.nd
     CLIP_MEDIAN_OFFSET).  A star's wings raise many of a crowded cell's samples by a
     sigma or two, which the MAD takes for noise: on simulated 40° fields (3,500 stars
     a frame) the plain noise read 1.2–1.7 times the true one, and 9 % of the isolated
-    SNR ≥ 10 stars were lost.
+    SNR ≥ 10 stars were lost.  Noise skewed pixel by pixel looks the same to one
+    cell; :func:`sky_statistics` tells the two apart.
     """
     from boresight.frames import kernels  # numba is imported only when needed
 

@@ -7,9 +7,9 @@ module trades some of that precision for speed.  Every pixel is read once:
 1. Defects known from a map are repaired first and the flat field divided out
    (as in :mod:`boresight.frames.detect`).
 2. The background and the noise come from a coarse mesh (64-pixel cells by
-   default): the clipped median and 1.4826·MAD of every second pixel of every
-   sixteenth row of each cell (128 samples), median-filtered 3×3 across cells and
-   interpolated bilinearly (:mod:`boresight.frames.background`).
+   default): the median and 1.4826·MAD of every second pixel of every sixteenth
+   row of each cell (128 samples; clipped where the sky is crowded), median-filtered
+   3×3 across cells and interpolated bilinearly (:mod:`boresight.frames.background`).
 3. One sweep flags the pixels above background + ``pixel_sigma`` noise sigmas
    (3 by default) and groups them into 8-connected regions
    (:mod:`boresight.frames.regions`).
@@ -44,7 +44,7 @@ import numpy as np
 from scipy.special import erfc
 
 from boresight.errors import InputError
-from boresight.frames.background import Mesh, pixel_axis, robust_statistics
+from boresight.frames.background import CROWDED_EXCESS, Mesh, pixel_axis, robust_statistics
 from boresight.frames.detect import (
     PIXEL_VARIANCE,
     StarList,
@@ -156,11 +156,11 @@ def detect_stars_fast(frame, *, threshold_sigma: float = 5.0, pixel_sigma: float
     samples, boxes = regions.mesh_samples(image, mesh.rows, mesh.columns)
     samples.sort(axis=-1)
     boxes.sort(axis=-1)
-    level, noise, is_flat, tail, box_factor = regions.cell_background(samples, boxes, 2.0)
-    if is_flat:  # quantised or noiseless: the MAD is 0 somewhere
-        level, noise = robust_statistics(samples, clipped=True)
-        box_noise = robust_statistics(boxes, clipped=True)[1]
-        box_factor = max(float(_median(box_noise / (3.0 * noise))), 1.0)
+    level, noise, is_flat, tail, box_factor = regions.cell_background(samples, boxes, 2.0,
+                                                                     CROWDED_EXCESS)
+    if is_flat:  # quantised or noiseless: the MAD is 0 somewhere; never crowded
+        level, noise = robust_statistics(samples)
+        box_factor = max(float(_median(robust_statistics(boxes)[1] / (3.0 * noise))), 1.0)
         tail = regions.upper_tail(samples, level, noise, 2.0)
     if tail > SKEWED_TAIL:
         log.info("%s: %.0f %% of the background samples lie 2 sigmas above their cell's "

@@ -685,6 +685,19 @@ def sorted_clipped_median_and_mad(ordered, low, high, iterations):
     return median, mad
 
 
+@numba.njit(cache=True, nogil=True)
+def upper_tail(ordered, level, sigma, k):
+    """The share of the samples above ``level + k·sigma`` of their cell: ``ordered`` is
+    ``(ny, nx, n)``, each cell's samples sorted; ``level`` and ``sigma`` ``(ny, nx)``."""
+    ny, nx, n = ordered.shape
+    above = 0
+    for j in range(ny):
+        for i in range(nx):
+            above += n - np.searchsorted(ordered[j, i], level[j, i] + k * sigma[j, i],
+                                         side="right")
+    return above / max(ny * nx * n, 1)
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _axis_weight(centres, position):
     """The lower cell and the fraction towards the next, as

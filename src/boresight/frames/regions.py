@@ -27,6 +27,8 @@ from boresight.frames.kernels import (
     lone_peaks,
     median3_meshes,
     sorted_clipped_median_and_mad,
+    sorted_median_and_mad,
+    upper_tail,
 )
 
 
@@ -62,19 +64,6 @@ def mesh_samples(image, rows, columns):
                     total += sums[xx]
                 boxes[j, i, b] = total * np.float32(9.0 / (n_rows * (final - first + 1)))
     return samples, boxes
-
-
-@numba.njit(cache=True, nogil=True)
-def upper_tail(ordered, level, sigma, k):
-    """The share of the samples above ``level + k·sigma`` of their cell: ``ordered`` is
-    ``(ny, nx, n)``, each cell's samples sorted; ``level`` and ``sigma`` ``(ny, nx)``."""
-    ny, nx, n = ordered.shape
-    above = 0
-    for j in range(ny):
-        for i in range(nx):
-            above += n - np.searchsorted(ordered[j, i], level[j, i] + k * sigma[j, i],
-                                         side="right")
-    return above / max(ny * nx * n, 1)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -269,33 +258,39 @@ def stars_and_hot_pixels(image, xs, ys, values, sigmas, box_factor, threshold_si
 
 
 @numba.njit(cache=True, nogil=True)
-def cell_background(samples, boxes, tail_k):
-    """The background of each mesh cell from its samples, sorted along the last axis
-    (:func:`mesh_samples`, then sorted in place).
+def cell_background(samples, boxes, tail_k, crowded_excess):
+    """The background of each mesh cell from its samples and 3×3 sums, each sorted along
+    the last axis (:func:`mesh_samples`, then sorted in place).
 
-    Returns the clipped median and 1.4826·MAD of each cell's samples ``(ny, nx)``, as
-    :func:`~boresight.frames.background.robust_statistics` makes them with ``clipped``,
-    whether
-    some MAD is 0 (quantised or noiseless frames, which need
-    :func:`~boresight.frames.background.robust_statistics`), the share of samples
-    above their cell's median + ``tail_k`` sigmas, and the median over cells of the
-    noise of the 3×3 sums over three times the pixels' (1 for noise independent
-    between pixels), never below 1.
+    Returns the median and 1.4826·MAD of each cell's samples ``(ny, nx)`` (the clipped
+    ones, as :func:`~boresight.frames.background.robust_statistics` makes them with
+    ``clipped``, where the sky is crowded as
+    :func:`~boresight.frames.background.sky_statistics` tells it: the 3×3 sums' share
+    ``tail_k`` plain sigmas above their cells' median exceeds the pixels' by more than
+    ``crowded_excess``), whether some MAD is 0 (quantised or noiseless frames, which
+    need :func:`~boresight.frames.background.robust_statistics`), the pixels' share
+    above their cell's plain median + ``tail_k`` plain sigmas, and the median over cells
+    of the noise of the 3×3 sums over three times the pixels' (1 for noise
+    independent between pixels), never below 1.
     """
     ny, nx, n = samples.shape
-    median, mad = sorted_clipped_median_and_mad(samples.reshape(ny * nx, n), CLIP_LOW,
-                                                CLIP_HIGH, CLIP_ROUNDS)
-    _, box_mad = sorted_clipped_median_and_mad(boxes.reshape(ny * nx, boxes.shape[2]),
-                                               CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS)
-    mad = mad / np.float32(CLIP_SIGMA_RATIO)
-    box_mad = box_mad / np.float32(CLIP_SIGMA_RATIO)
-    sigma = np.float32(MAD_TO_SIGMA) * mad
-    level = (median - np.float32(CLIP_MEDIAN_OFFSET) * sigma).reshape(ny, nx)
-    sigma = sigma.reshape(ny, nx)
+    rows, box_rows = samples.reshape(ny * nx, n), boxes.reshape(ny * nx, boxes.shape[2])
+    median, mad = sorted_median_and_mad(rows)
+    box_median, box_mad = sorted_median_and_mad(box_rows)
+    to_sigma = np.float32(MAD_TO_SIGMA)
+    tail = upper_tail(samples, median.reshape(ny, nx), (to_sigma * mad).reshape(ny, nx), tail_k)
+    box_tail = upper_tail(boxes, box_median.reshape(ny, nx),
+                          (to_sigma * box_mad).reshape(ny, nx), tail_k)
     is_flat = (mad <= 0).any()
+    if box_tail - tail > crowded_excess:
+        median, mad = sorted_clipped_median_and_mad(rows, CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS)
+        _, box_mad = sorted_clipped_median_and_mad(box_rows, CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS)
+        mad = mad / np.float32(CLIP_SIGMA_RATIO)
+        box_mad = box_mad / np.float32(CLIP_SIGMA_RATIO)
+        median = median - np.float32(CLIP_MEDIAN_OFFSET) * to_sigma * mad
     ratio = box_mad / np.maximum(3.0 * mad, 1e-30)
-    return level, sigma, is_flat, upper_tail(samples, level, sigma, tail_k), max(
-        np.median(ratio), 1.0)
+    return (median.reshape(ny, nx), (to_sigma * mad).reshape(ny, nx), is_flat, tail,
+            max(np.median(ratio), 1.0))
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
