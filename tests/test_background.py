@@ -11,9 +11,11 @@ from boresight.frames.background import (
     CLIP_ROUNDS,
     CLIP_SIGMA_RATIO,
     MAD_TO_SIGMA,
+    CellStatistics,
     Mesh,
     cell_statistics,
     estimate_background,
+    is_crowded,
     robust_statistics,
     sky_statistics,
 )
@@ -87,10 +89,9 @@ def test_clipped_statistics_see_through_a_crowded_sky():
 def test_sky_statistics_clip_a_crowded_sky_only():
     """Star light, spread at the PSF's scale, lifts the 3×3 sums' upper tail above the
     pixels'; noise skewed pixel by pixel lifts the pixels' (CROWDED_EXCESS)."""
-    stats = np.stack([np.zeros((2, 2, 3, 4)), np.ones((2, 2, 3, 4))]).astype(np.float32)
-    assert np.all(sky_statistics(stats, np.array([0.03, 0.07])) == 1)  # crowded: clipped
-    assert np.all(sky_statistics(stats, np.array([0.03, 0.035])) == 0)
-    assert np.all(sky_statistics(stats, np.array([0.14, 0.055])) == 0)  # skewed noise
+    assert is_crowded([0.03, 0.07])
+    assert not is_crowded([0.03, 0.035])
+    assert not is_crowded([0.14, 0.055])  # the openstartracker frames' skewed noise
     rng = np.random.default_rng(5)
     y, x = np.mgrid[0:256, 0:256]
     sky = rng.normal(100, 5, x.shape)
@@ -98,9 +99,17 @@ def test_sky_statistics_clip_a_crowded_sky_only():
     for cx, cy in rng.uniform(0, 256, (600, 2)):  # a star every 100 pixels
         crowded += 60 * np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * 1.3**2))
     mesh = Mesh.for_frame(x.shape, 32)
-    for image, expected in ((sky, 0), (crowded, 1)):
-        stats, tails = cell_statistics(image.astype(np.float32), mesh)
-        np.testing.assert_array_equal(sky_statistics(stats, tails), stats[expected])
+    for image, clipped in ((sky, False), (crowded, True)):
+        cells = cell_statistics(image.astype(np.float32), mesh)
+        expected = (np.stack(robust_statistics(cells.samples.copy(), clipped=True)) if clipped
+                    else cells.plain)
+        np.testing.assert_array_equal(sky_statistics(cells), expected)
+    # Two halves of the rows of cells (threads) join into the whole.
+    whole = cell_statistics(crowded.astype(np.float32), mesh)
+    halves = CellStatistics.joined([cell_statistics(crowded.astype(np.float32), mesh, rows)
+                                    for rows in (slice(0, 3), slice(3, None))])
+    np.testing.assert_array_equal(halves.plain, whole.plain)
+    np.testing.assert_allclose(halves.tails, whole.tails)
 
 
 @pytest.mark.parametrize("shape", [(96, 128), (99, 130), (10, 13)])
@@ -108,7 +117,9 @@ def test_cell_statistics_sample_every_fourth_pixel_and_its_3x3_sum(shape):
     rng = np.random.default_rng(4)
     pixels = rng.normal(100, 5, shape).astype(np.float32)
     mesh = Mesh.for_frame(shape, 32)
-    stats, tails = cell_statistics(pixels, mesh)
+    cells = cell_statistics(pixels, mesh)
+    stats = np.stack([cells.plain, np.stack(robust_statistics(cells.samples.copy(),
+                                                              clipped=True))])
     smooth = kernels.box3_sum(pixels)
     assert stats.shape == (2, 2, 2, *mesh.shape)
     above = [[], []]
@@ -125,7 +136,7 @@ def test_cell_statistics_sample_every_fourth_pixel_and_its_3x3_sum(shape):
                     assert stats[0, 1, which, j, i] == pytest.approx(sigma, rel=1e-4)
                     assert stats[1, 1, which, j, i] == pytest.approx(clipped[1], rel=1e-4)
                 above[which].append(block > stats[0, 0, which, j, i] + 2 * stats[0, 1, which, j, i])
-    np.testing.assert_allclose(tails, [np.mean(a) for a in above])
+    np.testing.assert_allclose(cells.tails, [np.mean(a) for a in above])
     assert np.all(np.diff(mesh.rows[:-1, :], axis=1) == 4)  # whole cells
     assert mesh.rows[-1, -1] == min(shape[0] - 1, 1 + 4 * ((shape[0] - 2) // 4))
     np.testing.assert_allclose(mesh.y_centres, mesh.rows.mean(axis=1))

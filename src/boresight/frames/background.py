@@ -134,7 +134,7 @@ def estimate_background(pixels: np.ndarray, cell_px: int = 32) -> Background:
     """
     pixels = np.asarray(pixels, dtype=np.float32)
     mesh = Mesh.for_frame(pixels.shape, cell_px)
-    level, spread = median3(sky_statistics(*cell_statistics(pixels, mesh))[:, 0])
+    level, spread = median3(sky_statistics(cell_statistics(pixels, mesh))[:, 0])
     typical = float(np.median(spread))
     relative = spread / typical if typical > 0 else np.ones_like(spread)
     return Background(mesh.interpolate(level, pixels.shape), level, relative, mesh)
@@ -147,27 +147,44 @@ def check_cell(cell_px: int) -> None:
 
 
 def cell_statistics(pixels: np.ndarray, mesh: Mesh, cell_rows: slice = slice(None)) -> np.ndarray:
-    """Median and 1.4826·MAD of the samples of each cell, of the frame and of its 3×3 sum,
-    plain and clipped, and how far each's upper tail reaches.
-
-    Returns float32 ``(2, 2, 2, ny, nx)``: ``[0]`` plain, ``[1]`` clipped
-    (:func:`robust_statistics`); then ``[:, 0]`` median, ``[:, 1]`` sigma; then
-    ``[:, :, 0]`` of the frame, ``[:, :, 1]`` of the 3×3 sum (edges scaled to nine
-    pixels); and ``(2,)`` the share of the frame's and of the 3×3 sum's samples
-    above their cell's plain median + 2 plain sigmas (:func:`sky_statistics` chooses
-    between the two with it).  Where the MAD is 0 (quantised frames) the standard
-    deviation stands in; never below 1e-6.  ``cell_rows`` selects rows of cells (for
-    work split between threads).
+    """Median and 1.4826·MAD of the samples of each cell, of the frame and of its 3×3 sum
+    (edges scaled to nine pixels), how far each's upper tail reaches, and the samples
+    (:class:`CellStatistics`; :func:`sky_statistics` then takes the clipped ones where
+    the sky is crowded).  Where the MAD is 0 (quantised frames) the standard deviation
+    stands in; never below 1e-6.  ``cell_rows`` selects rows of cells (for work split
+    between threads).
     """
     from boresight.frames import kernels  # numba is imported only when needed
 
     pixels = np.ascontiguousarray(pixels, dtype=np.float32)
     samples = kernels.cell_samples(pixels, mesh.rows[cell_rows], mesh.columns)
     plain = robust_statistics(samples)  # sorts the samples
-    clipped = robust_statistics(samples, clipped=True)
     tails = np.array([kernels.upper_tail(samples[k], plain[0][k], plain[1][k], 2.0)
                       for k in range(2)])
-    return np.stack([np.stack(plain), np.stack(clipped)]), tails
+    return CellStatistics(np.stack(plain), tails, samples)
+
+
+@dataclass(frozen=True, eq=False)
+class CellStatistics:
+    """What :func:`cell_statistics` gives: the plain statistics, float32 ``(2, 2, ny, nx)``
+    (``[0]`` median, ``[1]`` sigma; ``[:, 0]`` of the frame, ``[:, 1]`` of its 3×3
+    sum), the share of each's samples above their cell's median + 2 sigmas ``(2,)``,
+    and the samples themselves, sorted ``(2, ny, nx, n)``, from which the clipped
+    statistics are made when the sky is crowded (:func:`sky_statistics`)."""
+
+    plain: np.ndarray
+    tails: np.ndarray
+    samples: np.ndarray
+
+    @classmethod
+    def joined(cls, parts: list["CellStatistics"]) -> "CellStatistics":
+        """Parts of the mesh's rows of cells (threads' work), joined in order."""
+        if len(parts) == 1:
+            return parts[0]
+        cells = np.array([p.plain.shape[2] for p in parts], dtype=float)[:, None]
+        tails = sum(p.tails * n for p, n in zip(parts, cells, strict=True)) / max(cells.sum(), 1)
+        return cls(np.concatenate([p.plain for p in parts], axis=2), tails,
+                   np.concatenate([p.samples for p in parts], axis=1))
 
 
 CROWDED_EXCESS = 0.01
@@ -181,10 +198,18 @@ openstartracker frames by −8.5 (their 8-bit noise is skewed pixel by pixel, wh
 detections there)."""
 
 
-def sky_statistics(stats: np.ndarray, tails) -> np.ndarray:
-    """Of :func:`cell_statistics`' plain and clipped statistics, the clipped ones where
-    the sky is crowded (CROWDED_EXCESS), else the plain ones: float32 ``(2, 2, ny, nx)``."""
-    return stats[1] if tails[1] - tails[0] > CROWDED_EXCESS else stats[0]
+def is_crowded(tails) -> bool:
+    """Whether a sky whose pixels' and 3×3 sums' shares above their cells' median + 2σ
+    are ``tails`` is crowded (CROWDED_EXCESS)."""
+    return bool(tails[1] - tails[0] > CROWDED_EXCESS)
+
+
+def sky_statistics(cells: "CellStatistics") -> np.ndarray:
+    """The clipped statistics of :func:`cell_statistics`' samples where the sky is
+    crowded, else its plain ones: float32 ``(2, 2, ny, nx)`` as ``cells.plain``."""
+    if not is_crowded(cells.tails):
+        return cells.plain
+    return np.stack(sorted_statistics(cells.samples, clipped=True))
 
 
 CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS = 3.0, 2.0, 2
@@ -219,9 +244,14 @@ def robust_statistics(samples: np.ndarray, clipped: bool = False) -> tuple[np.nd
     SNR ≥ 10 stars were lost.  Noise skewed pixel by pixel looks the same to one
     cell; :func:`sky_statistics` tells the two apart.
     """
+    samples.sort(axis=-1)
+    return sorted_statistics(samples, clipped)
+
+
+def sorted_statistics(samples: np.ndarray, clipped: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`robust_statistics` of samples already sorted along the last axis."""
     from boresight.frames import kernels  # numba is imported only when needed
 
-    samples.sort(axis=-1)
     shape = samples.shape[:-1]
     rows = samples.reshape(-1, samples.shape[-1])
     if clipped:

@@ -33,6 +33,7 @@ from scipy.special import erf
 
 from boresight.errors import InputError
 from boresight.frames.background import (
+    CellStatistics,
     Mesh,
     cell_statistics,
     median3,
@@ -305,10 +306,7 @@ def _mesh_statistics(image: np.ndarray, cell_px: int, pool) -> _MeshStatistics:
     _kernels()  # says so when they compile
     edges = np.linspace(0, mesh.shape[0], pool.parts + 1).astype(int)
     parts = pool.map(lambda k: cell_statistics(image, mesh, slice(edges[k], edges[k + 1])))
-    counts = np.diff(edges)[:, None]  # each part's tails are shares of its own samples
-    tails = sum(part[1] * n for part, n in zip(parts, counts, strict=True)) / counts.sum()
-    stats = np.concatenate([part[0] for part in parts], axis=3)
-    (_, level_s), (noise, noise_s) = sky_statistics(stats, tails)
+    (_, level_s), (noise, noise_s) = sky_statistics(CellStatistics.joined(parts))
     level_s, noise_s, noise = median3(np.stack([level_s, noise_s, noise]))
     return _MeshStatistics(mesh, level_s / 9.0, noise, level_s, noise_s)
 
