@@ -3,13 +3,8 @@
 import numpy as np
 import pytest
 
-from boresight.frames import kernels
+from boresight.frames import background, kernels
 from boresight.frames.background import (
-    CLIP_HIGH,
-    CLIP_LOW,
-    CLIP_MEDIAN_OFFSET,
-    CLIP_ROUNDS,
-    CLIP_SIGMA_RATIO,
     MAD_TO_SIGMA,
     CellStatistics,
     Mesh,
@@ -56,13 +51,13 @@ def clipped_reference(values):
     """The clipped statistics of robust_statistics(..., clipped=True), in plain numpy."""
     median = np.median(values)
     sigma = MAD_TO_SIGMA * np.median(np.abs(values - median))
-    for _ in range(CLIP_ROUNDS):
-        inside = (values >= median - CLIP_LOW * sigma) & (values <= median + CLIP_HIGH * sigma)
-        kept = values[inside]
+    low, high = background.CLIP_LOW, background.CLIP_HIGH
+    for _ in range(background.CLIP_ROUNDS):
+        kept = values[(values >= median - low * sigma) & (values <= median + high * sigma)]
         median = np.median(kept)
         sigma = MAD_TO_SIGMA * np.median(np.abs(kept - median))
-    sigma /= CLIP_SIGMA_RATIO
-    return median - CLIP_MEDIAN_OFFSET * sigma, sigma
+    sigma /= background.CLIP_SIGMA_RATIO
+    return median - background.CLIP_MEDIAN_OFFSET * sigma, sigma
 
 
 def test_clipped_statistics_read_as_the_plain_ones_on_gaussian_noise():
