@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.special import ndtr
 
-from boresight.frames import kernels
+from boresight.frames import cellstats, kernels
 from boresight.frames.background import median3
 from boresight.frames.centroid import windowed_centroids
 from boresight.frames.detect import MIN_WINDOW_PX
@@ -201,7 +201,7 @@ def test_sorted_median_and_mad_are_numpys_median_of_the_row_and_of_its_deviation
 
     expected_median = median(rows)
     expected_mad = median(np.abs(rows - expected_median[:, None]))
-    got_median, got_mad = kernels.sorted_median_and_mad(rows)
+    got_median, got_mad = cellstats.sorted_median_and_mad(rows)
     np.testing.assert_array_equal(got_median, expected_median)
     np.testing.assert_array_equal(got_mad, expected_mad)
     np.testing.assert_allclose(got_median, np.median(rows, axis=1), rtol=1e-6)

@@ -146,7 +146,8 @@ def check_cell(cell_px: int) -> None:
         raise InputError(f"cell_px={cell_px!r} must be a multiple of 4, at least 16 pixels")
 
 
-def cell_statistics(pixels: np.ndarray, mesh: Mesh, cell_rows: slice = slice(None)) -> np.ndarray:
+def cell_statistics(pixels: np.ndarray, mesh: Mesh,
+                    cell_rows: slice = slice(None)) -> "CellStatistics":
     """Median and 1.4826·MAD of the samples of each cell, of the frame and of its 3×3 sum
     (edges scaled to nine pixels), how far each's upper tail reaches, and the samples
     (:class:`CellStatistics`; :func:`sky_statistics` then takes the clipped ones where
@@ -154,12 +155,12 @@ def cell_statistics(pixels: np.ndarray, mesh: Mesh, cell_rows: slice = slice(Non
     stands in; never below 1e-6.  ``cell_rows`` selects rows of cells (for work split
     between threads).
     """
-    from boresight.frames import kernels  # numba is imported only when needed
+    from boresight.frames import cellstats, kernels  # numba is imported only when needed
 
     pixels = np.ascontiguousarray(pixels, dtype=np.float32)
     samples = kernels.cell_samples(pixels, mesh.rows[cell_rows], mesh.columns)
     plain = robust_statistics(samples)  # sorts the samples
-    tails = np.array([kernels.upper_tail(samples[k], plain[0][k], plain[1][k], 2.0)
+    tails = np.array([cellstats.upper_tail(samples[k], plain[0][k], plain[1][k], 2.0)
                       for k in range(2)])
     return CellStatistics(np.stack(plain), tails, samples)
 
@@ -224,6 +225,10 @@ CLIP_MEDIAN_OFFSET = -0.0344
 and −0.0325), and divided out, so that both read the same on clean sky
 (``tests/test_background.py``)."""
 
+CLIPPING = (CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS, CLIP_SIGMA_RATIO, CLIP_MEDIAN_OFFSET)
+"""The clipped statistics' settings, in the order
+:func:`~boresight.frames.cellstats.sorted_clipped_median_and_mad` takes them."""
+
 
 def robust_statistics(samples: np.ndarray, clipped: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Median and 1.4826·MAD along the last axis (the std where the MAD is 0, never
@@ -231,12 +236,12 @@ def robust_statistics(samples: np.ndarray, clipped: bool = False) -> tuple[np.nd
 
     numpy's sort, run across all cells at once, is several times faster here than
     a compiled loop per cell; the medians and MADs are then read off the sorted
-    rows (:func:`~boresight.frames.kernels.sorted_median_and_mad`, bisection
+    rows (:func:`~boresight.frames.cellstats.sorted_median_and_mad`, bisection
     instead of a second sort of the deviations: 0.50 → 0.29 ms for the 1,536 cells
     of a 1024×768 frame).
 
     With ``clipped`` the two are made again, twice, of the samples within 3σ below
-    and 2σ above the median (:func:`~boresight.frames.kernels.sorted_clipped_median_and_mad`),
+    and 2σ above the median (:func:`~boresight.frames.cellstats.sorted_clipped_median_and_mad`),
     and scaled to read as the plain ones on Gaussian noise (CLIP_SIGMA_RATIO,
     CLIP_MEDIAN_OFFSET).  A star's wings raise many of a crowded cell's samples by a
     sigma or two, which the MAD takes for noise: on simulated 40° fields (3,500 stars
@@ -250,17 +255,14 @@ def robust_statistics(samples: np.ndarray, clipped: bool = False) -> tuple[np.nd
 
 def sorted_statistics(samples: np.ndarray, clipped: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """:func:`robust_statistics` of samples already sorted along the last axis."""
-    from boresight.frames import kernels  # numba is imported only when needed
+    from boresight.frames import cellstats  # numba is imported only when needed
 
     shape = samples.shape[:-1]
     rows = samples.reshape(-1, samples.shape[-1])
     if clipped:
-        median, mad = kernels.sorted_clipped_median_and_mad(rows, CLIP_LOW, CLIP_HIGH,
-                                                            CLIP_ROUNDS)
-        mad = mad / np.float32(CLIP_SIGMA_RATIO)
-        median = median - np.float32(CLIP_MEDIAN_OFFSET * MAD_TO_SIGMA) * mad
+        median, mad = cellstats.sorted_clipped_median_and_mad(rows, *CLIPPING)
     else:
-        median, mad = kernels.sorted_median_and_mad(rows)
+        median, mad = cellstats.sorted_median_and_mad(rows)
     median, sigma = median.reshape(shape), MAD_TO_SIGMA * mad.reshape(shape)
     flat = sigma <= 0
     if flat.any():  # quantised frames (8-bit, few counts): a clipped std stands in
@@ -321,12 +323,12 @@ def median3(mesh: np.ndarray) -> np.ndarray:
     Beyond the edges the mesh is continued linearly (odd reflection), so a
     gradient keeps its slope up to the outer cells instead of being flattened.
     """
-    from boresight.frames import kernels  # numba is imported only when needed
+    from boresight.frames import cellstats  # numba is imported only when needed
 
     if min(mesh.shape[-2:]) < 3:
         return mesh
     flat = np.ascontiguousarray(mesh).reshape((-1, *mesh.shape[-2:]))
-    return kernels.median3_meshes(flat).reshape(mesh.shape)
+    return cellstats.median3_meshes(flat).reshape(mesh.shape)
 
 
 @functools.lru_cache(maxsize=16)

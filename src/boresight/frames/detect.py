@@ -346,12 +346,12 @@ def _apart_and_hot(image, px, py, strength, background, noise, sigma, measured=T
     neighbours are significantly darker than that sharpest PSF allows is hot too.
     """
     keep = _strongest_apart(px, py, strength, 2.0 * sigma + 1.0)
-    sharpest = sharpest_neighbour_ratio(sigma)
+    sharpest = _sharpest_neighbour_ratio(sigma)
     return keep, _is_hot_pixel(image, px[keep], py[keep], background[keep], noise[keep],
                                sharpest / 3.0, sharpest if measured else 0.0)
 
 
-def sharpest_neighbour_ratio(psf_sigma_px: float) -> float:
+def _sharpest_neighbour_ratio(psf_sigma_px: float) -> float:
     """:func:`_neighbour_ratio` of the sharpest PSF taken possible for stars of PSF
     sigma ``psf_sigma_px``: half of it, never below 0.4 px; at most 0.5."""
     return min(_neighbour_ratio(max(0.5 * psf_sigma_px, 0.4)), 0.5)

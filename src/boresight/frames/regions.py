@@ -13,23 +13,14 @@ import math
 import numba
 import numpy as np
 
-from boresight.frames.background import (
-    CLIP_HIGH,
-    CLIP_LOW,
-    CLIP_MEDIAN_OFFSET,
-    CLIP_ROUNDS,
-    CLIP_SIGMA_RATIO,
-    MAD_TO_SIGMA,
-)
-from boresight.frames.kernels import (
-    _column_sums,
-    is_lone_peak,
-    lone_peaks,
+from boresight.frames.background import CLIPPING, MAD_TO_SIGMA
+from boresight.frames.cellstats import (
     median3_meshes,
     sorted_clipped_median_and_mad,
     sorted_median_and_mad,
     upper_tail,
 )
+from boresight.frames.kernels import _column_sums, is_lone_peak, lone_peaks
 
 
 @numba.njit(cache=True, nogil=True)
@@ -283,11 +274,8 @@ def cell_background(samples, boxes, tail_k, crowded_excess):
                           (to_sigma * box_mad).reshape(ny, nx), tail_k)
     is_flat = (mad <= 0).any()
     if box_tail - tail > crowded_excess:
-        median, mad = sorted_clipped_median_and_mad(rows, CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS)
-        _, box_mad = sorted_clipped_median_and_mad(box_rows, CLIP_LOW, CLIP_HIGH, CLIP_ROUNDS)
-        mad = mad / np.float32(CLIP_SIGMA_RATIO)
-        box_mad = box_mad / np.float32(CLIP_SIGMA_RATIO)
-        median = median - np.float32(CLIP_MEDIAN_OFFSET) * to_sigma * mad
+        median, mad = sorted_clipped_median_and_mad(rows, *CLIPPING)
+        box_mad = sorted_clipped_median_and_mad(box_rows, *CLIPPING)[1]
     ratio = box_mad / np.maximum(3.0 * mad, 1e-30)
     return (median.reshape(ny, nx), (to_sigma * mad).reshape(ny, nx), is_flat, tail,
             max(np.median(ratio), 1.0))
