@@ -85,22 +85,23 @@ class Method:
     xy: Callable[[Any, Item], np.ndarray]
 
 
-def boresight_api() -> tuple[Any, Any]:
-    """(read_frame, detect_stars) from boresight.api, each None where it is not there yet."""
+def boresight_api() -> tuple[Any, Any, Any]:
+    """(read_frame, detect_stars, detect_stars_fast) from boresight.api, each None where it
+    is not there yet."""
     try:
         import boresight.api as api
     except ImportError as error:
         print(f"boresight.api does not import ({error}): Boresight skipped, Pillow decodes")
-        return None, None
+        return None, None, None
     read_frame = getattr(api, "read_frame", None)
     detect_stars = getattr(api, "detect_stars", None)
-    boresight_api.fast = getattr(api, "detect_stars_fast", None)
+    detect_stars_fast = getattr(api, "detect_stars_fast", None)
     if read_frame is None:
         print("boresight.api has no read_frame yet: Pillow decodes the frames")
     if detect_stars is None or read_frame is None:
         print("boresight.api has no read_frame/detect_stars yet: Boresight skipped")
         detect_stars = None
-    return read_frame, detect_stars
+    return read_frame, detect_stars, detect_stars_fast
 
 
 def decode_with_pillow(path: Path) -> np.ndarray:
@@ -403,8 +404,8 @@ def main() -> None:
     print(f"cores: {os.cpu_count()}; timing: median of {args.repeat} round-robin calls per frame")
     warnings.filterwarnings("ignore", message="Please import", category=DeprecationWarning)
 
-    read_frame, detect_stars = boresight_api()
-    methods = (boresight_methods(detect_stars, getattr(boresight_api, "fast", None))
+    read_frame, detect_stars, detect_stars_fast = boresight_api()
+    methods = (boresight_methods(detect_stars, detect_stars_fast)
                if detect_stars else [])
     methods += peer_methods()
     if not methods:
