@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from boresight.catalog.skygrid import SkyGrid, cell_size
+from boresight.catalog.skygrid import SkyGrid, by_row, cell_size
 from boresight.errors import InputError
 from boresight.geometry import angle_between, unit_vectors
 
@@ -51,3 +51,13 @@ def test_one_grid_serves_every_radius_up_to_its_cell(catalog):
         small.nearest([[1.0, 0.0, 0.0]], 2 * small.radius_rad)
     with pytest.raises(InputError, match="must lie in"):
         SkyGrid(np.eye(3), 1.0)
+
+
+@pytest.mark.parametrize("row_limit", [1, 2, 2047, 2048, 2049, 482_176, 5_000_000])
+def test_the_radix_order_is_a_stable_argsort(row_limit):
+    rng = np.random.default_rng(row_limit)
+    rows = rng.integers(0, row_limit, 3000)  # repeated rows too: the order must be stable
+    found = rng.permutation(3000)[:2500]
+    expected = found[np.argsort(rows[found], kind="stable")]
+    assert np.array_equal(by_row(found, rows, row_limit), expected)
+    assert len(by_row(found[:0], rows, row_limit)) == 0

@@ -145,6 +145,126 @@ def test_candidate_screening_is_the_numpy_computation(catalog):
     assert np.array_equal(d3[np.argmax(hits), :2], d3[right[0], :2])
 
 
+def _frame_stars(catalog, R, camera, count=25, false=5, seed=3):
+    """The brightest ``count`` catalog stars in the frame, in order, and ``false``
+    random dots after them: (x, y) rows."""
+    rng = np.random.default_rng(seed)
+    rows = catalog.cone(R[2], np.radians(8.0), mag_limit=7.0)
+    xy = project(R, camera.focal_length_px, camera.principal_point_px, camera.parity,
+                 catalog.stars.vectors[rows])
+    inside = (np.abs(xy[:, 0] - 511.5) < 500) & (np.abs(xy[:, 1] - 383.5) < 370)
+    return rows[inside][:count], np.vstack([xy[inside][:count],
+                                            rng.uniform(0, 1000, (false, 2))])
+
+
+@pytest.mark.parametrize("ra_deg, dec_deg, roll", [(84.0, -2.0, 0.7), (355.2, 58.2, 2.0),
+                                                   (10.0, -89.9, 4.0)])
+def test_the_compiled_deep_list_is_the_cone_search(catalog, ra_deg, dec_deg, roll):
+    """:func:`examine.deep_cone`: the paper's G, the cone of diameter W × margin around
+    the frame's centre (19), is the catalog's cone search, rows and vectors."""
+    from boresight.solve.examine import deep_cone
+
+    for focal, centre, parity in ((5117.0, (511.5, 383.5), 1), (3000.0, (530.0, 370.0), -1)):
+        R = camera_from_pointing(np.radians(ra_deg), np.radians(dec_deg), roll)
+        camera = CameraModel(focal, 1024, 768, centre, parity=parity)
+        limit = catalog.count_brighter(9.0)
+        rows, vectors = deep_cone(R, float(parity), focal, centre[0], centre[1], 1024.0, 768.0,
+                                  1.05, limit, *catalog.cone_grid().cone_arrays())
+        middle = np.array([parity * (511.5 - centre[0]) / focal, (383.5 - centre[1]) / focal, 1])
+        direction = R.T @ (middle / np.linalg.norm(middle))
+        expected, expected_vectors = catalog.cone_stars(direction, 0.5 * camera.fov_rad()[2]
+                                                        * 1.05, mag_limit=9.0)
+        assert len(rows) > 100 and np.array_equal(rows, expected)
+        assert np.array_equal(vectors, expected_vectors)
+
+
+def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
+    """:func:`examine.examine_candidates` against its steps made one at a time: the
+    screening, the order of the candidates (most quick-test hits first), the checks,
+    the deep list and the verification (18)-(20) with its false-match probability;
+    the first candidate whose probability is below the threshold is the one accepted,
+    and every candidate verified before it was refused."""
+    from boresight.solve.examine import examine_candidates, quick_needed
+    from boresight.solve.lost_in_space import BRIGHTEST_CUTS, ITERATIONS
+
+    camera = CameraModel(5117.0, 1024, 768)
+    R_true = camera_from_pointing(np.radians(84.0), np.radians(-2.0), 0.7)
+    truth, xy = _frame_stars(catalog, R_true, camera)
+    f = camera.unproject(xy[:, 0], xy[:, 1])
+    side = [angle_between(f[a], f[b]) for a, b in ((0, 1), (0, 2), (1, 2))]
+    tolerance = 3.0 / camera.focal_length_px
+    pairs, bright = catalog.pairs, catalog.bright.vectors
+    w1 = pairs.window(side[0] - tolerance, side[0] + tolerance)
+    w2 = pairs.window(side[1] - tolerance, side[1] + tolerance)
+    d3 = kernels.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
+                                     pairs.second[w2], bright, np.cos(side[2] + tolerance),
+                                     np.cos(side[2] - tolerance), 10**6)
+    radius_px, quick_stars, threshold = 3.0, 20, 1e-6
+    grid = catalog.grid(1.5 * radius_px / camera.focal_length_px, 7.0)
+    tails = 10.0 ** -np.arange(1, quick_stars + 1)  # Poisson tails of chance hits, made up
+    limit = catalog.count_brighter(10.0)
+    (index, R, parity, focal, probability, counts, rows, vectors, best, best_R, best_parity,
+     best_found) = examine_candidates(
+        d3, bright, xy, 0, 1, 2, quick_stars, camera.focal_length_px, 511.5, 383.5, sum(side),
+        0, radius_px, 3, tails, *grid.arrays(), 100, 1024.0, 768.0, 1.05, limit,
+        *catalog.cone_grid().cone_arrays(), len(d3), BRIGHTEST_CUTS, True, threshold, np.inf,
+        ITERATIONS)
+    # The steps, one by one.
+    hits, parities, focals, Rs = kernels.screen_candidates(
+        d3, bright, xy[:quick_stars, 0] - 511.5, xy[:quick_stars, 1] - 383.5,
+        camera.focal_length_px, sum(side), np.dot(f[0], np.cross(f[1], f[2])), 0, radius_px, 3,
+        *grid.arrays())
+    needed = quick_needed(tails, len(d3), quick_stars - 3)
+    order = [k for k in np.lexsort((np.arange(len(d3)), -hits)) if hits[k] >= needed]
+    assert order and index == order[0]  # the right one is first here, and is accepted
+    assert np.array_equal(d3[index], truth[:3]) and parity == 1 and best_found
+    np.testing.assert_array_equal(R, Rs[index])
+    assert focal == focals[index]
+    np.testing.assert_allclose(R, R_true, atol=1e-4)
+    middle = R.T @ np.array([0.0, 0.0, 1.0])  # the frame's centre (19), at its own Φ
+    expected_rows, expected_vectors = catalog.cone_stars(
+        middle, 0.5 * CameraModel(focal, 1024, 768).fov_rad()[2] * 1.05, mag_limit=10.0)
+    assert np.array_equal(rows, expected_rows) and np.array_equal(vectors, expected_vectors)
+    others = np.arange(3, len(xy))
+    _, _, _, expected_counts, expected_probability = kernels.verify_candidate(
+        R, focal, 511.5, 383.5, 1.0, vectors, xy, radius_px, 1024.0, 768.0, others, len(d3),
+        BRIGHTEST_CUTS)
+    assert counts == expected_counts and probability == expected_probability == best
+    assert probability <= threshold and np.array_equal(best_R, R) and best_parity == 1
+    predicted = project(R, focal, (511.5, 383.5), 1, vectors)
+    assert counts == tuple(match_counts(xy, predicted[
+        (predicted[:, 0] >= -0.5) & (predicted[:, 0] <= 1023.5) & (predicted[:, 1] >= -0.5)
+        & (predicted[:, 1] <= 767.5)], radius_px).as_dict().values())
+    # A threshold nothing meets: every candidate with enough hits is verified (twice,
+    # the second time refitted) and refused, and the best of them is reported.
+    refused = examine_candidates(
+        d3, bright, xy, 0, 1, 2, quick_stars, camera.focal_length_px, 511.5, 383.5, sum(side),
+        0, radius_px, 3, tails, *grid.arrays(), 100, 1024.0, 768.0, 1.05, limit,
+        *catalog.cone_grid().cone_arrays(), len(d3), BRIGHTEST_CUTS, True, 1e-300, np.inf,
+        ITERATIONS)
+    assert refused[0] == -1 and refused[11] and refused[8] <= probability
+    assert angle_between(refused[9][2], R_true[2]) * 5117 < 0.5
+
+
+def test_the_compiled_paper_rule_is_the_counts_rule(catalog):
+    """The kernel's > 50 % rule is MatchCounts.paper_criterion; a solve accepting by it
+    (``criterion="paper"``) finds the attitude of a simulated frame."""
+    from boresight.solve.examine import paper_criterion
+    from boresight.solve.verify import MatchCounts
+
+    rng = np.random.default_rng(8)
+    for counts in [tuple(int(v) for v in rng.integers(0, 6, 7)) for _ in range(500)] + [
+            (0,) * 7, (1, 0, 0, 0, 0, 0, 0), (1, 1, 0, 1, 1, 0, 1)]:
+        assert paper_criterion(counts) == MatchCounts(*counts).paper_criterion, counts
+    camera = CameraModel(5117.0, 1024, 768)
+    R = camera_from_pointing(np.radians(230.7), np.radians(11.0), np.radians(332.3))
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=3).to_frame())
+    solution = solve_lost_in_space(stars.x, stars.y, 1024, 768, 5117.0, catalog,
+                                   settings=SolveSettings(criterion="paper"))
+    assert solution.solved and solution.paper_criterion
+    assert angle_between(solution.camera_from_icrs[2], R[2]) * 5117 < 0.2
+
+
 def test_match_counts_are_the_papers():
     t = np.array([[0.0, 0.0], [10.0, 0.0], [50.0, 50.0]])
     g = np.array([[0.5, 0.0], [10.0, 1.0], [10.0, -1.0], [90.0, 90.0]])

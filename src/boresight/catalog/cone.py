@@ -74,7 +74,7 @@ class ConeIndex:
             raise InputError(f"cone radius {radius_rad!r} rad must lie in (0, π]")
         limit = len(self._magnitudes) if mag_limit is None else self.count_brighter(mag_limit)
         if radius_rad <= GRID_MAX_RADIUS_RAD:
-            rows, vectors = self._grid().cone(center, radius_rad, limit)
+            rows, vectors = self.grid().cone(center, radius_rad, limit)
             return rows.astype(np.intp, copy=False), vectors
         rows = self._tree.query_ball_point(center, float(chord_from_angle(radius_rad)))
         rows = np.asarray(rows, dtype=np.intp)
@@ -82,7 +82,11 @@ class ConeIndex:
         rows.sort()
         return rows, self._tree.data[rows]
 
-    def _grid(self):
+    def grid(self):
+        """The :class:`~boresight.catalog.skygrid.SkyGrid` of 1° cells that serves the cone
+        searches up to :data:`GRID_MAX_RADIUS_RAD` (made on first use and kept); compiled
+        loops search it themselves through
+        :meth:`~boresight.catalog.skygrid.SkyGrid.cone_arrays`."""
         if self._sky_grid is None:
             from boresight.catalog.skygrid import SkyGrid  # numba, imported when needed
 

@@ -93,16 +93,15 @@ class SkyGrid:
         limit = len(self.rows) if row_limit is None else int(row_limit)
         found = cone_rows(x, y, z, float(radius_rad), self.vectors, self.rows, self.cell_start,
                           self.band_offset, self.n_ra, self.band_height, limit)
-        rows = self.rows[found]
-        # Ordered by row with numpy's vectorised sort of (row, position) packed in one
-        # integer: half the time of an argsort (rows fit in 42 bits, positions in 21).
-        bits = max(int(len(found)).bit_length(), 1)
-        if bits <= 21:
-            order = np.sort((rows << bits) | np.arange(len(found))) & ((1 << bits) - 1)
-        else:
-            order = np.argsort(rows, kind="stable")
+        found = by_row(found, self.rows, limit)
         # np.take: a third of the time of fancy indexing for (N, 3) rows.
-        return rows[order], np.take(self.vectors, found[order], axis=0)
+        return self.rows[found], np.take(self.vectors, found, axis=0)
+
+    def cone_arrays(self) -> tuple:
+        """The arrays :func:`cone_rows` takes after the direction and radius, the row
+        limit left out: what a compiled loop needs to make :meth:`cone` itself."""
+        return (self.vectors, self.rows, self.cell_start, self.band_offset, self.n_ra,
+                self.band_height)
 
     def arrays(self) -> tuple:
         """The arrays :func:`grid_nearest` takes after the direction and cos(radius)."""
@@ -207,3 +206,47 @@ def cone_rows(x, y, z, radius, vectors, rows, cell_start, band_offset, n_ra, ban
                 dot = vectors[k, 0] * x + vectors[k, 1] * y + vectors[k, 2] * z
                 count += (dot >= cos_radius) & (rows[k] < row_limit)
     return out[:count]
+
+
+RADIX_BITS = 11
+"""Bits of the row number sorted per pass of :func:`by_row` (two passes below 4 million
+rows)."""
+
+
+@numba.njit(cache=True, nogil=True)
+def by_row(found, rows, row_limit):
+    """``found`` (indices into the grid's arrays, as :func:`cone_rows` gives them)
+    ordered by their ``rows`` (all below ``row_limit``), ascending.
+
+    A least-significant-digit radix sort of RADIX_BITS a pass: the rows of a cone are
+    thousands out of hundreds of thousands, in runs ascending within each cell, the
+    case where numba's comparison sort (an argsort) took 90 µs for 4,300 rows and this
+    takes 16.
+    """
+    n = found.shape[0]
+    keys = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        keys[k] = rows[found[k]]
+    order = found.copy()
+    spare_order = np.empty(n, dtype=np.int64)
+    spare_keys = np.empty(n, dtype=np.int64)
+    size = 1 << RADIX_BITS
+    mask = size - 1
+    count = np.empty(size + 1, dtype=np.int64)
+    shift = 0
+    while (max(row_limit - 1, 1) >> shift) > 0:
+        count[:] = 0
+        for k in range(n):
+            count[((keys[k] >> shift) & mask) + 1] += 1
+        for d in range(size):
+            count[d + 1] += count[d]
+        for k in range(n):  # stable: equal digits keep the order of the pass before
+            d = (keys[k] >> shift) & mask
+            j = count[d]
+            count[d] = j + 1
+            spare_order[j] = order[k]
+            spare_keys[j] = keys[k]
+        order, spare_order = spare_order, order
+        keys, spare_keys = spare_keys, keys
+        shift += RADIX_BITS
+    return order

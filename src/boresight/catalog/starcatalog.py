@@ -142,6 +142,11 @@ class StarCatalog:
         ``stars.vectors[rows]``, gathered faster)."""
         return self._cone_index.query_stars(center, radius_rad, mag_limit)
 
+    def cone_grid(self):
+        """The sky grid of the deep list that serves :meth:`cone_stars` (its rows are
+        deep-list rows), for compiled loops that make cone searches themselves."""
+        return self._cone_index.grid()
+
     def count_brighter(self, mag_limit: float) -> int:
         """How many deep-list stars have G strictly below ``mag_limit`` (the first rows)."""
         return self._cone_index.count_brighter(mag_limit)

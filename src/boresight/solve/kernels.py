@@ -101,7 +101,8 @@ def neighbours_within(t_xy, g_xy, radius):
     """Every pair of a frame star t and a predicted star g closer than ``radius``.
 
     The frame stars (tens) are binned, by a counting sort, in square cells no
-    smaller than ``radius`` (at most about 16,000 of them) over their extent, and
+    smaller than ``radius`` (64 a frame star, at least 256 and at most about 16,000
+    of them) over their extent, and
     the cells within one of a frame star are marked.  Each predicted star
     (thousands) then reads one mark, and only those in a marked cell (a few
     percent) look at the frame stars of the 3×3 cells around.  The cost is
@@ -142,8 +143,9 @@ def neighbours_within(t_xy, g_xy, radius):
     # lies on the grid.
     # (A hair above the radius: no rounding of the cell coordinates puts a pair closer
     # than the radius two cells apart.)
+    cells_wanted = min(16384.0, max(256.0, 64.0 * n_t))
     size = max(radius * (1.0 + 1e-9),
-               np.sqrt((x1 - x0 + 2 * radius) * (y1 - y0 + 2 * radius) / 16384.0))
+               np.sqrt((x1 - x0 + 2 * radius) * (y1 - y0 + 2 * radius) / cells_wanted))
     inverse = 1.0 / size
     x0, y0 = x0 - size, y0 - size
     nx = int((x1 - x0) / size) + 2

@@ -62,7 +62,7 @@ from scipy.special import pdtrc  # pdtrc(k, m) = P(X > k), X ~ Poisson(m)
 from boresight.camera import CameraModel
 from boresight.errors import InputError
 from boresight.geometry import pointing_from_camera
-from boresight.solve.refine import ITERATIONS, fit_sigma, refine_camera
+from boresight.solve.refine import ITERATIONS, fit_sigma
 from boresight.solve.verify import BRIGHTEST_CUTS, MatchCounts, Neighbours
 
 CRITERIA = ("probability", "paper")
@@ -73,6 +73,11 @@ QUICK_TEST_STARS = 20
 QUICK_DEPTH = 5.0
 """The quick test's catalog stars: as many as put this many times its frame stars in a
 frame of this size, on the sky's average (:meth:`_Search._quick_test_plan`)."""
+
+DEEP_MARGIN = 1.05
+"""The deep list G of a candidate is the cone of this many times the frame's diagonal
+field (19): the refined centre moves by a fraction of a pixel, and one cone serves the
+verification and every round of the finish."""
 
 QUICK_FIRST = 3
 """The quick test looks at the rest of its stars only when one of the first this many hits."""
@@ -333,10 +338,10 @@ class _Candidate:
     probability: float
     counts: MatchCounts
     focal_length_px: float
-    deep: np.ndarray | None = None
+    deep: np.ndarray
     """The deep list's rows (and their unit vectors) the verification used: the cone
     around the frame's centre moves by a fraction of a pixel in the finish."""
-    deep_e: np.ndarray | None = None
+    deep_e: np.ndarray
 
 
 class _Search:
@@ -344,8 +349,10 @@ class _Search:
 
     def __init__(self, x, y, camera, catalog, settings, started, timing):
         from boresight.solve import kernels  # numba, imported when first needed
+        from boresight.solve.examine import examine_candidates
 
         self.kernels = kernels
+        self.examine = examine_candidates
         self.x, self.y, self.camera, self.catalog = x, y, camera, catalog
         self.xy = np.column_stack([x, y])
         self.settings, self.started, self.timing = settings, started, timing
@@ -365,6 +372,8 @@ class _Search:
         self.quick_tails = pdtrc(np.arange(1, self.quick_stars + 1), self.quick_expected)
         # The grid's cells serve every candidate's ΔR (kernels.screen_candidates).
         self.grid = catalog.grid(1.5 * self.radius_px / camera.focal_length_px, self.quick_mag)
+        self.cone_arrays = catalog.cone_grid().cone_arrays()
+        self.deep_rows = catalog.count_brighter(self.mag_limit)  # G: the rows below this
         self.triangles = self.candidates = 0
         self.status = "no_match"
         self.best = None  # (false-match probability, R, parity) of the best candidate verified
@@ -461,26 +470,31 @@ class _Search:
             self.timing["verify_ms"] += 1e3 * (time.perf_counter() - start)
 
     def _verify_all(self, triple, angles, d3):
+        """Screen and verify the candidates, in one compiled call
+        (:func:`~boresight.solve.examine.examine_candidates`)."""
         if len(d3) == 0:
             return None
         self.candidates += len(d3)
-        stars = list(triple) + [k for k in range(self.quick_stars) if k not in triple]
+        i0, i1, i2 = triple
         cx, cy = self.camera.principal_point_px
-        f = self.vectors[list(triple)]
-        hits, parity, focal, R = self.kernels.screen_candidates(
-            np.ascontiguousarray(d3), self.bright, self.x[stars] - cx, self.y[stars] - cy,
-            self.camera.focal_length_px, float(angles[triple[0], triple[1]]
-                                               + angles[triple[0], triple[2]]
-                                               + angles[triple[1], triple[2]]),
-            float(np.linalg.det(f)), self.settings.parity or 0,  # f0 · (f1 × f2)
-            self.radius_px, QUICK_FIRST, *self.grid.arrays())
-        order = np.lexsort((np.arange(len(d3)), -hits))
-        needed = self._quick_needed(len(d3), len(stars) - 3)
-        for k in order[hits[order] >= needed]:
-            candidate = self._verify(triple, R[k], int(parity[k]), float(focal[k]))
-            if candidate is not None:
-                return candidate
-        return None
+        best = np.inf if self.best is None else self.best[0]
+        (index, R, parity, focal, probability, counts, deep, deep_e, best, best_R, best_parity,
+         best_found) = self.examine(
+            np.ascontiguousarray(d3), self.bright, self.xy, i0, i1, i2, self.quick_stars,
+            self.camera.focal_length_px, cx, cy,
+            float(angles[i0, i1] + angles[i0, i2] + angles[i1, i2]),
+            self.settings.parity or 0, self.radius_px, QUICK_FIRST, self.quick_tails,
+            *self.grid.arrays(), self.settings.verify_stars, float(self.camera.width),
+            float(self.camera.height), DEEP_MARGIN, self.deep_rows, *self.cone_arrays,
+            self.candidates, BRIGHTEST_CUTS, self.settings.criterion == "probability",
+            self.settings.false_match_threshold,
+            best, ITERATIONS)
+        if best_found:
+            self.best = (best, best_R, best_parity)
+        if index < 0:
+            return None
+        return _Candidate(R, int(parity), triple, probability, MatchCounts(*counts), focal,
+                          deep, deep_e)
 
     def _quick_test_plan(self) -> tuple[float, float]:
         """The magnitude limit of the quick test and the hits expected by chance.
@@ -508,67 +522,6 @@ class _Search:
         enough = np.flatnonzero(self.quick_tails[:others] * candidates <= 0.5)
         return int(min(max(2, enough[0] + 2 if len(enough) else others), others))
 
-    def _camera_vector(self, star, focal, parity):
-        """The unit vector (7)-(9) of one frame star for a candidate's Φ and parity."""
-        cx, cy = self.camera.principal_point_px
-        f = np.array([parity * (self.x[star] - cx), self.y[star] - cy, focal])
-        return f / np.sqrt(f @ f)
-
-    def _verify(self, triple, R, parity, focal):
-        """The paper's verification of one candidate, and the false-match probability.
-
-        The counts are made with the candidate's own R and Φ; if they fall short of
-        acceptance and at least four stars matched, R and Φ are refined on those
-        matches (Wahba and least squares) and the counts made again, so that a
-        right candidate whose two-star R is a little off is not lost.
-        """
-        if not self.kernels.is_proper_rotation(R, 1e-9):  # det = +1 checked (the paper)
-            return None
-        f0 = self._camera_vector(triple[0], focal, parity)
-        if np.abs(R @ (R.T @ f0) - f0).max() > 1e-12:  # (16)-(17) both ways
-            return None
-        t_xy = self.xy[:self.settings.verify_stars]
-        # The stars that made the candidate match by construction: not chance's to explain.
-        others = np.delete(np.arange(len(t_xy)), [i for i in triple if i < len(t_xy)])
-        camera = replace(self.camera, focal_length_px=focal)
-        deep, deep_e = _deep_list(self.catalog, camera, R, parity, self.mag_limit, margin=1.05)
-        cx, cy = camera.principal_point_px
-        for attempt in range(2):
-            _, inside, found, counts, probability = self.kernels.verify_candidate(
-                R, float(camera.focal_length_px), cx, cy, float(parity), deep_e, t_xy,
-                self.radius_px, float(camera.width), float(camera.height), others,
-                self.candidates, BRIGHTEST_CUTS)
-            pairs, counts = Neighbours(*found), MatchCounts(*counts)
-            accepted = (probability <= self.settings.false_match_threshold
-                        if self.settings.criterion == "probability" else counts.paper_criterion)
-            if self.best is None or probability < self.best[0]:
-                self.best = (probability, R, parity)
-            if accepted:
-                return _Candidate(R, parity, triple, probability, counts,
-                                  camera.focal_length_px, deep, deep_e)
-            t, g, _ = pairs.mutual()
-            if attempt or len(t) < 4:
-                return None
-            refined = refine_camera(R, camera.focal_length_px, camera.principal_point_px,
-                                    parity, deep_e[inside[g]], t_xy[t],
-                                    fit_focal_length=len(t) >= 6)
-            R = refined.camera_from_icrs
-            camera = replace(camera, focal_length_px=refined.focal_length_px)
-        return None
-
-
-def _deep_list(catalog, camera, R, parity, mag_limit, margin=1.02):
-    """Rows of the deep list G, and their unit vectors: the cone of diameter W (the
-    frame's diagonal field, times ``margin``) around the direction of the frame's
-    centre (19)."""
-    cx, cy = camera.principal_point_px
-    centre_f = np.array([parity * ((camera.width - 1) / 2 - cx) / camera.focal_length_px,
-                         ((camera.height - 1) / 2 - cy) / camera.focal_length_px, 1.0])
-    centre = R.T @ (centre_f / np.linalg.norm(centre_f))  # (19)
-    radius = 0.5 * camera.fov_rad()[2] * margin
-    return catalog.cone_stars(centre, min(radius, np.pi / 2), mag_limit=mag_limit)
-
-
 def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     """Refine the accepted candidate on all matches and build the Solution.
 
@@ -590,11 +543,8 @@ def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     sigma = {}
     radius = search.radius_px
     # The refined centre moves by a fraction of a pixel: the verification's cone serves
-    # every round.
+    # every round (DEEP_MARGIN).
     deep, deep_e = candidate.deep, candidate.deep_e
-    if deep is None:
-        deep, deep_e = _deep_list(search.catalog, camera, R, camera.parity, search.mag_limit,
-                                  margin=1.05)
     from boresight.solve.rounds import finish_rounds  # numba, imported when first needed
 
     star_sigma = np.ones(len(xy)) if sigma_px is None else sigma_px  # all 1: equal weights

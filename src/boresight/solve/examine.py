@@ -1,0 +1,194 @@
+"""A triple's D3 candidates screened and verified in one compiled call (numba).
+
+For each triple of frame stars the solve had made, in Python, a dozen numpy and
+numba calls per candidate it verified: the screening, the order of the
+candidates, the proper-rotation and (16)-(17) checks, the centre (19) and its
+cone of the deep list G, the projection and matching (18)-(20), the counts, the
+false-match probability and, when a candidate fell short, the refit on its
+matches.  Each call costs microseconds from Python, tens of them when the code
+is cold (a frame fresh from the camera), which made most of a solve's time.
+:func:`examine_candidates` is the same computation as one call;
+``tests/test_solve.py`` checks it against the steps made one by one.
+"""
+
+import numba
+import numpy as np
+
+from boresight.catalog.skygrid import by_row, cone_rows
+from boresight.solve.kernels import (
+    gauss_newton,
+    is_proper_rotation,
+    screen_candidates,
+    verify_candidate,
+)
+from boresight.solve.rounds import mutual_pairs
+
+
+@numba.njit(cache=True, nogil=True)
+def quick_needed(quick_tails, candidates, others):
+    """The quick-test hits a candidate needs: the fewest (at least 2) for which chance
+    gives fewer than half a wrong candidate of ``candidates`` (``quick_tails[k]`` is
+    P(X > k + 1) under the Poisson law of chance hits), at most ``others``."""
+    for k in range(min(others, quick_tails.shape[0])):
+        if quick_tails[k] * candidates <= 0.5:
+            return min(max(2, k + 2), others)
+    return min(max(2, others), others)
+
+
+@numba.njit(cache=True, nogil=True)
+def paper_criterion(counts):
+    """The paper's rule on (T0, T1, T2, G0, G1, G2, GT): more than half of the shorter
+    list identified (:attr:`~boresight.solve.verify.MatchCounts.paper_criterion`)."""
+    n_t = counts[0] + counts[1] + counts[2]
+    n_g = counts[3] + counts[4] + counts[5]
+    if n_t == 0 or n_g == 0:
+        return False
+    if n_t <= n_g:
+        return counts[1] + counts[2] > 0.5 * n_t
+    return counts[4] + counts[5] > 0.5 * n_g
+
+
+@numba.njit(cache=True, nogil=True)
+def deep_cone(R, parity, focal, cx, cy, width, height, margin, row_limit, vectors, rows,
+              cell_start, band_offset, n_ra, band_height):
+    """The deep list G of a candidate: the rows (ascending) and unit vectors of the
+    stars brighter than ``row_limit`` within the circle of diameter W (the frame's
+    diagonal field at Φ = ``focal``, times ``margin``, at most a hemisphere) around
+    the direction of the frame's centre (19), from the cone grid's arrays
+    (:meth:`~boresight.catalog.skygrid.SkyGrid.cone`)."""
+    fx = parity * ((width - 1) / 2 - cx) / focal
+    fy = ((height - 1) / 2 - cy) / focal
+    norm = np.sqrt(fx * fx + fy * fy + 1.0)
+    fx, fy, fz = fx / norm, fy / norm, 1.0 / norm
+    x = R[0, 0] * fx + R[1, 0] * fy + R[2, 0] * fz  # Rᵀ·f: the centre on the sky
+    y = R[0, 1] * fx + R[1, 1] * fy + R[2, 1] * fz
+    z = R[0, 2] * fx + R[1, 2] * fy + R[2, 2] * fz
+    norm = np.sqrt(x * x + y * y + z * z)
+    wx = 2 * np.arctan(width / (2 * focal))
+    wy = 2 * np.arctan(height / (2 * focal))
+    radius = min(0.5 * np.sqrt(wx * wx + wy * wy) * margin, np.pi / 2)
+    found = cone_rows(x / norm, y / norm, z / norm, radius, vectors, rows, cell_start,
+                      band_offset, n_ra, band_height, row_limit)
+    found = by_row(found, rows, row_limit)
+    deep = np.empty(found.shape[0], dtype=np.int64)
+    deep_e = np.empty((found.shape[0], 3))
+    for k in range(found.shape[0]):
+        j = found[k]
+        deep[k] = rows[j]
+        deep_e[k, 0], deep_e[k, 1], deep_e[k, 2] = vectors[j, 0], vectors[j, 1], vectors[j, 2]
+    return deep, deep_e
+
+
+@numba.njit(cache=True, nogil=True)
+def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy,
+                       measured_px_sum, parity_only, radius_px, quick_first, quick_tails,
+                       grid_vectors, grid_start, grid_offset, grid_n_ra, grid_band,
+                       verify_stars, width, height, margin, row_limit, cone_vectors,
+                       cone_rows_, cone_start, cone_offset, cone_n_ra, cone_band, trials,
+                       cuts, by_probability, threshold, best_probability, iterations):
+    """Screen a triple's D3 candidates and verify them in order until one is accepted
+    (steps 3-4 of :mod:`boresight.solve.lost_in_space`).
+
+    The quick test (:func:`~boresight.solve.kernels.screen_candidates`) looks at
+    the brightest ``quick_stars`` frame stars, the triple (i0, i1, i2) first; the
+    candidates with enough hits (:func:`quick_needed`) are verified, most hits
+    first (ties in D3's order).  A candidate must be a proper rotation and pass
+    (16)-(17); then the deep list around its centre (:func:`deep_cone`) is
+    projected and matched with the brightest ``verify_stars`` (the list T), and it
+    is accepted when the false-match probability of the stars other than the
+    triple is at most ``threshold`` (``by_probability``), or else by the paper's
+    rule.  One that falls short with at least four mutual matches is refitted on
+    them (Gauss–Newton on R, and Φ from six matches) and verified once more.
+
+    Returns the index of the accepted candidate in ``d3`` (−1 when none), its R,
+    parity, Φ, probability and counts and the deep list's rows and vectors; then
+    the smallest probability seen, ``best_probability`` included, with its R and
+    parity (``best_found`` says whether a candidate here set it).
+    """
+    n_stars = xy.shape[0]
+    stars = np.empty(quick_stars, dtype=np.int64)
+    stars[0], stars[1], stars[2] = i0, i1, i2
+    s = 3
+    for k in range(quick_stars):
+        if k != i0 and k != i1 and k != i2:
+            stars[s] = k
+            s += 1
+    dx = np.empty(quick_stars)
+    dy = np.empty(quick_stars)
+    for k in range(quick_stars):
+        dx[k], dy[k] = xy[stars[k], 0] - cx, xy[stars[k], 1] - cy
+    # F0 · (F1 × F2) of the triangle's unit vectors (7)-(9) at parity +1: its handedness.
+    f = np.empty((3, 3))
+    for r in range(3):
+        norm = np.sqrt(dx[r] * dx[r] + dy[r] * dy[r] + focal_px * focal_px)
+        f[r, 0], f[r, 1], f[r, 2] = dx[r] / norm, dy[r] / norm, focal_px / norm
+    handed_f = (f[0, 0] * (f[1, 1] * f[2, 2] - f[1, 2] * f[2, 1])
+                - f[0, 1] * (f[1, 0] * f[2, 2] - f[1, 2] * f[2, 0])
+                + f[0, 2] * (f[1, 0] * f[2, 1] - f[1, 1] * f[2, 0]))
+    hits, parity, focal, R = screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum,
+                                               handed_f, parity_only, radius_px, quick_first,
+                                               grid_vectors, grid_start, grid_offset,
+                                               grid_n_ra, grid_band)
+    order = np.argsort(-hits, kind="mergesort")  # most hits first, ties in D3's order
+    needed = quick_needed(quick_tails, d3.shape[0], quick_stars - 3)
+    n_t = min(verify_stars, n_stars)
+    t_xy = np.ascontiguousarray(xy[:n_t])
+    others = np.empty(n_t, dtype=np.int64)
+    n_others = 0
+    for k in range(n_t):
+        if k != i0 and k != i1 and k != i2:
+            others[n_others] = k
+            n_others += 1
+    others = others[:n_others]
+    best_R = np.eye(3)
+    best_parity = 1
+    best_found = False
+    empty_rows = np.zeros(0, dtype=np.int64)
+    empty_e = np.zeros((0, 3))
+    no_counts = (0, 0, 0, 0, 0, 0, 0)
+    for j in range(order.shape[0]):
+        c = order[j]
+        if hits[c] < needed:
+            break
+        Rc = R[c].copy()
+        p = parity[c]
+        phi = focal[c]
+        if not is_proper_rotation(Rc, 1e-9):  # det = +1 checked (the paper)
+            continue
+        # (16)-(17) both ways, on the first star's unit vector at this Φ and parity.
+        norm = np.sqrt(dx[0] * dx[0] + dy[0] * dy[0] + phi * phi)
+        f0 = np.array([p * dx[0] / norm, dy[0] / norm, phi / norm])
+        e0 = np.empty(3)
+        for i in range(3):
+            e0[i] = Rc[0, i] * f0[0] + Rc[1, i] * f0[1] + Rc[2, i] * f0[2]
+        off = 0.0
+        for i in range(3):
+            off = max(off, abs(Rc[i, 0] * e0[0] + Rc[i, 1] * e0[1] + Rc[i, 2] * e0[2] - f0[i]))
+        if off > 1e-12:
+            continue
+        deep, deep_e = deep_cone(Rc, float(p), phi, cx, cy, width, height, margin, row_limit,
+                                 cone_vectors, cone_rows_, cone_start, cone_offset, cone_n_ra,
+                                 cone_band)
+        for attempt in range(2):
+            _, inside, found, counts, probability = verify_candidate(
+                Rc, phi, cx, cy, float(p), deep_e, t_xy, radius_px, width, height, others,
+                trials, cuts)
+            if by_probability:
+                accepted = probability <= threshold
+            else:
+                accepted = paper_criterion(counts)
+            if probability < best_probability:
+                best_probability, best_R, best_parity, best_found = probability, Rc.copy(), p, True
+            if accepted:
+                return (c, Rc, p, phi, probability, counts, deep, deep_e, best_probability,
+                        best_R, best_parity, best_found)
+            t, g = mutual_pairs(found[2], found[3])
+            if attempt == 1 or t.shape[0] < 4:
+                break
+            e = np.ascontiguousarray(deep_e[inside[g]])
+            matched = np.ascontiguousarray(t_xy[t])
+            fit = gauss_newton(Rc, phi, cx, cy, float(p), e, matched, np.ones(t.shape[0]),
+                               t.shape[0] >= 6, False, iterations)
+            Rc, phi = fit[0], fit[1]
+    return (-1, best_R, 1, 0.0, 1.0, no_counts, empty_rows, empty_e, best_probability, best_R,
+            best_parity, best_found)
