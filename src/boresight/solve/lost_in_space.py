@@ -19,7 +19,9 @@ The paper's algorithm, step by step (the names are the paper's):
    rotation, and checked by (16)-(17).  The centre of the frame on the sky (19),
    the deep list G within the circle of diameter W around it (G < G_max), the
    predicted positions (18) inside the frame, matching within ΔR = N_δ·Δx (20),
-   and the counts T0 … GT follow (:mod:`boresight.solve.verify`).
+   and the counts T0 … GT follow (:mod:`boresight.solve.verify`); a triple's
+   candidates are screened and verified in one compiled call
+   (:func:`~boresight.solve.examine.examine_candidates`).
 4. The paper accepts a candidate when more than half of the shorter list is
    matched; triples are tried until one is accepted or they run out.
 
