@@ -13,6 +13,7 @@ from boresight.api import (
     build_pairs,
     unit_vectors,
 )
+from boresight.errors import InputError
 
 
 def brute_force_pairs(vectors: np.ndarray, max_separation_rad: float):
@@ -100,3 +101,22 @@ def test_build_with_other_limits_equals_brute_force():
     assert len(pairs) == len(i)
     assert set(zip(pairs.first.tolist(), pairs.second.tolist(), strict=True)) == set(
         zip(i.tolist(), j.tolist(), strict=True))
+
+
+def test_the_magnitude_tiers_are_the_pairs_among_the_brightest(catalog):
+    """Each tier of :func:`pair_tiers` is the pairs whose stars are both among its count
+    of the brightest, sorted as the catalog is; the counts step down by the ceiling."""
+    tiers = catalog.pair_tiers(3.0)
+    counts = tiers.counts.tolist()
+    assert counts[0] == catalog.info.bright_stars and counts[-1] >= 3 > counts[-1] / 3
+    assert all(counts[k + 1] == int(np.ceil(counts[k] / 3.0)) for k in range(len(counts) - 1))
+    assert tiers.whole is catalog.pairs
+    for k, count in enumerate(counts[1:], start=1):
+        rows = slice(tiers.start[k - 1], tiers.start[k])
+        keep = catalog.pairs.second < count
+        assert np.array_equal(tiers.separation_rad[rows], catalog.pairs.separation_rad[keep])
+        assert np.array_equal(tiers.first[rows], catalog.pairs.first[keep])
+        assert np.array_equal(tiers.second[rows], catalog.pairs.second[keep])
+    assert catalog.pair_tiers(3.0) is tiers
+    with pytest.raises(InputError, match="tier step"):
+        catalog.pair_tiers(1.0)

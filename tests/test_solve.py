@@ -265,6 +265,38 @@ def test_the_compiled_paper_rule_is_the_counts_rule(catalog):
     assert angle_between(solution.camera_from_icrs[2], R[2]) * 5117 < 0.2
 
 
+def test_the_tiers_are_looked_in_smallest_first():
+    """tiers_for: the first tier holds TIER_STARS·rank stars a frame's worth of sky on
+    average, each next one TIER_STEP times more, up to the whole list (index 0)."""
+    from boresight.solve.lost_in_space import TIER_STARS, TIER_STEP
+    from boresight.solve.triples import tiers_for
+
+    counts = [36733]
+    while counts[-1] / TIER_STEP >= 3:
+        counts.append(int(np.ceil(counts[-1] / TIER_STEP)))
+    counts = np.array(counts, dtype=np.int64)
+    for rank in (3, 5, 10, 40):
+        for frames_on_sky in (1.0, 30.0, 418.0, 1484.0, 1e5):
+            k = tiers_for(rank, TIER_STARS, frames_on_sky, counts, TIER_STEP, True)
+            needed = TIER_STARS * rank * frames_on_sky
+            assert counts[k] / TIER_STEP < needed or k == len(counts) - 1  # the smallest
+            assert k == 0 or counts[k - 1] / TIER_STEP >= needed  # that holds enough
+            assert tiers_for(rank, TIER_STARS, frames_on_sky, counts, TIER_STEP, False) == 0
+    assert tiers_for(3, TIER_STARS, 418.0, counts, TIER_STEP, True) == 2  # 4,082 stars
+
+
+def test_a_solve_past_its_time_limit_reports_timeout(catalog):
+    """A frame of random dots tries its 120 triangles; with no time for them it stops
+    and says so, with what it tried."""
+    rng = np.random.default_rng(12)
+    x, y = rng.uniform(0, 1023, 40), rng.uniform(0, 767, 40)
+    unlimited = solve_lost_in_space(x, y, 1024, 768, 5117.0, catalog)
+    assert unlimited.status == "no_match" and unlimited.triangles == 120
+    limited = solve_lost_in_space(x, y, 1024, 768, 5117.0, catalog,
+                                  settings=SolveSettings(timeout_s=1e-9))
+    assert limited.status == "timeout" and limited.triangles == 0
+
+
 def test_match_counts_are_the_papers():
     t = np.array([[0.0, 0.0], [10.0, 0.0], [50.0, 50.0]])
     g = np.array([[0.5, 0.0], [10.0, 1.0], [10.0, -1.0], [90.0, 90.0]])

@@ -63,6 +63,55 @@ class PairCatalog:
         return PairCatalog(self.separation_rad[keep], self.first[keep], self.second[keep])
 
 
+@dataclass(frozen=True, eq=False)
+class PairTiers:
+    """The pairs among the brightest ``counts[k]`` stars, for a series of counts, laid
+    out for compiled loops.
+
+    ``counts`` descends from the whole bright list, each the ceiling of the one before
+    over ``step``, down to the last that is still at least 3.  Tier 0 is the whole
+    pair catalog (``whole``, not copied); tier k ≥ 1 is rows ``start[k - 1]:start[k]``
+    of ``separation_rad``, ``first`` and ``second``, sorted by separation as the
+    catalog is (:meth:`PairCatalog.among_first` of ``counts[k]``).
+    """
+
+    counts: np.ndarray
+    whole: PairCatalog
+    start: np.ndarray
+    separation_rad: np.ndarray
+    first: np.ndarray
+    second: np.ndarray
+
+    def arrays(self) -> tuple:
+        """What the compiled search takes: the counts, the whole catalog's three arrays,
+        then the tiers' starts and arrays."""
+        return (self.counts, self.whole.separation_rad, self.whole.first, self.whole.second,
+                self.start, self.separation_rad, self.first, self.second)
+
+
+def pair_tiers(pairs: PairCatalog, stars: int, step: float) -> PairTiers:
+    """The :class:`PairTiers` of ``pairs`` (of a bright list of ``stars`` rows) in steps
+    of ``step`` (> 1); each tier is cut from the one before, which holds it."""
+    if not step > 1:
+        raise InputError(f"tier step {step!r} must be above 1")
+    counts = [int(stars)]
+    while counts[-1] / step >= 3:
+        counts.append(int(np.ceil(counts[-1] / step)))
+    tiers, previous = [], pairs
+    for count in counts[1:]:
+        previous = previous.among_first(count)
+        tiers.append(previous)
+    start = np.cumsum([0] + [len(t) for t in tiers]).astype(np.int64)
+
+    def joined(name, dtype):
+        parts = [getattr(t, name) for t in tiers]
+        return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
+
+    return PairTiers(np.array(counts, dtype=np.int64), pairs, start,
+                     joined("separation_rad", np.float64), joined("first", np.int32),
+                     joined("second", np.int32))
+
+
 def build_pairs(vectors: np.ndarray, max_separation_rad: float) -> PairCatalog:
     """Return every pair of ``vectors`` closer than ``max_separation_rad``.
 

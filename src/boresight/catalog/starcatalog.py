@@ -30,7 +30,7 @@ from boresight.catalog.cache import (
 from boresight.catalog.cone import ConeIndex
 from boresight.catalog.gaia import StarTable, gaia_catalog_path, read_gaia_binary
 from boresight.catalog.hipparcos import hipparcos_catalog_path, with_hipparcos_astrometry
-from boresight.catalog.pairs import PairCatalog, build_pairs
+from boresight.catalog.pairs import PairCatalog, PairTiers, build_pairs, pair_tiers
 from boresight.errors import InputError
 from boresight.units import DEG
 
@@ -99,20 +99,16 @@ class StarCatalog:
         self.bright = stars.take(slice(0, info.bright_stars))
         self.pairs = pairs
         self.info = info
-        self._pairs_among = {}
+        self._pair_tiers = {}
         self._grids = {}
 
-    def pairs_among(self, count: int) -> PairCatalog:
-        """The pairs of the ``count`` brightest stars of the bright list (kept once made).
-
-        ``count`` at or beyond the bright list's length gives :attr:`pairs` itself.
-        """
-        count = int(count)
-        if count >= self.info.bright_stars:
-            return self.pairs
-        if count not in self._pairs_among:
-            self._pairs_among[count] = self.pairs.among_first(count)
-        return self._pairs_among[count]
+    def pair_tiers(self, step: float) -> PairTiers:
+        """The pairs of the brightest stars in tiers ``step`` times apart, from the whole
+        bright list down (:func:`~boresight.catalog.pairs.pair_tiers`; made once per
+        step and kept: about an eighth of the pair catalog's memory for step 3)."""
+        if step not in self._pair_tiers:
+            self._pair_tiers[step] = pair_tiers(self.pairs, self.info.bright_stars, step)
+        return self._pair_tiers[step]
 
     @cached_property
     def _cone_index(self) -> ConeIndex:

@@ -35,14 +35,15 @@ Beyond the paper:
   catalog's brightest few thousand stars (tens of times fewer pairs, hundreds of
   times fewer D01 combinations), then in larger tiers up to the whole D7.5; a
   triangle already examined in a smaller tier is not examined again, so the
-  candidates are the paper's, only in a faster order (:meth:`_Search.tiers`);
+  candidates are the paper's, only in a faster order (:func:`~boresight.solve.triples.tiers_for`);
 - each candidate's own focal length: Φ that makes the frame triangle the size of
   the catalog triangle (the given focal length is rarely exact: the
   openstartracker frames' 13,074 px is 0.3 % short, 3 px at their corners), which
   keeps the verification's predictions on the stars;
 - a quick test before the full verification: the brightest 20 frame stars outside
   the triangle, turned to the sky by R, must find catalog stars within ΔR, as
-  many as chance rarely gives (at least two; :meth:`_Search._quick_needed`),
+  many as chance rarely gives (at least two;
+  :func:`~boresight.solve.examine.quick_needed`),
   and the candidates are verified in order of how many do; the right one almost
   always comes first;
 - the false-match probability (:func:`~boresight.solve.verify.false_match_probability`),
@@ -56,6 +57,7 @@ Beyond the paper:
 
 import math
 import time
+import weakref
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -74,7 +76,7 @@ QUICK_TEST_STARS = 20
 
 QUICK_DEPTH = 5.0
 """The quick test's catalog stars: as many as put this many times its frame stars in a
-frame of this size, on the sky's average (:meth:`_Search._quick_test_plan`)."""
+frame of this size, on the sky's average (:func:`_quick_test_plan`)."""
 
 DEEP_MARGIN = 1.05
 """The deep list G of a candidate is the cone of this many times the frame's diagonal
@@ -90,7 +92,7 @@ FINISH_ROUNDS = 4
 TIER_STARS = 3.0
 """A triple whose faintest star is the frame's k-th brightest is looked for first among
 as many of the catalog's brightest stars as put TIER_STARS·k of them in a frame of this
-size on the sky's average (see :meth:`_Search.tiers`)."""
+size on the sky's average (see :func:`~boresight.solve.triples.tiers_for`)."""
 
 TIER_STEP = 3.0
 """Each following tier holds this many times more catalog stars, up to the whole list."""
@@ -346,183 +348,166 @@ class _Candidate:
     deep_e: np.ndarray
 
 
+@dataclass(frozen=True, eq=False)
+class _Plan:
+    """What a solve needs from the catalog, the camera and the settings alone, made once
+    for each such combination and kept (:func:`_plan`): the windows, the quick test's
+    magnitude limit and chance hits, the grids and tiers the compiled loop reads."""
+
+    tolerance: float
+    """The half-width of the windows (14)-(15): N_σ·Δx/Φ, radians."""
+    radius_px: float
+    """ΔR = N_δ·Δx (20), pixels."""
+    largest: float
+    """The longest side a triple may have: the pair catalog's reach less the window."""
+    mag_limit: float
+    frames_on_sky: float
+    """How many frames of this size cover the sky."""
+    quick_stars: int
+    budget: int
+    """C(triangle_stars, 3): the triangles tried at most."""
+    quick_mag: float
+    quick_expected: float
+    quick_tails: np.ndarray
+    """P(X > k), X ~ Poisson(quick_expected), for every k a quick test can need."""
+    grid: tuple
+    """The quick test's sky grid (its arrays)."""
+    cone: tuple
+    """The deep list's cone grid (its arrays)."""
+    deep_rows: int
+    """The deep list G: the catalog's rows below this (G < mag_limit)."""
+    tiers: tuple
+    """The pair catalog's magnitude tiers (:meth:`~boresight.catalog.pairs.PairTiers.arrays`)."""
+
+
+_PLANS = weakref.WeakKeyDictionary()
+"""Per catalog, the plans made (at most PLANS_KEPT): a control centre solves frame after
+frame of the same camera."""
+
+PLANS_KEPT = 16
+
+
+def _plan(catalog, camera: CameraModel, settings: SolveSettings, stars: int) -> _Plan:
+    """The :class:`_Plan` of a frame of ``stars`` stars (kept per catalog)."""
+    quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), stars)
+    kept = _PLANS.setdefault(catalog, {})
+    key = (camera, settings, quick_stars)
+    plan = kept.get(key)
+    if plan is None:
+        if len(kept) >= PLANS_KEPT:
+            kept.clear()
+        plan = kept[key] = _make_plan(catalog, camera, settings, quick_stars)
+    return plan
+
+
+def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
+    mag_limit = (catalog.info.deep_mag_limit if settings.deep_mag_limit is None
+                 else settings.deep_mag_limit)
+    tolerance = settings.n_sigma * settings.pixel_error_px / camera.focal_length_px
+    radius_px = settings.n_delta * settings.pixel_error_px
+    frames_on_sky = 4 * np.pi * camera.focal_length_px**2 / (camera.width * camera.height)
+    quick_mag, quick_expected = _quick_test_plan(catalog, camera, radius_px, mag_limit,
+                                                 quick_stars, frames_on_sky)
+    return _Plan(
+        tolerance=tolerance, radius_px=radius_px,
+        largest=catalog.info.max_separation_rad - tolerance, mag_limit=mag_limit,
+        frames_on_sky=frames_on_sky, quick_stars=quick_stars,
+        budget=math.comb(min(settings.triangle_stars, quick_stars), 3),
+        quick_mag=quick_mag, quick_expected=quick_expected,
+        # The stars a quick test looks at: at most quick_stars less the triangle's three.
+        quick_tails=pdtrc(np.arange(1, quick_stars + 1), quick_expected),
+        # The grid's cells serve every candidate's ΔR (kernels.screen_candidates).
+        grid=catalog.grid(1.5 * radius_px / camera.focal_length_px, quick_mag).arrays(),
+        cone=catalog.cone_grid().cone_arrays(),
+        deep_rows=catalog.count_brighter(mag_limit),
+        tiers=catalog.pair_tiers(TIER_STEP).arrays())
+
+
+def _quick_test_plan(catalog, camera, radius_px, mag_limit, quick_stars, frames_on_sky):
+    """The magnitude limit of the quick test and the hits expected by chance.
+
+    A hit by chance happens with probability p = (sky density of the stars looked at)
+    ·π·ΔR²; the test looks only at stars bright enough that p ≤ 5 % (the sky's
+    average density, from the catalog's own counts), and no fainter than puts
+    QUICK_DEPTH times its frame stars in a frame of this size on the sky's average:
+    the frame's brightest stars are among those, and the fewer stars looked at, the
+    fewer chance hits.
+    """
+    others = max(quick_stars - 3, 0)
+    spot_sr = np.pi * (radius_px / camera.focal_length_px) ** 2
+    magnitudes = catalog.stars.g_mag
+    brighter = catalog.count_brighter(mag_limit)
+    allowed = int(min(brighter, 0.05 * 4 * np.pi / spot_sr,
+                      QUICK_DEPTH * quick_stars * frames_on_sky))
+    quick_mag = float(magnitudes[allowed - 1]) + 1e-6 if allowed > 0 else 0.0
+    expected = others * allowed / (4 * np.pi) * spot_sr
+    return min(quick_mag, mag_limit), expected
+
+
 class _Search:
-    """The loop over triples and their D3 candidates (steps 1-4 of the module docstring)."""
+    """The triples and their D3 candidates (steps 1-4 of the module docstring), the
+    loop one compiled call (:func:`~boresight.solve.triples.search_triples`).
+
+    Triples i0 < i1 < i2 in the paper's order, the brightest first, until one is
+    accepted or the stars or the budget run out.  The budget is the number of
+    triples of the brightest ``triangle_stars`` stars, C(triangle_stars, 3)
+    triangles tried.  Where some of their triples cannot be looked up (a side beyond
+    the pair catalog's 10°, or shorter than ``min_side_px``: the brightest stars of a
+    40° field are mostly more than 10° apart), fainter stars go on forming triples
+    until that many were tried, as the paper goes on "until the stars run out"; so no
+    frame is given up untried, and none costs more than one whose triples are all
+    usable.
+
+    Each triple is looked for in magnitude tiers (see the module docstring): first
+    among as many of the catalog's brightest stars as put TIER_STARS·k of them in a
+    frame of this size on the sky's average (k the rank of the triple's faintest
+    star), then in tiers TIER_STEP times larger up to the whole bright list.
+    """
 
     def __init__(self, x, y, camera, catalog, settings, started, timing):
-        from boresight.solve import kernels  # numba, imported when first needed
-        from boresight.solve.examine import examine_candidates
-
-        self.kernels = kernels
-        self.examine = examine_candidates
-        self.x, self.y, self.camera, self.catalog = x, y, camera, catalog
+        self.camera, self.catalog = camera, catalog
         self.xy = np.column_stack([x, y])
         self.settings, self.started, self.timing = settings, started, timing
-        self.mag_limit = (catalog.info.deep_mag_limit if settings.deep_mag_limit is None
-                          else settings.deep_mag_limit)
-        self.vectors = camera.unproject(x, y)  # F, parity +1: (7)-(9)
-        self.tolerance = settings.n_sigma * settings.pixel_error_px / camera.focal_length_px
-        self.radius_px = settings.n_delta * settings.pixel_error_px
-        self.bright = catalog.bright.vectors
-        self.frames_on_sky = 4 * np.pi * camera.focal_length_px**2 / (camera.width
-                                                                       * camera.height)
-        # The stars the quick test looks at: the brightest, less each triangle's three.
-        self.quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), len(x))
-        self.quick_mag, self.quick_expected = self._quick_test_plan()
-        # P(X > k), X ~ Poisson(expected), for every k a triangle's quick test can need
-        # (its other stars: at most quick_stars).
-        self.quick_tails = pdtrc(np.arange(1, self.quick_stars + 1), self.quick_expected)
-        # The grid's cells serve every candidate's ΔR (kernels.screen_candidates).
-        self.grid = catalog.grid(1.5 * self.radius_px / camera.focal_length_px, self.quick_mag)
-        self.cone_arrays = catalog.cone_grid().cone_arrays()
-        self.deep_rows = catalog.count_brighter(self.mag_limit)  # G: the rows below this
+        self.plan = _plan(catalog, camera, settings, len(x))
+        self.radius_px = self.plan.radius_px
         self.triangles = self.candidates = 0
         self.status = "no_match"
         self.best = None  # (false-match probability, R, parity) of the best candidate verified
 
-    def run(self):
-        """Triples i0 < i1 < i2 in the paper's order, the brightest first, until one is
-        accepted or the stars or the budget run out.
+    def run(self) -> _Candidate | None:
+        """The accepted candidate, or None (``status`` says why)."""
+        from boresight.solve.triples import (  # numba, imported when first needed
+            FOUND,
+            TIMED_OUT,
+            search_triples,
+        )
 
-        The budget is the number of triples of the brightest ``triangle_stars``
-        stars, C(triangle_stars, 3) triangles tried.  Where some of their triples
-        cannot be looked up (a side beyond the pair catalog's 10°, or shorter than
-        ``min_side_px``: the brightest stars of a 40° field are mostly more than 10°
-        apart), fainter stars go on forming triples until that many were tried,
-        as the paper goes on "until the stars run out"; so no frame is given up
-        untried, and none costs more than one whose triples are all usable.
-        """
-        count = len(self.x)
-        budget = math.comb(min(self.settings.triangle_stars, count), 3)
-        largest = self.catalog.info.max_separation_rad - self.tolerance
-        angles = sides_px = None
-        for i2 in range(2, count):
-            if i2 >= self.settings.triangle_stars and self.triangles >= budget:
-                break
-            if angles is None or i2 >= len(angles):  # the sides (13) of the stars so far
-                m = min(count, max(self.settings.triangle_stars, 2 * (i2 + 1)))
-                f = self.vectors[:m]
-                angles = np.arccos(np.clip(f @ f.T, -1.0, 1.0))
-                sides_px = np.hypot(self.x[:m, None] - self.x[None, :m],
-                                    self.y[:m, None] - self.y[None, :m])
-            for i1 in range(1, i2):
-                for i0 in range(i1):
-                    triple = (i0, i1, i2)
-                    pairs = [(i0, i1), (i0, i2), (i1, i2)]
-                    if any(angles[a, b] >= largest or sides_px[a, b] < self.settings.min_side_px
-                           for a, b in pairs):
-                        continue
-                    if self.triangles >= budget:
-                        return None
-                    if self._timed_out():
-                        self.status = "timeout"
-                        return None
-                    self.triangles += 1
-                    examined = 0
-                    for stars in self.tiers(i2 + 1):
-                        found = self._try_triangle(triple, angles, stars, examined)
-                        if found is not None:
-                            return found
-                        examined = stars
-        return None
-
-    def tiers(self, rank: int) -> list[int]:
-        """How many of the catalog's brightest stars to look among, in turn, for a
-        triple whose faintest star is the frame's ``rank``-th brightest.
-
-        The first tier puts TIER_STARS·rank catalog stars in a frame of this size on
-        the sky's average; each next one is TIER_STEP times larger; the last is the
-        whole bright list.
-        """
-        whole = len(self.bright)
-        if not self.settings.magnitude_tiers:
-            return [whole]
-        needed = TIER_STARS * rank * self.frames_on_sky
-        counts = [whole]
-        while counts[-1] / TIER_STEP >= needed and counts[-1] / TIER_STEP >= 3:
-            counts.append(int(np.ceil(counts[-1] / TIER_STEP)))
-        return counts[::-1]
-
-    def _timed_out(self) -> bool:
-        limit = self.settings.timeout_s
-        return limit is not None and time.perf_counter() - self.started > limit
-
-    def _try_triangle(self, triple, angles, count, examined):
-        """Candidates among the ``count`` brightest catalog stars, less those of the
-        ``examined`` brightest (a smaller tier already had them)."""
-        start = time.perf_counter()
-        i0, i1, i2 = triple
-        pairs = self.catalog.pairs_among(count)
-        w1 = pairs.window(angles[i0, i1] - self.tolerance, angles[i0, i1] + self.tolerance)
-        w2 = pairs.window(angles[i0, i2] - self.tolerance, angles[i0, i2] + self.tolerance)
-        d12 = angles[i1, i2]
-        cos_low = np.cos(min(d12 + self.tolerance, np.pi))
-        cos_high = np.cos(max(d12 - self.tolerance, 0.0))
-        d3 = self.kernels.candidate_triangles(pairs.first[w1], pairs.second[w1],
-                                              pairs.first[w2], pairs.second[w2],
-                                              self.bright[:count], cos_low, cos_high,
-                                              self.settings.max_candidates)
-        if examined:
-            d3 = d3[d3.max(axis=1) >= examined]
-        self.timing["triangles_ms"] += 1e3 * (time.perf_counter() - start)
-        start = time.perf_counter()
-        try:
-            return self._verify_all(triple, angles, d3)
-        finally:
-            self.timing["verify_ms"] += 1e3 * (time.perf_counter() - start)
-
-    def _verify_all(self, triple, angles, d3):
-        """Screen and verify the candidates, in one compiled call
-        (:func:`~boresight.solve.examine.examine_candidates`)."""
-        if len(d3) == 0:
+        plan, settings, camera = self.plan, self.settings, self.camera
+        cx, cy = camera.principal_point_px
+        limit = settings.timeout_s
+        deadline = np.inf if limit is None else self.started + limit
+        (end, self.triangles, self.candidates, i0, i1, i2, found, best, best_R, best_parity,
+         joining, examining) = search_triples(
+            self.xy, camera.focal_length_px, cx, cy, float(camera.width), float(camera.height),
+            plan.tolerance, plan.largest, settings.min_side_px, settings.triangle_stars,
+            plan.budget, settings.max_candidates, TIER_STARS, plan.frames_on_sky, TIER_STEP,
+            settings.magnitude_tiers, plan.tiers, self.catalog.bright.vectors,
+            plan.quick_stars, settings.parity or 0, plan.radius_px, QUICK_FIRST,
+            plan.quick_tails, plan.grid, settings.verify_stars, DEEP_MARGIN, plan.deep_rows,
+            plan.cone, BRIGHTEST_CUTS, settings.criterion == "probability",
+            settings.false_match_threshold, ITERATIONS, deadline)
+        self.timing["triangles_ms"] += 1e3 * joining
+        self.timing["verify_ms"] += 1e3 * examining
+        if np.isfinite(best):
+            self.best = (float(best), best_R, int(best_parity))
+        if end == TIMED_OUT:
+            self.status = "timeout"
+        if end != FOUND:
             return None
-        self.candidates += len(d3)
-        i0, i1, i2 = triple
-        cx, cy = self.camera.principal_point_px
-        best = np.inf if self.best is None else self.best[0]
-        (index, R, parity, focal, probability, counts, deep, deep_e, best, best_R, best_parity,
-         best_found) = self.examine(
-            np.ascontiguousarray(d3), self.bright, self.xy, i0, i1, i2, self.quick_stars,
-            self.camera.focal_length_px, cx, cy,
-            float(angles[i0, i1] + angles[i0, i2] + angles[i1, i2]),
-            self.settings.parity or 0, self.radius_px, QUICK_FIRST, self.quick_tails,
-            *self.grid.arrays(), self.settings.verify_stars, float(self.camera.width),
-            float(self.camera.height), DEEP_MARGIN, self.deep_rows, *self.cone_arrays,
-            self.candidates, BRIGHTEST_CUTS, self.settings.criterion == "probability",
-            self.settings.false_match_threshold,
-            best, ITERATIONS)
-        if best_found:
-            self.best = (best, best_R, best_parity)
-        if index < 0:
-            return None
-        return _Candidate(R, int(parity), triple, probability, MatchCounts(*counts), focal,
-                          deep, deep_e)
+        _, R, parity, focal, probability, counts, deep, deep_e = found[:8]
+        return _Candidate(R, int(parity), (int(i0), int(i1), int(i2)), float(probability),
+                          MatchCounts(*counts), float(focal), deep, deep_e)
 
-    def _quick_test_plan(self) -> tuple[float, float]:
-        """The magnitude limit of the quick test and the hits expected by chance.
-
-        A hit by chance happens with probability p = (sky density of the stars
-        looked at)·π·ΔR²; the test looks only at stars bright enough that p ≤ 5 %
-        (the sky's average density, from the catalog's own counts), and no fainter
-        than puts QUICK_DEPTH times its frame stars in a frame of this size on
-        the sky's average: the frame's brightest stars are among those, and the
-        fewer stars looked at, the fewer chance hits.
-        """
-        others = max(self.quick_stars - 3, 0)
-        spot_sr = np.pi * (self.radius_px / self.camera.focal_length_px) ** 2
-        magnitudes = self.catalog.stars.g_mag
-        brighter = self.catalog.count_brighter(self.mag_limit)
-        allowed = int(min(brighter, 0.05 * 4 * np.pi / spot_sr,
-                          QUICK_DEPTH * self.quick_stars * self.frames_on_sky))
-        quick_mag = float(magnitudes[allowed - 1]) + 1e-6 if allowed > 0 else 0.0
-        expected = others * allowed / (4 * np.pi) * spot_sr
-        return min(quick_mag, self.mag_limit), expected
-
-    def _quick_needed(self, candidates: int, others: int) -> int:
-        """Hits a candidate needs: the fewest (at least 2) that chance gives fewer than
-        half a wrong candidate per triangle (Poisson), at most ``others``."""
-        enough = np.flatnonzero(self.quick_tails[:others] * candidates <= 0.5)
-        return int(min(max(2, enough[0] + 2 if len(enough) else others), others))
 
 def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
     """Refine the accepted candidate on all matches and build the Solution.

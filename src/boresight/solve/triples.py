@@ -1,0 +1,171 @@
+"""The loop over triples of frame stars, compiled (numba): steps 1-4 of
+:mod:`boresight.solve.lost_in_space` in one call.
+
+For each triple i0 < i1 < i2 of the brightest stars, in the paper's order, the sides
+(13) are computed from the unit vectors (7)-(9); a triple with a side beyond the pair
+catalog's reach, or shorter than ``min_side_px``, is skipped.  Each usable triple is
+looked for in the magnitude tiers of the pair catalog (:func:`tiers_for`), smallest
+first: the windows (14) on the tier's pairs by two binary searches, the join into D3
+(:func:`~boresight.solve.kernels.candidate_triangles`; the triangles a smaller tier
+had are dropped), and the screening and verification of the rest
+(:func:`~boresight.solve.examine.examine_candidates`).  As Python this loop had cost
+a dozen calls a triple, tens of microseconds each when the code is cold.
+"""
+
+import time
+
+import numba
+import numpy as np
+
+from boresight.solve.examine import examine_candidates
+from boresight.solve.kernels import candidate_triangles
+
+FOUND, RAN_OUT, TIMED_OUT = 0, 1, 2
+"""How :func:`search_triples` ended: a candidate accepted, the triples or the budget
+run out, or past the deadline."""
+
+
+@numba.njit(cache=True)
+def clock():
+    """``time.perf_counter()`` from compiled code (about a microsecond a call; it takes
+    the GIL)."""
+    with numba.objmode(now="float64"):
+        now = time.perf_counter()
+    return now
+
+
+@numba.njit(cache=True, nogil=True)
+def tiers_for(rank, tier_stars, frames_on_sky, counts, step, use_tiers):
+    """The largest tier index (into ``counts``, descending from the whole bright list) a
+    triple whose faintest star is the frame's ``rank``-th brightest is looked for in
+    first: the smallest tier holding ``tier_stars``·rank catalog stars a frame of this
+    size (``frames_on_sky`` of them cover the sky) on the sky's average; 0 (the whole
+    list only) without tiers.  The triple is then looked for in that tier and every
+    larger one in turn."""
+    if not use_tiers:
+        return 0
+    needed = tier_stars * rank * frames_on_sky
+    k = 0
+    while k + 1 < counts.shape[0] and counts[k] / step >= needed:
+        k += 1
+    return k
+
+
+@numba.njit(cache=True, nogil=True)
+def _unit_vectors(xy, focal, cx, cy):
+    """The unit vectors F (7)-(9) of the frame's stars at parity +1."""
+    n = xy.shape[0]
+    f = np.empty((n, 3))
+    for k in range(n):
+        fx, fy = (xy[k, 0] - cx) / focal, (xy[k, 1] - cy) / focal
+        norm = np.sqrt(fx * fx + fy * fy + 1.0)
+        f[k, 0], f[k, 1], f[k, 2] = fx / norm, fy / norm, 1.0 / norm
+    return f
+
+
+@numba.njit(cache=True, nogil=True)
+def _side(f, xy, a, b):
+    """The angle (13) between stars a and b, and their distance in pixels."""
+    dot = f[a, 0] * f[b, 0] + f[a, 1] * f[b, 1] + f[a, 2] * f[b, 2]
+    return np.arccos(min(1.0, max(-1.0, dot))), np.hypot(xy[a, 0] - xy[b, 0],
+                                                         xy[a, 1] - xy[b, 1])
+
+
+@numba.njit(cache=True, nogil=True)
+def _newer(d3, examined):
+    """The triangles of ``d3`` with a star outside the brightest ``examined`` (those a
+    smaller tier did not hold)."""
+    keep = np.empty(d3.shape[0], dtype=np.bool_)
+    for k in range(d3.shape[0]):
+        keep[k] = max(d3[k, 0], d3[k, 1], d3[k, 2]) >= examined
+    return d3[keep]
+
+
+@numba.njit(cache=True, nogil=True)
+def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_side_px,
+                   triangle_stars, budget, max_candidates, tier_stars, frames_on_sky, step,
+                   use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
+                   quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,
+                   by_probability, threshold, iterations, deadline):
+    """Try triples until a candidate is accepted, the stars or the ``budget`` of
+    triangles run out, or :func:`clock` passes ``deadline`` (see the module docstring
+    and :meth:`boresight.solve.lost_in_space._Plan.search` for the arguments).
+
+    ``tiers`` is :meth:`~boresight.catalog.pairs.PairTiers.arrays`, ``grid`` the quick
+    test's :meth:`~boresight.catalog.skygrid.SkyGrid.arrays` and ``cone`` the deep
+    list's :meth:`~boresight.catalog.skygrid.SkyGrid.cone_arrays`.
+
+    Returns how it ended (FOUND, RAN_OUT, TIMED_OUT), the triangles tried and the
+    candidates examined, the accepted triple and :func:`examine_candidates`' outcome
+    for it (when FOUND), the smallest false-match probability verified with its R and
+    parity (inf when none was), and the seconds spent making D3 and examining it.
+    """
+    (counts, whole_sep, whole_first, whole_second, start, tier_sep, tier_first,
+     tier_second) = tiers
+    f = _unit_vectors(xy, focal_px, cx, cy)
+    count = xy.shape[0]
+    triangles = candidates = 0
+    best, best_R, best_parity = np.inf, np.eye(3), 1
+    # No candidate yet: what examine_candidates returns for none (and its types).
+    found = examine_candidates(
+        np.zeros((0, 3), dtype=np.int32), bright, xy, 0, 1, 2, quick_stars, focal_px, cx, cy,
+        0.0, parity_only, radius_px, quick_first, quick_tails, *grid, verify_stars, width,
+        height, margin, row_limit, *cone, 0, cuts, by_probability, threshold, best, iterations)
+    joining = examining = 0.0
+    for i2 in range(2, count):
+        if i2 >= triangle_stars and triangles >= budget:
+            break
+        for i1 in range(1, i2):
+            for i0 in range(i1):
+                d01, p01 = _side(f, xy, i0, i1)
+                d02, p02 = _side(f, xy, i0, i2)
+                d12, p12 = _side(f, xy, i1, i2)
+                if (d01 >= largest or d02 >= largest or d12 >= largest or p01 < min_side_px
+                        or p02 < min_side_px or p12 < min_side_px):
+                    continue
+                if triangles >= budget:
+                    return (RAN_OUT, triangles, candidates, i0, i1, i2, found, best, best_R,
+                            best_parity, joining, examining)
+                began = clock()
+                if began > deadline:
+                    return (TIMED_OUT, triangles, candidates, i0, i1, i2, found, best, best_R,
+                            best_parity, joining, examining)
+                triangles += 1
+                cos_low = np.cos(min(d12 + tolerance, np.pi))
+                cos_high = np.cos(max(d12 - tolerance, 0.0))
+                examined = 0
+                for tier in range(tiers_for(i2 + 1, tier_stars, frames_on_sky, counts, step,
+                                            use_tiers), -1, -1):
+                    if tier == 0:
+                        sep, first, second = whole_sep, whole_first, whole_second
+                    else:
+                        a, b = start[tier - 1], start[tier]
+                        sep, first, second = tier_sep[a:b], tier_first[a:b], tier_second[a:b]
+                    lo1 = np.searchsorted(sep, d01 - tolerance, side="left")
+                    hi1 = np.searchsorted(sep, d01 + tolerance, side="right")
+                    lo2 = np.searchsorted(sep, d02 - tolerance, side="left")
+                    hi2 = np.searchsorted(sep, d02 + tolerance, side="right")
+                    d3 = candidate_triangles(first[lo1:hi1], second[lo1:hi1], first[lo2:hi2],
+                                             second[lo2:hi2], bright[:counts[tier]], cos_low,
+                                             cos_high, max_candidates)
+                    if examined:
+                        d3 = _newer(d3, examined)
+                    joined = clock()
+                    joining += joined - began
+                    if d3.shape[0]:
+                        candidates += d3.shape[0]
+                        found = examine_candidates(
+                            d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy,
+                            d01 + d02 + d12, parity_only, radius_px, quick_first, quick_tails,
+                            *grid, verify_stars, width, height, margin, row_limit, *cone,
+                            candidates, cuts, by_probability, threshold, best, iterations)
+                        if found[11]:  # a candidate here was the best verified so far
+                            best, best_R, best_parity = found[8], found[9], found[10]
+                    began = clock()
+                    examining += began - joined
+                    if d3.shape[0] and found[0] >= 0:
+                        return (FOUND, triangles, candidates, i0, i1, i2, found, best, best_R,
+                                best_parity, joining, examining)
+                    examined = counts[tier]
+    return (RAN_OUT, triangles, candidates, 0, 1, 2, found, best, best_R, best_parity, joining,
+            examining)
