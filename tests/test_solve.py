@@ -564,6 +564,27 @@ def test_neighbours_are_every_pair_closer_than_the_radius():
         np.testing.assert_array_equal(found.nearest_t, np.where(has_g, d_t.argmin(axis=0), -1))
 
 
+def test_the_stars_within_reach_are_every_one_near_a_frame_star():
+    """rounds.within_reach: every predicted star within the reach of a frame star, and
+    none beyond the 3×3 cells around it (a cell is at least the reach; at most
+    16,384 of them over the frame stars' extent)."""
+    from boresight.solve.rounds import within_reach
+
+    rng = np.random.default_rng(21)
+    for n_t, reach in ((30, 16.0), (1, 5.0), (400, 3.0)):
+        t_xy = rng.uniform(0, 1000, (n_t, 2))
+        g_xy = rng.uniform(-100, 1100, (5000, 2))
+        got = within_reach(t_xy, g_xy, reach)
+        d = np.hypot(*(g_xy[:, None, :] - t_xy[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+        assert np.all(np.diff(got) > 0)
+        assert set(np.flatnonzero(d < reach)) <= set(got.tolist())
+        cells = min(16384, max(256, 64 * n_t))
+        cell = max(reach, np.sqrt((np.ptp(t_xy[:, 0]) + 2 * reach)
+                                  * (np.ptp(t_xy[:, 1]) + 2 * reach) / cells))
+        assert d[got].max(initial=0.0) < 2 * np.sqrt(2) * cell * (1 + 1e-9)
+    assert len(within_reach(np.zeros((0, 2)), g_xy, 3.0)) == 0
+
+
 def _python_rounds(R, focal, centre, parity, e_deep, xy, sigma, radius, size, rounds,
                    fit_focal, fit_centre, max_centre_sigma):
     """The finish's rounds as they were written in Python before they were compiled
@@ -605,14 +626,20 @@ def _python_rounds(R, focal, centre, parity, e_deep, xy, sigma, radius, size, ro
     return R, focal, centre, refined, inside, neighbours(xy, xy_all[inside], radius)
 
 
-@pytest.mark.parametrize("fov_deg, parity, fit_centre, max_centre_sigma",
-                         [(20.0, 1, True, 50.0), (20.0, -1, False, 1.0), (6.0, 1, True, 1.0),
-                          (12.0, 1, False, 1.0)])
+@pytest.mark.parametrize("fov_deg, parity, fit_centre, max_centre_sigma, slack, focal_error",
+                         [(20.0, 1, True, 50.0, 1e9, 0.003), (20.0, -1, False, 1.0, 1e9, 0.003),
+                          (6.0, 1, True, 1.0, 1e9, 0.003), (12.0, 1, False, 1.0, 1e9, 0.003),
+                          (20.0, 1, True, 50.0, 28.0, 0.003), (12.0, -1, False, 1.0, 28.0, 0.003),
+                          (12.0, 1, False, 1.0, 28.0, 0.02), (12.0, 1, False, 1.0, 6.0, 0.003)])
 def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
-                                                   max_centre_sigma):
+                                                   max_centre_sigma, slack, focal_error):
     """rounds.finish_rounds against the Python rounds it replaced, on a frame of 60 stars
     (5 moved by 2-6 px, 20 false) and a deep list of 400 directions, from an attitude
-    0.5 px and a focal length 0.3 % off: the same matches, camera and sigmas."""
+    0.5 px and a focal length 0.3 % off: the same matches, camera and sigmas.  With a
+    slack of 28 px the rounds project only the stars within it of a frame star (3 px
+    of the corners' move here; 13 px from a focal length 2 % off, past the 9.5 px
+    allowed, after which they project them all), with 6 px (less than ΔR) all of them:
+    the same again."""
     from boresight.solve.refine import fit_sigma
     from boresight.solve.rounds import finish_rounds
     from boresight.solve.verify import Neighbours
@@ -631,11 +658,12 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
     stars = np.r_[stars, rng.uniform([0, 0], size, (20, 2))]
     sigma = rng.uniform(0.05, 0.3, len(stars))
     start = kernels._small_rotation(0.5 / focal, -0.3 / focal, 1e-4) @ R
-    expected = _python_rounds(start, 1.003 * focal, (511.5, 383.5), parity, e_deep, stars,
+    start_focal = (1 + focal_error) * focal
+    expected = _python_rounds(start, start_focal, (511.5, 383.5), parity, e_deep, stars,
                               sigma, 3.0 * 3, size, 4, True, fit_centre, max_centre_sigma)
-    got = finish_rounds(start, 1.003 * focal, 511.5, 383.5, float(parity), e_deep, stars,
+    got = finish_rounds(start, start_focal, 511.5, 383.5, float(parity), e_deep, stars,
                         sigma, 9.0, *map(float, size), 4, True, fit_centre, max_centre_sigma,
-                        10, 1e9)
+                        10, slack)
     R_got, focal_got, cx, cy, A, rr, fit_stars, with_focal, with_centre, refits = got[:10]
     R_ref, focal_ref, centre_ref, refined, inside_ref, pairs_ref = expected
     assert refits >= 1 and fit_stars == 55  # the five moved stars left out

@@ -83,6 +83,59 @@ def _fit(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, max_cent
 
 
 @numba.njit(cache=True, nogil=True)
+def within_reach(t_xy, g_xy, reach):
+    """Indices (ascending) of the ``g_xy`` that may lie within ``reach`` of a ``t_xy``:
+    every one that does, and some up to twice as far (those in the 3×3 cells, of side
+    ``reach`` or more, around a t's cell; no distance is computed)."""
+    n_t, n_g = t_xy.shape[0], g_xy.shape[0]
+    out = np.empty(n_g, dtype=np.int64)
+    if n_t == 0 or n_g == 0:
+        return out[:0]
+    x0, x1, y0, y1 = t_xy[0, 0], t_xy[0, 0], t_xy[0, 1], t_xy[0, 1]
+    for i in range(n_t):
+        x0, x1 = min(x0, t_xy[i, 0]), max(x1, t_xy[i, 0])
+        y0, y1 = min(y0, t_xy[i, 1]), max(y1, t_xy[i, 1])
+    size = max(reach * (1.0 + 1e-9), np.sqrt((x1 - x0 + 2 * reach) * (y1 - y0 + 2 * reach)
+                                              / min(16384.0, max(256.0, 64.0 * n_t))))
+    x0, y0 = x0 - size, y0 - size
+    nx, ny = int((x1 - x0) / size) + 2, int((y1 - y0) / size) + 2
+    marked = np.zeros(nx * ny, dtype=np.uint8)
+    for t in range(n_t):
+        cx, cy = int((t_xy[t, 0] - x0) / size), int((t_xy[t, 1] - y0) / size)
+        for j in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for i in range(max(cx - 1, 0), min(cx + 2, nx)):
+                marked[j * nx + i] = 1
+    count = 0
+    for g in range(n_g):
+        u, v = (g_xy[g, 0] - x0) / size, (g_xy[g, 1] - y0) / size
+        if u >= 0.0 and v >= 0.0 and u < nx and v < ny and marked[int(v) * nx + int(u)]:
+            out[count] = g
+            count += 1
+    return out[:count]
+
+
+@numba.njit(cache=True, nogil=True)
+def largest_shift(R0, focal0, cx0, cy0, R, focal, cx, cy, parity, width, height):
+    """How far (pixels) the frame's corners and centre move from one camera to another:
+    each point turned to the sky by the first and projected by the second."""
+    shift = 0.0
+    for u, v in ((-0.5, -0.5), (width - 0.5, -0.5), (-0.5, height - 0.5),
+                 (width - 0.5, height - 0.5), ((width - 1) / 2, (height - 1) / 2)):
+        fx, fy = parity * (u - cx0) / focal0, (v - cy0) / focal0
+        ex = R0[0, 0] * fx + R0[1, 0] * fy + R0[2, 0]  # R0ᵀ·f (f unnormalised)
+        ey = R0[0, 1] * fx + R0[1, 1] * fy + R0[2, 1]
+        ez = R0[0, 2] * fx + R0[1, 2] * fy + R0[2, 2]
+        gx = R[0, 0] * ex + R[0, 1] * ey + R[0, 2] * ez
+        gy = R[1, 0] * ex + R[1, 1] * ey + R[1, 2] * ez
+        gz = R[2, 0] * ex + R[2, 1] * ey + R[2, 2] * ez
+        if not gz > 0.0:
+            return np.inf
+        shift = max(shift, np.hypot(parity * focal * gx / gz + cx - u,
+                                    focal * gy / gz + cy - v))
+    return shift
+
+
+@numba.njit(cache=True, nogil=True)
 def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, height,
                   rounds, fit_focal, fit_centre, max_centre_sigma, iterations, slack):
     """Up to ``rounds`` rounds of matching and refitting (see the module docstring).
@@ -90,7 +143,11 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
     ``e_deep`` are the deep list's unit vectors, ``xy`` the frame's stars, ``sigma``
     each star's σ (ones for equal weights).  Of the deep list (a cone) only the
     stars that fall within ``slack`` pixels of the frame (a rectangle) with the
-    camera given can match in any round: the rounds project those alone.
+    camera given can match in any round: the rounds project those alone, and of
+    those only the ones within ``slack`` of a frame star (:func:`within_reach`)
+    while the fits have moved the frame (:func:`largest_shift`) by less than half
+    of ``slack`` − ΔR, which none of them can have come within ΔR of; the whole list
+    again once a fit moves it more.  The final projection is of them all.
 
     A round matches the stars with the deep list projected in the frame and stops
     the rounds when fewer than four match or the matches did not change; otherwise
@@ -110,6 +167,14 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
     near = np.flatnonzero((projected[:, 0] >= -slack) & (projected[:, 0] <= width + slack)
                           & (projected[:, 1] >= -slack) & (projected[:, 1] <= height + slack))
     e_deep = e_deep[near]
+    # Only the stars within ``slack`` of a frame star can match in a round that moves the
+    # frame by less than half of slack − ΔR: the rounds project those alone while
+    # theirs do (each fit's move is checked), and the whole list once it does not.
+    close = within_reach(xy, np.ascontiguousarray(projected[near]), slack)
+    e_close = e_deep[close]
+    allowed_shift = 0.5 * (slack - radius)
+    reach = allowed_shift > 0
+    R0, focal0, cx0, cy0 = R.copy(), focal, cx, cy
     R = R.copy()
     A = np.zeros((3, 3))
     rr = 0.0
@@ -119,15 +184,17 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
     previous_t = np.zeros(0, dtype=np.int64)
     previous_rows = np.zeros(0, dtype=np.int64)
     for round_ in range(rounds):
-        projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
+        if reach:
+            projected, inside = pinhole(R, focal, cx, cy, parity, e_close, width, height)
+        else:
+            projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
         g_xy = projected[inside]
         found = neighbours_within(xy, g_xy, radius)
         t, g = mutual_pairs(found[2], found[3])
-        rows = inside[g]
+        rows = close[inside[g]] if reach else inside[g]
         if t.shape[0] < 4 or (round_ > 0 and t.shape[0] == previous_t.shape[0]
                               and np.all(t == previous_t) and np.all(rows == previous_rows)):
-            return (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits,
-                    g_xy, near[inside], found, paper_counts(found[0], found[1]))
+            break  # the final projection below, of the whole list, with this camera
         previous_t, previous_rows = t, rows
         e = e_deep[rows]
         matched_xy = xy[t]
@@ -156,6 +223,9 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
         R, focal, cx, cy, A, rr = fit
         focal_fitted, centre_fitted = with_focal, with_centre
         refits += 1
+        if reach and largest_shift(R0, focal0, cx0, cy0, R, focal, cx, cy, parity, width,
+                                   height) > allowed_shift:
+            reach = False
     projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
     g_xy = projected[inside]
     found = neighbours_within(xy, g_xy, radius)
