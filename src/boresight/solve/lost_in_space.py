@@ -58,7 +58,7 @@ Beyond the paper:
 import math
 import time
 import weakref
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.special import pdtrc  # pdtrc(k, m) = P(X > k), X ~ Poisson(m)
@@ -66,8 +66,8 @@ from scipy.special import pdtrc  # pdtrc(k, m) = P(X > k), X ~ Poisson(m)
 from boresight.camera import CameraModel
 from boresight.errors import InputError
 from boresight.geometry import pointing_from_camera
-from boresight.solve.refine import ITERATIONS, fit_sigma
-from boresight.solve.verify import BRIGHTEST_CUTS, MatchCounts, Neighbours
+from boresight.solve.refine import ITERATIONS, sigma_dict
+from boresight.solve.verify import BRIGHTEST_CUTS, MatchCounts
 
 CRITERIA = ("probability", "paper")
 
@@ -323,29 +323,8 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
     timing = {"triangles_ms": 0.0, "verify_ms": 0.0, "refine_ms": 0.0}
     if len(x) < 3:
         return Solution("too_few_stars", timing_ms=_total(timing, started))
-    search = _Search(x, y, camera, catalog, settings, started, timing)
-    found = search.run()
-    if found is None:
-        best = {} if search.best is None else {
-            "false_match_probability": search.best[0],
-            "camera_from_icrs": search.best[1], "parity": search.best[2]}
-        return Solution(search.status, triangles=search.triangles, candidates=search.candidates,
-                        timing_ms=_total(timing, started), best_candidate=best)
-    return _finish(search, found, sigma_px)
-
-
-@dataclass
-class _Candidate:
-    R: np.ndarray
-    parity: int
-    triangle: tuple[int, int, int]
-    probability: float
-    counts: MatchCounts
-    focal_length_px: float
-    deep: np.ndarray
-    """The deep list's rows (and their unit vectors) the verification used: the cone
-    around the frame's centre moves by a fraction of a pixel in the finish."""
-    deep_e: np.ndarray
+    return _solve(np.column_stack([x, y]), sigma_px, camera, catalog, settings, started,
+                  timing)
 
 
 @dataclass(frozen=True, eq=False)
@@ -444,122 +423,75 @@ def _quick_test_plan(catalog, camera, radius_px, mag_limit, quick_stars, frames_
     return min(quick_mag, mag_limit), expected
 
 
-class _Search:
-    """The triples and their D3 candidates (steps 1-4 of the module docstring), the
-    loop one compiled call (:func:`~boresight.solve.triples.search_triples`).
+def _solve(xy, sigma_px, camera, catalog, settings, started, timing) -> Solution:
+    """Steps 1-4 of the module docstring and the finish, in one compiled call
+    (:func:`~boresight.solve.frame.solve_frame`), and the Solution.
 
-    Triples i0 < i1 < i2 in the paper's order, the brightest first, until one is
-    accepted or the stars or the budget run out.  The budget is the number of
-    triples of the brightest ``triangle_stars`` stars, C(triangle_stars, 3)
+    The search: triples i0 < i1 < i2 in the paper's order, the brightest first,
+    until one is accepted or the stars or the budget run out.  The budget is the
+    number of triples of the brightest ``triangle_stars`` stars, C(triangle_stars, 3)
     triangles tried.  Where some of their triples cannot be looked up (a side beyond
     the pair catalog's 10°, or shorter than ``min_side_px``: the brightest stars of a
     40° field are mostly more than 10° apart), fainter stars go on forming triples
     until that many were tried, as the paper goes on "until the stars run out"; so no
     frame is given up untried, and none costs more than one whose triples are all
-    usable.
-
-    Each triple is looked for in magnitude tiers (see the module docstring): first
-    among as many of the catalog's brightest stars as put TIER_STARS·k of them in a
-    frame of this size on the sky's average (k the rank of the triple's faintest
+    usable.  Each triple is looked for in magnitude tiers (see the module docstring):
+    first among as many of the catalog's brightest stars as put TIER_STARS·k of them
+    in a frame of this size on the sky's average (k the rank of the triple's faintest
     star), then in tiers TIER_STEP times larger up to the whole bright list.
+
+    The finish refines the accepted candidate on all matches.  Each round matches the
+    frame's stars with the deep list G (mutual nearest within ΔR) and refits on those
+    matches: Wahba's attitude in the first round, then Gauss-Newton on attitude and
+    focal length, refitted once without the matches beyond 3 robust σ (4.4σ of
+    Gaussian errors: see :func:`~boresight.solve.rounds.finish_rounds`); the rounds
+    stop when the matches no longer change.  With ``sigma_px`` both are weighted by
+    1/σ² and the σ are in units of each star's own σ.  The refined centre moves by a
+    fraction of a pixel: the verification's cone serves every round (DEEP_MARGIN).
     """
+    from boresight.solve.frame import solve_frame  # numba, imported when first needed
+    from boresight.solve.triples import FOUND, TIMED_OUT
 
-    def __init__(self, x, y, camera, catalog, settings, started, timing):
-        self.camera, self.catalog = camera, catalog
-        self.xy = np.column_stack([x, y])
-        self.settings, self.started, self.timing = settings, started, timing
-        self.plan = _plan(catalog, camera, settings, len(x))
-        self.radius_px = self.plan.radius_px
-        self.triangles = self.candidates = 0
-        self.status = "no_match"
-        self.best = None  # (false-match probability, R, parity) of the best candidate verified
-
-    def run(self) -> _Candidate | None:
-        """The accepted candidate, or None (``status`` says why)."""
-        from boresight.solve.triples import (  # numba, imported when first needed
-            FOUND,
-            TIMED_OUT,
-            search_triples,
-        )
-
-        plan, settings, camera = self.plan, self.settings, self.camera
-        cx, cy = camera.principal_point_px
-        limit = settings.timeout_s
-        deadline = np.inf if limit is None else self.started + limit
-        (end, self.triangles, self.candidates, i0, i1, i2, found, best, best_R, best_parity,
-         joining, examining) = search_triples(
-            self.xy, camera.focal_length_px, cx, cy, float(camera.width), float(camera.height),
-            plan.tolerance, plan.largest, settings.min_side_px, settings.triangle_stars,
-            plan.budget, settings.max_candidates, TIER_STARS, plan.frames_on_sky, TIER_STEP,
-            settings.magnitude_tiers, plan.tiers, self.catalog.bright.vectors,
-            plan.quick_stars, settings.parity or 0, plan.radius_px, QUICK_FIRST,
-            plan.quick_tails, plan.grid, settings.verify_stars, DEEP_MARGIN, plan.deep_rows,
-            plan.cone, BRIGHTEST_CUTS, settings.criterion == "probability",
-            settings.false_match_threshold, ITERATIONS, deadline)
-        self.timing["triangles_ms"] += 1e3 * joining
-        self.timing["verify_ms"] += 1e3 * examining
-        if np.isfinite(best):
-            self.best = (float(best), best_R, int(best_parity))
-        if end == TIMED_OUT:
-            self.status = "timeout"
-        if end != FOUND:
-            return None
-        _, R, parity, focal, probability, counts, deep, deep_e = found[:8]
-        return _Candidate(R, int(parity), (int(i0), int(i1), int(i2)), float(probability),
-                          MatchCounts(*counts), float(focal), deep, deep_e)
-
-
-def _finish(search: _Search, candidate: _Candidate, sigma_px) -> Solution:
-    """Refine the accepted candidate on all matches and build the Solution.
-
-    Each round matches the frame's stars with the deep list G (mutual nearest
-    within ΔR) and refits on those matches: Wahba's attitude in the first round,
-    then Gauss-Newton on attitude and focal length, refitted once without the
-    matches beyond 3 robust σ (4.4σ of Gaussian errors: see
-    :func:`~boresight.solve.rounds.finish_rounds`); the rounds stop when the
-    matches no longer change.  With ``sigma_px`` both are weighted by 1/σ² and the
-    σ are in units of each star's own σ.  The rounds are one compiled call.
-    """
-    start = time.perf_counter()
-    settings, camera = search.settings, search.camera
-    if not settings.refine or not settings.fit_focal_length:
-        candidate.focal_length_px = camera.focal_length_px
-    camera = replace(camera, parity=candidate.parity, focal_length_px=candidate.focal_length_px)
-    R = candidate.R
-    xy = search.xy
-    sigma = {}
-    radius = search.radius_px
-    # The refined centre moves by a fraction of a pixel: the verification's cone serves
-    # every round (DEEP_MARGIN).
-    deep, deep_e = candidate.deep, candidate.deep_e
-    from boresight.solve.rounds import finish_rounds  # numba, imported when first needed
-
-    star_sigma = np.ones(len(xy)) if sigma_px is None else sigma_px  # all 1: equal weights
+    plan = _plan(catalog, camera, settings, len(xy))
     cx, cy = map(float, camera.principal_point_px)
-    rounds = FINISH_ROUNDS if settings.refine else 0
-    slack = 2.0 * radius + 0.01 * max(camera.width, camera.height)
-    (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy, inside,
-     found, counts) = finish_rounds(
-        np.ascontiguousarray(R, dtype=np.float64), float(camera.focal_length_px), cx, cy,
-        float(camera.parity), np.ascontiguousarray(deep_e), xy, star_sigma, float(radius),
-        float(camera.width), float(camera.height), rounds, bool(settings.fit_focal_length),
-        bool(settings.fit_principal_point), float(settings.max_principal_point_sigma_px),
-        ITERATIONS, slack)
-    if refits:
-        camera = replace(camera, focal_length_px=float(focal), principal_point_px=(cx, cy))
-        sigma = fit_sigma(A, rr, fit_stars, focal_fitted, centre_fitted)
-    rows = deep[inside]
-    t, g, _ = Neighbours(*found).mutual()
-    residual = xy[t] - g_xy[g]
-    counts = MatchCounts(*counts)
-    rmse = float(np.sqrt(residual.ravel() @ residual.ravel() / len(t))) if len(t) else float("nan")
-    search.timing["refine_ms"] += 1e3 * (time.perf_counter() - start)
-    matches = {"star": t, "row": rows[g], "x": xy[t, 0], "y": xy[t, 1],
-               "predicted_x": g_xy[g, 0], "predicted_y": g_xy[g, 1],
-               "residual_px": np.linalg.norm(residual, axis=1)}
-    return Solution("solved", camera, R, counts, matches, rmse, rmse / np.sqrt(2.0),
-                    candidate.probability, sigma, search.triangles, search.candidates,
-                    _total(search.timing, search.started), candidate.counts.paper_criterion)
+    limit = settings.timeout_s
+    search, candidate, finish = solve_frame(
+        xy, np.ones(len(xy)) if sigma_px is None else sigma_px,  # all 1: equal weights
+        camera.focal_length_px, cx, cy, float(camera.width), float(camera.height),
+        plan.tolerance, plan.largest, settings.min_side_px, settings.triangle_stars,
+        plan.budget, settings.max_candidates, TIER_STARS, plan.frames_on_sky, TIER_STEP,
+        settings.magnitude_tiers, plan.tiers, catalog.bright.vectors, plan.quick_stars,
+        settings.parity or 0, plan.radius_px, QUICK_FIRST, plan.quick_tails, plan.grid,
+        settings.verify_stars, DEEP_MARGIN, plan.deep_rows, plan.cone, BRIGHTEST_CUTS,
+        settings.criterion == "probability", settings.false_match_threshold, ITERATIONS,
+        np.inf if limit is None else started + limit,
+        FINISH_ROUNDS if settings.refine else 0, settings.refine and settings.fit_focal_length,
+        settings.fit_principal_point, settings.max_principal_point_sigma_px,
+        2.0 * plan.radius_px + 0.01 * max(camera.width, camera.height))
+    end, triangles, candidates, _, _, _, best, best_R, best_parity, joining, examining = search
+    timing["triangles_ms"] += 1e3 * joining
+    timing["verify_ms"] += 1e3 * examining
+    if end != FOUND:
+        best = {} if not np.isfinite(best) else {
+            "false_match_probability": float(best), "camera_from_icrs": best_R,
+            "parity": int(best_parity)}
+        return Solution("timeout" if end == TIMED_OUT else "no_match", triangles=triangles,
+                        candidates=candidates, timing_ms=_total(timing, started),
+                        best_candidate=best)
+    _, parity, _, probability, verified = candidate
+    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, t, rows, predicted,
+     residual, finishing) = finish
+    timing["refine_ms"] += 1e3 * finishing
+    camera = CameraModel(float(focal), camera.width, camera.height, (float(cx), float(cy)),
+                         parity=int(parity))
+    sigma = sigma_dict(errors, focal_fitted, centre_fitted) if refits else {}
+    rmse = float(np.sqrt(residual @ residual / len(t))) if len(t) else float("nan")
+    matches = {"star": t, "row": rows, "x": xy[t, 0], "y": xy[t, 1],
+               "predicted_x": predicted[:, 0], "predicted_y": predicted[:, 1],
+               "residual_px": residual}
+    return Solution("solved", camera, R, MatchCounts(*counts), matches, rmse,
+                    rmse / np.sqrt(2.0), float(probability), sigma, triangles, candidates,
+                    _total(timing, started), MatchCounts(*verified).paper_criterion)
 
 
 def _checked_positions(x, y):

@@ -113,6 +113,12 @@ def fit_sigma(A, rr, stars: int, fit_focal: bool, fit_centre: bool) -> dict:
 
     errors = kernels.parameter_errors(np.ascontiguousarray(A, dtype=np.float64), float(rr),
                                       int(stars))
+    return sigma_dict(errors, fit_focal, fit_centre)
+
+
+def sigma_dict(errors, fit_focal: bool, fit_centre: bool) -> dict:
+    """:func:`fit_sigma`'s dict of the errors of the fitted parameters, in their order
+    (attitude (3), then Φ and the centre (2) where fitted)."""
     return {"attitude_rad": errors[:3],
             "focal_length_px": float(errors[3]) if fit_focal else None,
             "principal_point_px": errors[3 + bool(fit_focal):] if fit_centre else None}

@@ -1,0 +1,69 @@
+"""A frame's whole solve as one compiled call (numba): the search over triples
+(:func:`~boresight.solve.triples.search_triples`), then the finish's rounds on the
+accepted candidate (:func:`~boresight.solve.rounds.finish_rounds`) and the list of
+matches with their residuals.
+
+From Python each of those had been a call with its own arguments checked and its
+results boxed, and the glue between them (the candidate, the matches, the residuals)
+a dozen numpy calls: a hundred microseconds a frame, and several times that when the
+code is cold, as it is for a frame fresh from a camera.
+"""
+
+import numba
+import numpy as np
+
+from boresight.solve.kernels import parameter_errors
+from boresight.solve.rounds import finish_rounds, mutual_pairs
+from boresight.solve.triples import FOUND, clock, search_triples
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, min_side_px,
+                triangle_stars, budget, max_candidates, tier_stars, frames_on_sky, step,
+                use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
+                quick_tails, grid, verify_stars, margin, row_limit, cone, cuts, by_probability,
+                threshold, iterations, deadline, rounds, refine_focal, fit_centre,
+                max_centre_sigma, slack):
+    """:func:`search_triples` (its arguments first, ``sigma`` the stars' σ, ones for equal
+    weights), then, when a candidate was accepted, ``rounds`` rounds of the finish
+    from its R and Φ (the given Φ when ``refine_focal`` is false) with its parity.
+
+    Returns the search's outcome (how it ended, triangles, candidates, the triple, the
+    best verified probability with its R and parity, the seconds of the join and of
+    the examination), the accepted candidate's (R, parity, Φ, probability, counts)
+    and then the finish's: R, Φ, centre, whether Φ and the centre were fitted and
+    the refits made, the parameters' errors (:func:`parameter_errors`, empty when no
+    refit), the final counts, the matched stars t (ascending), their deep-list rows
+    and predicted positions, the radial residuals, and the seconds it took.
+    """
+    (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity, joining,
+     examining) = search_triples(
+        xy, focal_px, cx, cy, width, height, tolerance, largest, min_side_px, triangle_stars,
+        budget, max_candidates, tier_stars, frames_on_sky, step, use_tiers, tiers, bright,
+        quick_stars, parity_only, radius_px, quick_first, quick_tails, grid, verify_stars,
+        margin, row_limit, cone, cuts, by_probability, threshold, iterations, deadline)
+    search = (end, triangles, candidates, i0, i1, i2, best, best_R, best_parity, joining,
+              examining)
+    _, R, parity, phi, probability, counts, deep, deep_e = found[:8]
+    candidate = (R, parity, phi, probability, counts)
+    began = clock()
+    if end != FOUND:
+        rounds = 0  # the finish below runs on nothing and is not reported
+    start_focal = phi if refine_focal else focal_px
+    (R_fit, focal, cx_fit, cy_fit, A, rr, fit_stars, focal_fitted, centre_fitted, refits,
+     g_xy, inside, pairs, final_counts) = finish_rounds(
+        np.ascontiguousarray(R), start_focal, cx, cy, float(parity), deep_e, xy, sigma,
+        radius_px, width, height, rounds, refine_focal, fit_centre, max_centre_sigma,
+        iterations, slack)
+    errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)
+    t, g = mutual_pairs(pairs[2], pairs[3])
+    predicted = np.empty((t.shape[0], 2))
+    residual = np.empty(t.shape[0])
+    rows = np.empty(t.shape[0], dtype=np.int64)
+    for k in range(t.shape[0]):
+        predicted[k, 0], predicted[k, 1] = g_xy[g[k], 0], g_xy[g[k], 1]
+        residual[k] = np.hypot(xy[t[k], 0] - predicted[k, 0], xy[t[k], 1] - predicted[k, 1])
+        rows[k] = deep[inside[g[k]]]
+    finish = (R_fit, focal, cx_fit, cy_fit, focal_fitted, centre_fitted, refits, errors,
+              final_counts, t, rows, predicted, residual, clock() - began)
+    return search, candidate, finish
