@@ -248,7 +248,8 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
 
 def test_the_compiled_paper_rule_is_the_counts_rule(catalog):
     """The kernel's > 50 % rule is MatchCounts.paper_criterion; a solve accepting by it
-    (``criterion="paper"``) finds the attitude of a simulated frame."""
+    (``criterion="paper"``) finds the attitude of a simulated frame, with the triples
+    tried cheapest first and in the paper's own order (and its catalog order)."""
     from boresight.solve.examine import paper_criterion
     from boresight.solve.verify import MatchCounts
 
@@ -259,10 +260,13 @@ def test_the_compiled_paper_rule_is_the_counts_rule(catalog):
     camera = CameraModel(5117.0, 1024, 768)
     R = camera_from_pointing(np.radians(230.7), np.radians(11.0), np.radians(332.3))
     stars = detect_stars(simulate_frame(catalog, camera, R, seed=3).to_frame())
-    solution = solve_lost_in_space(stars.x, stars.y, 1024, 768, 5117.0, catalog,
-                                   settings=SolveSettings(criterion="paper"))
-    assert solution.solved and solution.paper_criterion
-    assert angle_between(solution.camera_from_icrs[2], R[2]) * 5117 < 0.2
+    for order in ("cheapest", "paper"):
+        solution = solve_lost_in_space(stars.x, stars.y, 1024, 768, 5117.0, catalog,
+                                       settings=SolveSettings(criterion="paper",
+                                                              triangle_order=order,
+                                                              magnitude_tiers=order != "paper"))
+        assert solution.solved and solution.paper_criterion
+        assert angle_between(solution.camera_from_icrs[2], R[2]) * 5117 < 0.2
 
 
 def test_the_tiers_are_looked_in_smallest_first():
@@ -477,6 +481,8 @@ def test_bad_settings_and_input_are_refused(catalog):
 
     with pytest.raises(InputError, match="criterion"):
         SolveSettings(criterion="votes")
+    with pytest.raises(InputError, match="triangle_order"):
+        SolveSettings(triangle_order="random")
     with pytest.raises(InputError, match="finite"):
         solve_lost_in_space([1.0, np.nan, 3.0], [1.0, 2.0, 3.0], 100, 100, 500.0, catalog)
     assert solve_lost_in_space([1.0, 2.0], [1.0, 2.0], 100, 100, 500.0, catalog).status == (

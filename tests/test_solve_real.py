@@ -116,3 +116,31 @@ def test_openstartracker_frame_without_a_reference(data_dir, openstartracker_def
                f"false-match probability of {best:.2g} (chance explains it)")
         assert best > 1e-6  # consistent: a candidate below the threshold would be solved
         pytest.xfail("img1 (no reference, astrometry.net failed too): not solved")
+
+
+@pytest.mark.parametrize("name", ["img0.png", "img2.png", "img3.png", "img4.png"])
+def test_both_triangle_orders_find_the_openstartracker_attitudes(
+        data_dir, openstartracker_defects, catalog, name, report):
+    """The cheapest triples first and the paper's order reach the same attitude.  The
+    focal length these frames are given is 0.35 % short of what their stars say, 4 px
+    over their brightest triangles' 1,100 px sides, beyond the ±3 px windows: the
+    paper's order spends triangles on those, the cheapest (smallest) first do not."""
+    from boresight.solve.lost_in_space import SolveSettings
+
+    frame = read_frame(data_dir / "frames" / "openstartracker" / name)
+    stars = detect_stars(frame, defects=openstartracker_defects, threshold_sigma=4.0)
+    solved = {}
+    for order in ("cheapest", "paper"):
+        solved[order] = solve_lost_in_space(
+            stars.x[:30], stars.y[:30], frame.width, frame.height, OPENSTARTRACKER_FOCAL_PX,
+            catalog, settings=SolveSettings(triangle_order=order),
+            position_sigma_px=stars.position_sigma_px()[:30])
+        assert solved[order].solved, (order, solved[order].status)
+    cheap, paper = solved["cheapest"], solved["paper"]
+    axis_px = angle_between(cheap.camera_from_icrs[2], paper.camera_from_icrs[2]) * (
+        OPENSTARTRACKER_FOCAL_PX)
+    report(f"solve openstartracker/{name}: triangles tried {cheap.triangles} (cheapest "
+           f"first) and {paper.triangles} (paper's order), candidates {cheap.candidates} "
+           f"and {paper.candidates}; the attitudes {axis_px:.3f} px apart")
+    assert axis_px < 0.1
+    assert cheap.triangles <= paper.triangles

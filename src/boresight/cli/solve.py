@@ -47,6 +47,10 @@ def register(commands) -> None:
     solve.add_argument("--criterion", choices=CRITERIA, default="probability",
                        help="accept by false-match probability (default) or the paper's "
                        "> 50 %% rule")
+    solve.add_argument("--paper-order", action="store_true",
+                       help="try the triples and the catalog's stars in the paper's order "
+                       "(brightest first, the whole bright list at once) instead of the "
+                       "cheapest first; the same triangles, more slowly")
     solve.add_argument("--false-match-threshold", type=float, default=1e-6,
                        help="largest false-match probability accepted (default: %(default)s)")
     solve.add_argument("--parity", type=int, choices=(1, -1), default=None,
@@ -75,6 +79,8 @@ def run_solve(args) -> int:
     settings = SolveSettings(pixel_error_px=args.pixel_error_px, n_sigma=args.n_sigma,
                              n_delta=args.n_delta, deep_mag_limit=args.deep_mag_limit,
                              criterion=args.criterion,
+                             triangle_order="paper" if args.paper_order else "cheapest",
+                             magnitude_tiers=not args.paper_order,
                              false_match_threshold=args.false_match_threshold,
                              parity=args.parity, fit_principal_point=args.fit_principal_point,
                              timeout_s=args.timeout_s)

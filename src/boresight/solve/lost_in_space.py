@@ -70,6 +70,7 @@ from boresight.solve.refine import ITERATIONS, sigma_dict
 from boresight.solve.verify import BRIGHTEST_CUTS, MatchCounts
 
 CRITERIA = ("probability", "paper")
+TRIANGLE_ORDERS = ("cheapest", "paper")
 
 QUICK_TEST_STARS = 20
 """The quick test looks at the brightest this many frame stars (less the triangle's)."""
@@ -141,6 +142,13 @@ class SolveSettings:
         more and more of them up to the whole bright list (True, the default; the
         same triangles in a faster order), or at once in the whole list, as the
         paper does (False).
+    triangle_order : str
+        The order the triples of the brightest ``triangle_stars`` are tried in:
+        "cheapest" (default), by what looking one up costs (the pairs of its first
+        magnitude tier, squared, times its perimeter: the frame's brightest triple
+        when the catalog's tiers serve it, and otherwise the smaller triangles
+        first, which also a focal length a little off leaves inside the windows);
+        "paper": i0 < i1 < i2 by brightness, i2 first.
     timeout_s : float, optional
         Give up ("timeout") after this long.
     """
@@ -161,6 +169,7 @@ class SolveSettings:
     min_side_px: float = 10.0
     max_candidates: int = 100_000
     magnitude_tiers: bool = True
+    triangle_order: str = "cheapest"
     timeout_s: float | None = None
 
     def __post_init__(self):
@@ -171,6 +180,9 @@ class SolveSettings:
                 raise InputError(f"{name}={value!r} must be a positive number")
         if self.criterion not in CRITERIA:
             raise InputError(f"criterion={self.criterion!r} must be one of {CRITERIA}")
+        if self.triangle_order not in TRIANGLE_ORDERS:
+            raise InputError(f"triangle_order={self.triangle_order!r} must be one of "
+                             f"{TRIANGLE_ORDERS}")
         if self.parity not in (None, 1, -1):
             raise InputError(f"parity={self.parity!r} must be +1, -1 or None (both)")
         if self.triangle_stars < 3 or self.verify_stars < 3:
@@ -464,7 +476,7 @@ def _solve(xy, sigma_px, camera, catalog, settings, started, timing) -> Solution
         settings.parity or 0, plan.radius_px, QUICK_FIRST, plan.quick_tails, plan.grid,
         settings.verify_stars, DEEP_MARGIN, plan.deep_rows, plan.cone, BRIGHTEST_CUTS,
         settings.criterion == "probability", settings.false_match_threshold, ITERATIONS,
-        np.inf if limit is None else started + limit,
+        np.inf if limit is None else started + limit, settings.triangle_order == "cheapest",
         FINISH_ROUNDS if settings.refine else 0, settings.refine and settings.fit_focal_length,
         settings.fit_principal_point, settings.max_principal_point_sigma_px,
         2.0 * plan.radius_px + 0.01 * max(camera.width, camera.height))

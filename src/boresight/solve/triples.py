@@ -82,14 +82,94 @@ def _newer(d3, examined):
 
 
 @numba.njit(cache=True, nogil=True)
+def ordered_triples(f, xy, stars, cheap_first, tier_stars, frames_on_sky, counts, step,
+                    use_tiers):
+    """The triples i0 < i1 < i2 of the first ``stars`` stars in the order they are tried:
+    the paper's (i2, then i1, then i0 ascending), or, with ``cheap_first``, the same
+    triples stably sorted by what their first look-up costs: the square of the pairs
+    of its first tier (:func:`tiers_for`) times the sum of its sides."""
+    n = stars * (stars - 1) * (stars - 2) // 6
+    out = np.empty((n, 3), dtype=np.int64)
+    cost = np.empty(n)
+    k = 0
+    for i2 in range(2, stars):
+        size = counts[tiers_for(i2 + 1, tier_stars, frames_on_sky, counts, step, use_tiers)]
+        for i1 in range(1, i2):
+            for i0 in range(i1):
+                out[k, 0], out[k, 1], out[k, 2] = i0, i1, i2
+                cost[k] = float(size) ** 2 * (_side(f, xy, i0, i1)[0] + _side(f, xy, i0, i2)[0]
+                                              + _side(f, xy, i1, i2)[0])
+                k += 1
+    if cheap_first:
+        out = out[np.argsort(cost, kind="mergesort")]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, frames_on_sky,
+             step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
+             radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
+             row_limit, cone, cuts, by_probability, threshold, iterations, candidates, best,
+             best_R, best_parity, found):
+    """One triple looked for in its tiers, smallest first, its candidates examined
+    (steps 2-4): whether one was accepted, the candidates examined so far, the last
+    examination's outcome, the best verified probability with its R and parity, and
+    the seconds of the joins and of the examinations."""
+    (counts, whole_sep, whole_first, whole_second, start, tier_sep, tier_first,
+     tier_second) = tiers
+    cos_low = np.cos(min(d12 + tolerance, np.pi))
+    cos_high = np.cos(max(d12 - tolerance, 0.0))
+    examined = 0
+    joining = examining = 0.0
+    began = clock()
+    for tier in range(tiers_for(i2 + 1, tier_stars, frames_on_sky, counts, step, use_tiers),
+                      -1, -1):
+        if tier == 0:
+            sep, first, second = whole_sep, whole_first, whole_second
+        else:
+            a, b = start[tier - 1], start[tier]
+            sep, first, second = tier_sep[a:b], tier_first[a:b], tier_second[a:b]
+        lo1 = np.searchsorted(sep, d01 - tolerance, side="left")
+        hi1 = np.searchsorted(sep, d01 + tolerance, side="right")
+        lo2 = np.searchsorted(sep, d02 - tolerance, side="left")
+        hi2 = np.searchsorted(sep, d02 + tolerance, side="right")
+        d3 = candidate_triangles(first[lo1:hi1], second[lo1:hi1], first[lo2:hi2],
+                                 second[lo2:hi2], bright[:counts[tier]], cos_low, cos_high,
+                                 max_candidates)
+        if examined:
+            d3 = _newer(d3, examined)
+        joined = clock()
+        joining += joined - began
+        if d3.shape[0]:
+            candidates += d3.shape[0]
+            found = examine_candidates(
+                d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy, d01 + d02 + d12,
+                parity_only, radius_px, quick_first, quick_tails, *grid, verify_stars, width,
+                height, margin, row_limit, *cone, candidates, cuts, by_probability, threshold,
+                best, iterations)
+            if found[11]:  # a candidate here was the best verified so far
+                best, best_R, best_parity = found[8], found[9], found[10]
+        began = clock()
+        examining += began - joined
+        if d3.shape[0] and found[0] >= 0:
+            return True, candidates, found, best, best_R, best_parity, joining, examining
+        examined = counts[tier]
+    return False, candidates, found, best, best_R, best_parity, joining, examining
+
+
+@numba.njit(cache=True, nogil=True)
 def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_side_px,
                    triangle_stars, budget, max_candidates, tier_stars, frames_on_sky, step,
                    use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
                    quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,
-                   by_probability, threshold, iterations, deadline):
+                   by_probability, threshold, iterations, deadline, cheapest_first):
     """Try triples until a candidate is accepted, the stars or the ``budget`` of
     triangles run out, or :func:`clock` passes ``deadline`` (see the module docstring
-    and :meth:`boresight.solve.lost_in_space._Plan.search` for the arguments).
+    and :func:`boresight.solve.lost_in_space._solve` for the arguments).
+
+    The triples of the brightest ``triangle_stars`` come first, in
+    :func:`ordered_triples`' order; then, while the budget lasts (where some of those
+    could not be looked up), those with a fainter third star, in the paper's order.
 
     ``tiers`` is :meth:`~boresight.catalog.pairs.PairTiers.arrays`, ``grid`` the quick
     test's :meth:`~boresight.catalog.skygrid.SkyGrid.arrays` and ``cone`` the deep
@@ -100,8 +180,6 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     for it (when FOUND), the smallest false-match probability verified with its R and
     parity (inf when none was), and the seconds spent making D3 and examining it.
     """
-    (counts, whole_sep, whole_first, whole_second, start, tier_sep, tier_first,
-     tier_second) = tiers
     f = _unit_vectors(xy, focal_px, cx, cy)
     count = xy.shape[0]
     triangles = candidates = 0
@@ -112,60 +190,47 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
         0.0, parity_only, radius_px, quick_first, quick_tails, *grid, verify_stars, width,
         height, margin, row_limit, *cone, 0, cuts, by_probability, threshold, best, iterations)
     joining = examining = 0.0
-    for i2 in range(2, count):
-        if i2 >= triangle_stars and triangles >= budget:
+    brightest = min(count, triangle_stars)
+    first = ordered_triples(f, xy, brightest, cheapest_first, tier_stars, frames_on_sky, tiers[0],
+                            step, use_tiers)
+    k = 0
+    fainter = (brightest, 1, -1)  # (i2, i1, i0) before the first triple past those
+    while True:
+        if k < first.shape[0]:
+            i0, i1, i2 = first[k, 0], first[k, 1], first[k, 2]
+            k += 1
+        else:  # the next triple in the paper's order, its third star past the brightest
+            i2, i1, i0 = fainter
+            i0 += 1
+            if i0 >= i1:
+                i1, i0 = i1 + 1, 0
+                if i1 >= i2:
+                    i2, i1 = i2 + 1, 1
+                    if i2 >= count or triangles >= budget:
+                        break
+            fainter = (i2, i1, i0)
+        d01, p01 = _side(f, xy, i0, i1)
+        d02, p02 = _side(f, xy, i0, i2)
+        d12, p12 = _side(f, xy, i1, i2)
+        if (d01 >= largest or d02 >= largest or d12 >= largest or p01 < min_side_px
+                or p02 < min_side_px or p12 < min_side_px):
+            continue
+        if triangles >= budget:
             break
-        for i1 in range(1, i2):
-            for i0 in range(i1):
-                d01, p01 = _side(f, xy, i0, i1)
-                d02, p02 = _side(f, xy, i0, i2)
-                d12, p12 = _side(f, xy, i1, i2)
-                if (d01 >= largest or d02 >= largest or d12 >= largest or p01 < min_side_px
-                        or p02 < min_side_px or p12 < min_side_px):
-                    continue
-                if triangles >= budget:
-                    return (RAN_OUT, triangles, candidates, i0, i1, i2, found, best, best_R,
-                            best_parity, joining, examining)
-                began = clock()
-                if began > deadline:
-                    return (TIMED_OUT, triangles, candidates, i0, i1, i2, found, best, best_R,
-                            best_parity, joining, examining)
-                triangles += 1
-                cos_low = np.cos(min(d12 + tolerance, np.pi))
-                cos_high = np.cos(max(d12 - tolerance, 0.0))
-                examined = 0
-                for tier in range(tiers_for(i2 + 1, tier_stars, frames_on_sky, counts, step,
-                                            use_tiers), -1, -1):
-                    if tier == 0:
-                        sep, first, second = whole_sep, whole_first, whole_second
-                    else:
-                        a, b = start[tier - 1], start[tier]
-                        sep, first, second = tier_sep[a:b], tier_first[a:b], tier_second[a:b]
-                    lo1 = np.searchsorted(sep, d01 - tolerance, side="left")
-                    hi1 = np.searchsorted(sep, d01 + tolerance, side="right")
-                    lo2 = np.searchsorted(sep, d02 - tolerance, side="left")
-                    hi2 = np.searchsorted(sep, d02 + tolerance, side="right")
-                    d3 = candidate_triangles(first[lo1:hi1], second[lo1:hi1], first[lo2:hi2],
-                                             second[lo2:hi2], bright[:counts[tier]], cos_low,
-                                             cos_high, max_candidates)
-                    if examined:
-                        d3 = _newer(d3, examined)
-                    joined = clock()
-                    joining += joined - began
-                    if d3.shape[0]:
-                        candidates += d3.shape[0]
-                        found = examine_candidates(
-                            d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy,
-                            d01 + d02 + d12, parity_only, radius_px, quick_first, quick_tails,
-                            *grid, verify_stars, width, height, margin, row_limit, *cone,
-                            candidates, cuts, by_probability, threshold, best, iterations)
-                        if found[11]:  # a candidate here was the best verified so far
-                            best, best_R, best_parity = found[8], found[9], found[10]
-                    began = clock()
-                    examining += began - joined
-                    if d3.shape[0] and found[0] >= 0:
-                        return (FOUND, triangles, candidates, i0, i1, i2, found, best, best_R,
-                                best_parity, joining, examining)
-                    examined = counts[tier]
+        if clock() > deadline:
+            return (TIMED_OUT, triangles, candidates, i0, i1, i2, found, best, best_R,
+                    best_parity, joining, examining)
+        triangles += 1
+        accepted, candidates, found, best, best_R, best_parity, joined, examined = _look_up(
+            i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, frames_on_sky,
+            step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
+            radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
+            row_limit, cone, cuts, by_probability, threshold, iterations, candidates, best,
+            best_R, best_parity, found)
+        joining += joined
+        examining += examined
+        if accepted:
+            return (FOUND, triangles, candidates, i0, i1, i2, found, best, best_R,
+                    best_parity, joining, examining)
     return (RAN_OUT, triangles, candidates, 0, 1, 2, found, best, best_R, best_parity, joining,
             examining)
