@@ -18,6 +18,7 @@ pixels, and ``parity`` −1 for a mirrored image (x flipped about the principal
 point).  With no distortion and parity +1 this is exactly the paper's pinhole.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,7 +67,8 @@ class CameraModel:
     parity: int = 1
 
     def __post_init__(self):
-        if not (np.isfinite(self.focal_length_px) and self.focal_length_px > 0):
+        if not (isinstance(self.focal_length_px, int | float | np.number)
+                and math.isfinite(self.focal_length_px) and self.focal_length_px > 0):
             raise InputError(f"focal_length_px={self.focal_length_px!r} must be positive")
         if int(self.width) < 1 or int(self.height) < 1:
             raise InputError(f"frame size {self.width}x{self.height} must be at least 1x1")

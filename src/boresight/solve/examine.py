@@ -80,6 +80,13 @@ def deep_cone(R, parity, focal, cx, cy, width, height, margin, row_limit, vector
 
 
 @numba.njit(cache=True, nogil=True)
+def nothing_accepted(best_probability, best_R, best_parity, best_found):
+    """:func:`examine_candidates`' outcome when no candidate is accepted (index −1)."""
+    return (-1, best_R, 1, 0.0, 1.0, (0, 0, 0, 0, 0, 0, 0), np.zeros(0, dtype=np.int64),
+            np.zeros((0, 3)), best_probability, best_R, best_parity, best_found)
+
+
+@numba.njit(cache=True, nogil=True)
 def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy,
                        measured_px_sum, parity_only, radius_px, quick_first, quick_tails,
                        grid_vectors, grid_start, grid_offset, grid_n_ra, grid_band,
@@ -143,9 +150,6 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     best_R = np.eye(3)
     best_parity = 1
     best_found = False
-    empty_rows = np.zeros(0, dtype=np.int64)
-    empty_e = np.zeros((0, 3))
-    no_counts = (0, 0, 0, 0, 0, 0, 0)
     for j in range(order.shape[0]):
         c = order[j]
         if hits[c] < needed:
@@ -190,5 +194,4 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
             fit = gauss_newton(Rc, phi, cx, cy, float(p), e, matched, np.ones(t.shape[0]),
                                t.shape[0] >= 6, False, iterations)
             Rc, phi = fit[0], fit[1]
-    return (-1, best_R, 1, 0.0, 1.0, no_counts, empty_rows, empty_e, best_probability, best_R,
-            best_parity, best_found)
+    return nothing_accepted(best_probability, best_R, best_parity, best_found)

@@ -16,6 +16,27 @@ from boresight.solve.kernels import parameter_errors
 from boresight.solve.rounds import finish_rounds, mutual_pairs
 from boresight.solve.triples import FOUND, clock, search_triples
 
+GOOD, NOT_FINITE, BAD_SIGMA = 0, 1, 2
+"""What :func:`stars_table` found of its input."""
+
+
+@numba.njit(cache=True, nogil=True)
+def stars_table(x, y, sigma):
+    """The star positions as the (N, 2) table the solve reads, and each star's σ (ones
+    where ``sigma`` is empty: equal weights), with NOT_FINITE when a position is NaN or
+    infinite and BAD_SIGMA when a σ is not positive and finite (GOOD otherwise)."""
+    n = x.shape[0]
+    xy = np.empty((n, 2))
+    weights = np.ones(n) if sigma.shape[0] == 0 else sigma
+    code = GOOD
+    for k in range(n):
+        xy[k, 0], xy[k, 1] = x[k], y[k]
+        if not (np.isfinite(x[k]) and np.isfinite(y[k])):
+            code = NOT_FINITE
+        elif code == GOOD and not (np.isfinite(weights[k]) and weights[k] > 0):
+            code = BAD_SIGMA
+    return code, xy, weights
+
 
 @numba.njit(cache=True, nogil=True)
 def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, min_side_px,

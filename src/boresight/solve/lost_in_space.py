@@ -176,7 +176,8 @@ class SolveSettings:
         for name in ("pixel_error_px", "n_sigma", "n_delta", "min_side_px",
                      "max_principal_point_sigma_px"):
             value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
+            if not (isinstance(value, int | float | np.number) and math.isfinite(value)
+                    and value > 0):
                 raise InputError(f"{name}={value!r} must be a positive number")
         if self.criterion not in CRITERIA:
             raise InputError(f"criterion={self.criterion!r} must be one of {CRITERIA}")
@@ -190,6 +191,11 @@ class SolveSettings:
         if not (0 < self.false_match_threshold < 1):
             raise InputError(f"false_match_threshold={self.false_match_threshold!r} must lie "
                              "in (0, 1)")
+
+
+DEFAULT_SETTINGS = SolveSettings()
+"""What a solve uses when given no settings (made once: a solve takes a fraction of a
+millisecond, and checking the settings anew each time was a tenth of it)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -328,15 +334,26 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
     Solution
     """
     started = time.perf_counter()
-    settings = settings or SolveSettings()
-    x, y = _checked_positions(x, y)
-    sigma_px = _checked_sigma(position_sigma_px, len(x))
+    from boresight.solve.frame import BAD_SIGMA, NOT_FINITE, stars_table  # numba, when needed
+
+    settings = settings or DEFAULT_SETTINGS
+    x, y = _vector(x, "star positions"), _vector(y, "star positions")
+    if x.shape != y.shape:
+        raise InputError(f"x and y have different lengths ({len(x)} and {len(y)})")
+    sigma = np.zeros(0) if position_sigma_px is None else _vector(position_sigma_px,
+                                                                 "position_sigma_px")
+    if position_sigma_px is not None and len(sigma) != len(x):
+        raise InputError(f"position_sigma_px has {len(sigma)} values for {len(x)} stars")
+    checked, xy, sigma = stars_table(x, y, sigma)
+    if checked == NOT_FINITE:
+        raise InputError("star positions must be finite (a NaN or inf was given)")
+    if checked == BAD_SIGMA:
+        raise InputError("position_sigma_px must be positive and finite")
     camera = CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
     timing = {"triangles_ms": 0.0, "verify_ms": 0.0, "refine_ms": 0.0}
     if len(x) < 3:
         return Solution("too_few_stars", timing_ms=_total(timing, started))
-    return _solve(np.column_stack([x, y]), sigma_px, camera, catalog, settings, started,
-                  timing)
+    return _solve(xy, sigma, camera, catalog, settings, started, timing)
 
 
 @dataclass(frozen=True, eq=False)
@@ -435,7 +452,7 @@ def _quick_test_plan(catalog, camera, radius_px, mag_limit, quick_stars, frames_
     return min(quick_mag, mag_limit), expected
 
 
-def _solve(xy, sigma_px, camera, catalog, settings, started, timing) -> Solution:
+def _solve(xy, sigma, camera, catalog, settings, started, timing) -> Solution:
     """Steps 1-4 of the module docstring and the finish, in one compiled call
     (:func:`~boresight.solve.frame.solve_frame`), and the Solution.
 
@@ -457,8 +474,9 @@ def _solve(xy, sigma_px, camera, catalog, settings, started, timing) -> Solution
     matches: Wahba's attitude in the first round, then Gauss-Newton on attitude and
     focal length, refitted once without the matches beyond 3 robust σ (4.4σ of
     Gaussian errors: see :func:`~boresight.solve.rounds.finish_rounds`); the rounds
-    stop when the matches no longer change.  With ``sigma_px`` both are weighted by
-    1/σ² and the σ are in units of each star's own σ.  The refined centre moves by a
+    stop when the matches no longer change.  Both are weighted by 1/σ² (``sigma``,
+    ones when the stars' σ are not given), and the σ are in units of each star's own
+    σ.  The refined centre moves by a
     fraction of a pixel: the verification's cone serves every round (DEEP_MARGIN).
     """
     from boresight.solve.frame import solve_frame  # numba, imported when first needed
@@ -468,8 +486,7 @@ def _solve(xy, sigma_px, camera, catalog, settings, started, timing) -> Solution
     cx, cy = map(float, camera.principal_point_px)
     limit = settings.timeout_s
     search, candidate, finish = solve_frame(
-        xy, np.ones(len(xy)) if sigma_px is None else sigma_px,  # all 1: equal weights
-        camera.focal_length_px, cx, cy, float(camera.width), float(camera.height),
+        xy, sigma,        camera.focal_length_px, cx, cy, float(camera.width), float(camera.height),
         plan.tolerance, plan.largest, settings.min_side_px, settings.triangle_stars,
         plan.budget, settings.max_candidates, TIER_STARS, plan.frames_on_sky, TIER_STEP,
         settings.magnitude_tiers, plan.tiers, catalog.bright.vectors, plan.quick_stars,
@@ -506,30 +523,14 @@ def _solve(xy, sigma_px, camera, catalog, settings, started, timing) -> Solution
                     _total(timing, started), MatchCounts(*verified).paper_criterion)
 
 
-def _checked_positions(x, y):
+def _vector(values, name: str) -> np.ndarray:
+    """``values`` as a 1-D float64 array (itself when it is one already)."""
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
+        return values
     try:
-        x, y = np.asarray(x, dtype=np.float64).ravel(), np.asarray(y, dtype=np.float64).ravel()
+        return np.asarray(values, dtype=np.float64).ravel()
     except (TypeError, ValueError) as error:
-        raise InputError(f"star positions must be numbers: {error}") from None
-    if x.shape != y.shape:
-        raise InputError(f"x and y have different lengths ({len(x)} and {len(y)})")
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-        raise InputError("star positions must be finite (a NaN or inf was given)")
-    return x, y
-
-
-def _checked_sigma(sigma_px, count: int):
-    if sigma_px is None:
-        return None
-    try:
-        sigma_px = np.asarray(sigma_px, dtype=np.float64).ravel()
-    except (TypeError, ValueError) as error:
-        raise InputError(f"position_sigma_px must be numbers: {error}") from None
-    if len(sigma_px) != count:
-        raise InputError(f"position_sigma_px has {len(sigma_px)} values for {count} stars")
-    if not np.all(np.isfinite(sigma_px) & (sigma_px > 0)):
-        raise InputError("position_sigma_px must be positive and finite")
-    return sigma_px
+        raise InputError(f"{name} must be numbers: {error}") from None
 
 
 def _total(timing: dict, started: float) -> dict:

@@ -17,7 +17,7 @@ import time
 import numba
 import numpy as np
 
-from boresight.solve.examine import examine_candidates
+from boresight.solve.examine import examine_candidates, nothing_accepted
 from boresight.solve.kernels import candidate_triangles
 
 FOUND, RAN_OUT, TIMED_OUT = 0, 1, 2
@@ -184,11 +184,7 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     count = xy.shape[0]
     triangles = candidates = 0
     best, best_R, best_parity = np.inf, np.eye(3), 1
-    # No candidate yet: what examine_candidates returns for none (and its types).
-    found = examine_candidates(
-        np.zeros((0, 3), dtype=np.int32), bright, xy, 0, 1, 2, quick_stars, focal_px, cx, cy,
-        0.0, parity_only, radius_px, quick_first, quick_tails, *grid, verify_stars, width,
-        height, margin, row_limit, *cone, 0, cuts, by_probability, threshold, best, iterations)
+    found = nothing_accepted(best, best_R, best_parity, False)  # no candidate yet
     joining = examining = 0.0
     brightest = min(count, triangle_stars)
     first = ordered_triples(f, xy, brightest, cheapest_first, tier_stars, frames_on_sky, tiers[0],
