@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -57,5 +57,10 @@ bench: $(BENCH_STAMP)
 	$(BENCH_VENV)/bin/python bench/bench_telemetry_faults.py
 	$(BENCH_VENV)/bin/python bench/bench_telemetry_throughput.py
 
-clean:
+clean: clean-cache
 	rm -rf $(VENV) $(BENCH_VENV) build .pytest_cache .ruff_cache
+
+# numba's cached kernels (src/**/__pycache__/*.nbi, *.nbc): a kernel keeps the callees
+# from other modules it was compiled with, so clear them after editing one.
+clean-cache:
+	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
