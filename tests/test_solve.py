@@ -667,9 +667,11 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
     start_focal = (1 + focal_error) * focal
     expected = _python_rounds(start, start_focal, (511.5, 383.5), parity, e_deep, stars,
                               sigma, 3.0 * 3, size, 4, True, fit_centre, max_centre_sigma)
+    given = (kernels.pinhole(start, start_focal, 511.5, 383.5, float(parity), e_deep, 0.0,
+                             0.0)[0] if slack == 28.0 else np.zeros((0, 2)))  # or made there
     got = finish_rounds(start, start_focal, 511.5, 383.5, float(parity), e_deep, stars,
                         sigma, 9.0, *map(float, size), 4, True, fit_centre, max_centre_sigma,
-                        10, slack)
+                        10, slack, given)
     R_got, focal_got, cx, cy, A, rr, fit_stars, with_focal, with_centre, refits = got[:10]
     R_ref, focal_ref, centre_ref, refined, inside_ref, pairs_ref = expected
     assert refits >= 1 and fit_stars == 55  # the five moved stars left out

@@ -83,7 +83,8 @@ def deep_cone(R, parity, focal, cx, cy, width, height, margin, row_limit, vector
 def nothing_accepted(best_probability, best_R, best_parity, best_found):
     """:func:`examine_candidates`' outcome when no candidate is accepted (index −1)."""
     return (-1, best_R, 1, 0.0, 1.0, (0, 0, 0, 0, 0, 0, 0), np.zeros(0, dtype=np.int64),
-            np.zeros((0, 3)), best_probability, best_R, best_parity, best_found)
+            np.zeros((0, 3)), best_probability, best_R, best_parity, best_found,
+            np.zeros((0, 2)))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -110,7 +111,8 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     Returns the index of the accepted candidate in ``d3`` (−1 when none), its R,
     parity, Φ, probability and counts and the deep list's rows and vectors; then
     the smallest probability seen, ``best_probability`` included, with its R and
-    parity (``best_found`` says whether a candidate here set it).
+    parity (``best_found`` says whether a candidate here set it); last the deep
+    list's positions at the accepted R and Φ (where the finish starts).
     """
     n_stars = xy.shape[0]
     stars = np.empty(quick_stars, dtype=np.int64)
@@ -174,7 +176,7 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
                                  cone_vectors, cone_rows_, cone_start, cone_offset, cone_n_ra,
                                  cone_band)
         for attempt in range(2):
-            _, inside, found, counts, probability = verify_candidate(
+            projected, inside, found, counts, probability = verify_candidate(
                 Rc, phi, cx, cy, float(p), deep_e, t_xy, radius_px, width, height, others,
                 trials, cuts)
             if by_probability:
@@ -185,7 +187,7 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
                 best_probability, best_R, best_parity, best_found = probability, Rc.copy(), p, True
             if accepted:
                 return (c, Rc, p, phi, probability, counts, deep, deep_e, best_probability,
-                        best_R, best_parity, best_found)
+                        best_R, best_parity, best_found, projected)
             t, g = mutual_pairs(found[2], found[3])
             if attempt == 1 or t.shape[0] < 4:
                 break

@@ -71,12 +71,14 @@ def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, 
     began = clock()
     if end != FOUND:
         rounds = 0  # the finish below runs on nothing and is not reported
-    start_focal = phi if refine_focal else focal_px
+    # The finish starts from the candidate's Φ, where the verification projected the
+    # deep list already, or from the given one.
+    start_focal, projected = (phi, found[12]) if refine_focal else (focal_px, np.zeros((0, 2)))
     (R_fit, focal, cx_fit, cy_fit, A, rr, fit_stars, focal_fitted, centre_fitted, refits,
      g_xy, inside, pairs, final_counts) = finish_rounds(
         np.ascontiguousarray(R), start_focal, cx, cy, float(parity), deep_e, xy, sigma,
         radius_px, width, height, rounds, refine_focal, fit_centre, max_centre_sigma,
-        iterations, slack)
+        iterations, slack, projected)
     errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)
     t, g = mutual_pairs(pairs[2], pairs[3])
     predicted = np.empty((t.shape[0], 2))

@@ -591,9 +591,10 @@ def verify_candidate(R, focal, cx, cy, parity, e_deep, t_xy, radius, width, heig
     the frame, the pairs with the frame's stars within ΔR (20), the paper's counts
     and the false-match probability of the frame stars ``others``.
 
-    Returns the positions and their indices into ``e_deep``, the arrays of
-    :func:`neighbours_within`, the counts (T0, T1, T2, G0, G1, G2, GT) and the
-    probability (:func:`chance_of_ranks` over the area ``width·height``).
+    Returns the positions of all of ``e_deep`` (:func:`pinhole`) and the indices of
+    those in the frame, the arrays of :func:`neighbours_within` for these, the counts
+    (T0, T1, T2, G0, G1, G2, GT) and the probability (:func:`chance_of_ranks` over the
+    area ``width·height``).
     """
     projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
     g_xy = projected[inside]
@@ -601,7 +602,7 @@ def verify_candidate(R, focal, cx, cy, parity, e_deep, t_xy, radius, width, heig
     brightest_g = found[5]
     probability = chance_of_ranks(brightest_g[others], g_xy.shape[0], radius, width * height,
                                   trials, cuts)
-    return g_xy, inside, found, paper_counts(found[0], found[1]), probability
+    return projected, inside, found, paper_counts(found[0], found[1]), probability
 
 
 @numba.njit(cache=True, nogil=True)

@@ -137,7 +137,8 @@ def largest_shift(R0, focal0, cx0, cy0, R, focal, cx, cy, parity, width, height)
 
 @numba.njit(cache=True, nogil=True)
 def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, height,
-                  rounds, fit_focal, fit_centre, max_centre_sigma, iterations, slack):
+                  rounds, fit_focal, fit_centre, max_centre_sigma, iterations, slack,
+                  projected):
     """Up to ``rounds`` rounds of matching and refitting (see the module docstring).
 
     ``e_deep`` are the deep list's unit vectors, ``xy`` the frame's stars, ``sigma``
@@ -157,13 +158,18 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
     median's σ times 1.4826, as the Python rounds had it: the cut is at 4.4σ of
     Gaussian errors, not 3σ.
 
+    ``projected`` are the positions of ``e_deep`` with the camera given
+    (:func:`~boresight.solve.kernels.pinhole`: the verification made them already), or
+    an empty (0, 2) array to have them made here.
+
     Returns R, Φ, the centre, JᵀJ and rᵀr of the last fit with its star count
     and whether it fitted Φ and the centre (``refits`` 0 when none was made),
     then the final projection: positions of the deep list in the frame, their
     indices into ``e_deep``, :func:`~boresight.solve.kernels.neighbours_within`
     of the frame's stars with them, and the paper's counts of those pairs.
     """
-    projected = pinhole(R, focal, cx, cy, parity, e_deep, 0.0, 0.0)[0]
+    if projected.shape[0] != e_deep.shape[0]:  # not given (the verification's, at this R)
+        projected = pinhole(R, focal, cx, cy, parity, e_deep, 0.0, 0.0)[0]
     near = np.flatnonzero((projected[:, 0] >= -slack) & (projected[:, 0] <= width + slack)
                           & (projected[:, 1] >= -slack) & (projected[:, 1] <= height + slack))
     e_deep = e_deep[near]
