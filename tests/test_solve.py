@@ -204,7 +204,7 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
     tails = 10.0 ** -np.arange(1, quick_stars + 1)  # Poisson tails of chance hits, made up
     limit = catalog.count_brighter(10.0)
     (index, R, parity, focal, probability, counts, rows, vectors, best, best_R, best_parity,
-     best_found) = examine_candidates(
+     best_found, positions) = examine_candidates(
         d3, bright, xy, 0, 1, 2, quick_stars, camera.focal_length_px, 511.5, 383.5, sum(side),
         0, radius_px, 3, tails, *grid.arrays(), 100, 1024.0, 768.0, 1.05, limit,
         *catalog.cone_grid().cone_arrays(), len(d3), BRIGHTEST_CUTS, True, threshold, np.inf,
@@ -226,9 +226,10 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
         middle, 0.5 * CameraModel(focal, 1024, 768).fov_rad()[2] * 1.05, mag_limit=10.0)
     assert np.array_equal(rows, expected_rows) and np.array_equal(vectors, expected_vectors)
     others = np.arange(3, len(xy))
-    _, _, _, expected_counts, expected_probability = kernels.verify_candidate(
+    expected_positions, _, _, expected_counts, expected_probability = kernels.verify_candidate(
         R, focal, 511.5, 383.5, 1.0, vectors, xy, radius_px, 1024.0, 768.0, others, len(d3),
         BRIGHTEST_CUTS)
+    np.testing.assert_array_equal(positions, expected_positions)  # where the finish starts
     assert counts == expected_counts and probability == expected_probability == best
     assert probability <= threshold and np.array_equal(best_R, R) and best_parity == 1
     predicted = project(R, focal, (511.5, 383.5), 1, vectors)
