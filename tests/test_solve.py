@@ -290,6 +290,37 @@ def test_the_tiers_are_looked_in_smallest_first():
     assert tiers_for(3, TIER_STARS, 418.0, counts, TIER_STEP, True) == 2  # 4,082 stars
 
 
+def test_the_triples_are_ordered_cheapest_first():
+    """ordered_triples: the paper's order (i2, then i1, then i0), or sorted by tier size
+    squared times the perimeter counted as at least ``small_perimeter``: among the
+    triangles of one tier the small ones keep the paper's order, the larger follow by
+    perimeter, and a triple served by a smaller tier goes before them all."""
+    from boresight.solve.triples import _unit_vectors, ordered_triples
+
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0, 1000, (10, 2))
+    focal = 5000.0
+    f = _unit_vectors(xy, focal, 500.0, 500.0)
+    counts = np.array([36733, 12245, 4082, 1361], dtype=np.int64)
+    paper = ordered_triples(f, xy, 10, False, 3.0, 1.0, counts, 3.0, False, 0.0)
+    assert [tuple(t) for t in paper[:4]] == [(0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)]
+    assert len(paper) == 120 and len({tuple(t) for t in paper}) == 120
+    small = 1500.0 / focal
+    cheap = ordered_triples(f, xy, 10, True, 3.0, 1.0, counts, 3.0, False, small)
+    assert sorted(map(tuple, cheap)) == sorted(map(tuple, paper))
+    perimeter = [sum(np.arccos(np.clip(f[a] @ f[b], -1, 1)) for a, b in
+                     ((t[0], t[1]), (t[0], t[2]), (t[1], t[2]))) for t in cheap]
+    k = sum(p <= small for p in perimeter)
+    assert 0 < k < 120 and all(p <= small for p in perimeter[:k])
+    assert [tuple(t) for t in cheap[:k]] == [tuple(t) for t in paper
+                                              if tuple(t) in set(map(tuple, cheap[:k]))]
+    assert np.all(np.diff(perimeter[k:]) >= 0)
+    # Tiers: with frames_on_sky 418 the triple of the brightest three is served by the
+    # 4,082-star tier, the others by larger ones: it goes first whatever its size.
+    tiered = ordered_triples(f, xy, 10, True, 3.0, 418.0, counts, 3.0, True, small)
+    assert tuple(tiered[0]) == (0, 1, 2)
+
+
 def test_a_solve_past_its_time_limit_reports_timeout(catalog):
     """A frame of random dots tries its 120 triangles; with no time for them it stops
     and says so, with what it tried."""

@@ -121,10 +121,11 @@ def test_openstartracker_frame_without_a_reference(data_dir, openstartracker_def
 @pytest.mark.parametrize("name", ["img0.png", "img2.png", "img3.png", "img4.png"])
 def test_both_triangle_orders_find_the_openstartracker_attitudes(
         data_dir, openstartracker_defects, catalog, name, report):
-    """The cheapest triples first and the paper's order reach the same attitude.  The
-    focal length these frames are given is 0.35 % short of what their stars say, 4 px
-    over their brightest triangles' 1,100 px sides, beyond the ±3 px windows: the
-    paper's order spends triangles on those, the cheapest (smallest) first do not."""
+    """The cheapest triples first and the paper's order reach the same attitude, as
+    surely.  The focal length these frames are given is 0.35 % short of what their
+    stars say, 4 px over their brightest triangles' 1,100 px sides, beyond the ±3 px
+    windows: the paper's order spends triangles on those, the cheapest (smaller ones,
+    the brightest of those first) do not."""
     from boresight.solve.lost_in_space import SolveSettings
 
     frame = read_frame(data_dir / "frames" / "openstartracker" / name)
@@ -144,3 +145,4 @@ def test_both_triangle_orders_find_the_openstartracker_attitudes(
            f"and {paper.candidates}; the attitudes {axis_px:.3f} px apart")
     assert axis_px < 0.1
     assert cheap.triangles <= paper.triangles
+    assert cheap.false_match_probability < 1e-15  # its candidate verified as well

@@ -84,6 +84,10 @@ DEEP_MARGIN = 1.05
 field (19): the refined centre moves by a fraction of a pixel, and one cone serves the
 verification and every round of the finish."""
 
+SMALL_PERIMETER = 0.7
+"""In the cheapest-first order, a triangle's perimeter counts as at least this many times
+the frame's diagonal (see :func:`~boresight.solve.triples.ordered_triples`)."""
+
 QUICK_FIRST = 3
 """The quick test looks at the rest of its stars only when one of the first this many hits."""
 
@@ -145,10 +149,11 @@ class SolveSettings:
     triangle_order : str
         The order the triples of the brightest ``triangle_stars`` are tried in:
         "cheapest" (default), by what looking one up costs (the pairs of its first
-        magnitude tier, squared, times its perimeter: the frame's brightest triple
-        when the catalog's tiers serve it, and otherwise the smaller triangles
-        first, which also a focal length a little off leaves inside the windows);
-        "paper": i0 < i1 < i2 by brightness, i2 first.
+        magnitude tier, squared, times its perimeter, counted as at least
+        SMALL_PERIMETER of the frame's diagonal: the frame's brightest triple when
+        the catalog's tiers serve it, and otherwise the brightest of the smaller
+        triangles, which also a focal length a little off leaves inside the
+        windows); "paper": i0 < i1 < i2 by brightness, i2 first.
     timeout_s : float, optional
         Give up ("timeout") after this long.
     """
@@ -494,6 +499,7 @@ def _solve(xy, sigma, camera, catalog, settings, started, timing) -> Solution:
         settings.verify_stars, DEEP_MARGIN, plan.deep_rows, plan.cone, BRIGHTEST_CUTS,
         settings.criterion == "probability", settings.false_match_threshold, ITERATIONS,
         np.inf if limit is None else started + limit, settings.triangle_order == "cheapest",
+        SMALL_PERIMETER * math.hypot(camera.width, camera.height) / camera.focal_length_px,
         FINISH_ROUNDS if settings.refine else 0, settings.refine and settings.fit_focal_length,
         settings.fit_principal_point, settings.max_principal_point_sigma_px,
         2.0 * plan.radius_px + 0.01 * max(camera.width, camera.height))

@@ -83,11 +83,14 @@ def _newer(d3, examined):
 
 @numba.njit(cache=True, nogil=True)
 def ordered_triples(f, xy, stars, cheap_first, tier_stars, frames_on_sky, counts, step,
-                    use_tiers):
+                    use_tiers, small_perimeter):
     """The triples i0 < i1 < i2 of the first ``stars`` stars in the order they are tried:
     the paper's (i2, then i1, then i0 ascending), or, with ``cheap_first``, the same
     triples stably sorted by what their first look-up costs: the square of the pairs
-    of its first tier (:func:`tiers_for`) times the sum of its sides."""
+    of its first tier (:func:`tiers_for`) times their perimeter (radians), or times
+    ``small_perimeter`` for a smaller one.  The smaller triangles of a tier thus keep
+    the paper's order among themselves: the brightest first, and none preferred for
+    being tiny (its two-star R would be poor far from it)."""
     n = stars * (stars - 1) * (stars - 2) // 6
     out = np.empty((n, 3), dtype=np.int64)
     cost = np.empty(n)
@@ -97,8 +100,9 @@ def ordered_triples(f, xy, stars, cheap_first, tier_stars, frames_on_sky, counts
         for i1 in range(1, i2):
             for i0 in range(i1):
                 out[k, 0], out[k, 1], out[k, 2] = i0, i1, i2
-                cost[k] = float(size) ** 2 * (_side(f, xy, i0, i1)[0] + _side(f, xy, i0, i2)[0]
-                                              + _side(f, xy, i1, i2)[0])
+                perimeter = (_side(f, xy, i0, i1)[0] + _side(f, xy, i0, i2)[0]
+                             + _side(f, xy, i1, i2)[0])
+                cost[k] = float(size) ** 2 * max(perimeter, small_perimeter)
                 k += 1
     if cheap_first:
         out = out[np.argsort(cost, kind="mergesort")]
@@ -162,7 +166,8 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
                    triangle_stars, budget, max_candidates, tier_stars, frames_on_sky, step,
                    use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
                    quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,
-                   by_probability, threshold, iterations, deadline, cheapest_first):
+                   by_probability, threshold, iterations, deadline, cheapest_first,
+                   small_perimeter):
     """Try triples until a candidate is accepted, the stars or the ``budget`` of
     triangles run out, or :func:`clock` passes ``deadline`` (see the module docstring
     and :func:`boresight.solve.lost_in_space._solve` for the arguments).
@@ -187,8 +192,8 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     found = nothing_accepted(best, best_R, best_parity, False)  # no candidate yet
     joining = examining = 0.0
     brightest = min(count, triangle_stars)
-    first = ordered_triples(f, xy, brightest, cheapest_first, tier_stars, frames_on_sky, tiers[0],
-                            step, use_tiers)
+    first = ordered_triples(f, xy, brightest, cheapest_first, tier_stars, frames_on_sky,
+                            tiers[0], step, use_tiers, small_perimeter)
     k = 0
     fainter = (brightest, 1, -1)  # (i2, i1, i0) before the first triple past those
     while True:
