@@ -84,9 +84,11 @@ DEEP_MARGIN = 1.05
 field (19): the refined centre moves by a fraction of a pixel, and one cone serves the
 verification and every round of the finish."""
 
-SMALL_PERIMETER = 0.7
+SMALL_PERIMETER = 0.5
 """In the cheapest-first order, a triangle's perimeter counts as at least this many times
-the frame's diagonal (see :func:`~boresight.solve.triples.ordered_triples`)."""
+the frame's diagonal (see :func:`~boresight.solve.triples.ordered_triples`): smaller
+triangles, whose two-star R is poorer, keep the paper's brightness order among
+themselves (0.7 made the joins dearer, with wider windows)."""
 
 QUICK_FIRST = 3
 """The quick test looks at the rest of its stars only when one of the first this many hits."""
