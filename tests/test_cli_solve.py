@@ -49,6 +49,24 @@ def test_solve_with_the_single_pass_detection(tmp_path, capsys):
     assert abs(result["dec_deg"] - dec) * 3600 < 2.0
 
 
+def test_solve_in_the_papers_order(tmp_path, capsys):
+    """--paper-order: the triples by brightness and the whole bright list at once, as the
+    paper has them; the same attitude as the default order, at least as many
+    candidates examined."""
+    image = tmp_path / "frame.fits"
+    run(capsys, "simulate", "-o", image, "--ra-deg", 300.0, "--dec-deg", -20.0,
+        "--focal-length-px", 5100, "--seed", 6)
+    results = {}
+    for flag in ((), ("--paper-order",)):
+        code, out, _ = run(capsys, "solve", image, "--focal-length-px", 5100, "--json", *flag)
+        results[flag] = json.loads(out)
+        assert code == 0 and results[flag]["status"] == "solved"
+    default, paper = results[()], results[("--paper-order",)]
+    assert abs(default["ra_deg"] - paper["ra_deg"]) * 3600 < 0.01  # arcsec
+    assert abs(default["dec_deg"] - paper["dec_deg"]) * 3600 < 0.01
+    assert paper["candidates"] >= default["candidates"]
+
+
 def test_solve_a_star_list_and_several_frames(tmp_path, capsys):
     paths = []
     for seed, ra in ((1, 10.0), (2, 200.0)):
