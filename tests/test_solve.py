@@ -254,10 +254,18 @@ def test_the_compiled_paper_rule_is_the_counts_rule(catalog):
     from boresight.solve.examine import paper_criterion
     from boresight.solve.verify import MatchCounts
 
+    def papers_rule(t0, t1, t2, g0, g1, g2, gt):
+        """The paper's words: of the shorter of T and G, more than half identified."""
+        n_t, n_g = t0 + t1 + t2, g0 + g1 + g2
+        if n_t == 0 or n_g == 0:
+            return False
+        return (t1 + t2 > n_t / 2) if n_t <= n_g else (g1 + g2 > n_g / 2)
+
     rng = np.random.default_rng(8)
     for counts in [tuple(int(v) for v in rng.integers(0, 6, 7)) for _ in range(500)] + [
             (0,) * 7, (1, 0, 0, 0, 0, 0, 0), (1, 1, 0, 1, 1, 0, 1)]:
-        assert paper_criterion(counts) == MatchCounts(*counts).paper_criterion, counts
+        assert paper_criterion(counts) == papers_rule(*counts), counts
+        assert MatchCounts(*counts).paper_criterion == papers_rule(*counts), counts
     camera = CameraModel(5117.0, 1024, 768)
     R = camera_from_pointing(np.radians(230.7), np.radians(11.0), np.radians(332.3))
     stars = detect_stars(simulate_frame(catalog, camera, R, seed=3).to_frame())
@@ -295,18 +303,19 @@ def test_the_triples_are_ordered_cheapest_first():
     squared times the perimeter counted as at least ``small_perimeter``: among the
     triangles of one tier the small ones keep the paper's order, the larger follow by
     perimeter, and a triple served by a smaller tier goes before them all."""
-    from boresight.solve.triples import _unit_vectors, ordered_triples
+    from boresight.solve.triples import _unit_vectors, ordered_triples, sides_among
 
     rng = np.random.default_rng(4)
     xy = rng.uniform(0, 1000, (10, 2))
     focal = 5000.0
     f = _unit_vectors(xy, focal, 500.0, 500.0)
+    angle, _ = sides_among(f, xy, 10)
     counts = np.array([36733, 12245, 4082, 1361], dtype=np.int64)
-    paper = ordered_triples(f, xy, 10, False, 3.0, 1.0, counts, 3.0, False, 0.0)
+    paper = ordered_triples(angle, 10, False, 3.0, 1.0, counts, 3.0, False, 0.0)
     assert [tuple(t) for t in paper[:4]] == [(0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)]
     assert len(paper) == 120 and len({tuple(t) for t in paper}) == 120
     small = 1500.0 / focal
-    cheap = ordered_triples(f, xy, 10, True, 3.0, 1.0, counts, 3.0, False, small)
+    cheap = ordered_triples(angle, 10, True, 3.0, 1.0, counts, 3.0, False, small)
     assert sorted(map(tuple, cheap)) == sorted(map(tuple, paper))
     perimeter = [sum(np.arccos(np.clip(f[a] @ f[b], -1, 1)) for a, b in
                      ((t[0], t[1]), (t[0], t[2]), (t[1], t[2]))) for t in cheap]
@@ -317,7 +326,7 @@ def test_the_triples_are_ordered_cheapest_first():
     assert np.all(np.diff(perimeter[k:]) >= 0)
     # Tiers: with frames_on_sky 418 the triple of the brightest three is served by the
     # 4,082-star tier, the others by larger ones: it goes first whatever its size.
-    tiered = ordered_triples(f, xy, 10, True, 3.0, 418.0, counts, 3.0, True, small)
+    tiered = ordered_triples(angle, 10, True, 3.0, 418.0, counts, 3.0, True, small)
     assert tuple(tiered[0]) == (0, 1, 2)
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from boresight.catalog.skygrid import by_row, cone_rows
 from boresight.solve.kernels import (
+    camera_vectors,
     gauss_newton,
     is_proper_rotation,
     screen_candidates,
@@ -128,9 +129,7 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
         dx[k], dy[k] = xy[stars[k], 0] - cx, xy[stars[k], 1] - cy
     # F0 · (F1 × F2) of the triangle's unit vectors (7)-(9) at parity +1: its handedness.
     f = np.empty((3, 3))
-    for r in range(3):
-        norm = np.sqrt(dx[r] * dx[r] + dy[r] * dy[r] + focal_px * focal_px)
-        f[r, 0], f[r, 1], f[r, 2] = dx[r] / norm, dy[r] / norm, focal_px / norm
+    camera_vectors(dx, dy, focal_px, 1.0, 0, 3, f)
     handed_f = (f[0, 0] * (f[1, 1] * f[2, 2] - f[1, 2] * f[2, 1])
                 - f[0, 1] * (f[1, 0] * f[2, 2] - f[1, 2] * f[2, 0])
                 + f[0, 2] * (f[1, 0] * f[2, 1] - f[1, 1] * f[2, 0]))
@@ -162,8 +161,8 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
         if not is_proper_rotation(Rc, 1e-9):  # det = +1 checked (the paper)
             continue
         # (16)-(17) both ways, on the first star's unit vector at this Φ and parity.
-        norm = np.sqrt(dx[0] * dx[0] + dy[0] * dy[0] + phi * phi)
-        f0 = np.array([p * dx[0] / norm, dy[0] / norm, phi / norm])
+        camera_vectors(dx, dy, phi, float(p), 0, 1, f)
+        f0 = f[0]
         e0 = np.empty(3)
         for i in range(3):
             e0[i] = Rc[0, i] * f0[0] + Rc[1, i] * f0[1] + Rc[2, i] * f0[2]

@@ -97,6 +97,40 @@ def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_
 
 
 @numba.njit(cache=True, nogil=True)
+def marked_cells(t_xy, reach):
+    """The grid :func:`neighbours_within` bins the frame stars in: square cells no
+    smaller than ``reach`` (64 a frame star, at least 256 and at most about 16,000 of
+    them) over the stars' extent with a margin of one cell, so every point within
+    ``reach`` of a star lies on it.  Returns the grid's origin (x0, y0), 1 / the cell
+    side, its columns and rows, each star's cell, and the marks of the cells within
+    one of a star's (uint8).  ``t_xy`` must not be empty."""
+    n_t = t_xy.shape[0]
+    x0, y0 = t_xy[0, 0], t_xy[0, 1]
+    x1, y1 = x0, y0
+    for i in range(n_t):
+        x0, x1 = min(x0, t_xy[i, 0]), max(x1, t_xy[i, 0])
+        y0, y1 = min(y0, t_xy[i, 1]), max(y1, t_xy[i, 1])
+    # (A hair above the reach: no rounding of the cell coordinates puts a pair closer
+    # than it two cells apart.)
+    cells_wanted = min(16384.0, max(256.0, 64.0 * n_t))
+    size = max(reach * (1.0 + 1e-9),
+               np.sqrt((x1 - x0 + 2 * reach) * (y1 - y0 + 2 * reach) / cells_wanted))
+    inverse = 1.0 / size
+    x0, y0 = x0 - size, y0 - size
+    nx = int((x1 - x0) / size) + 2
+    ny = int((y1 - y0) / size) + 2
+    cell = np.empty(n_t, dtype=np.int64)
+    marked = np.zeros(nx * ny, dtype=np.uint8)
+    for t in range(n_t):
+        cx, cy = int((t_xy[t, 0] - x0) * inverse), int((t_xy[t, 1] - y0) * inverse)
+        cell[t] = cy * nx + cx
+        for j in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for i in range(max(cx - 1, 0), min(cx + 2, nx)):
+                marked[j * nx + i] = 1
+    return x0, y0, inverse, nx, ny, cell, marked
+
+
+@numba.njit(cache=True, nogil=True)
 def neighbours_within(t_xy, g_xy, radius):
     """Every pair of a frame star t and a predicted star g closer than ``radius``.
 
@@ -134,33 +168,11 @@ def neighbours_within(t_xy, g_xy, radius):
     brightest_g = np.full(n_t, -1, dtype=np.int64)
     if n_t == 0 or n_g == 0 or not radius > 0:
         return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
-    x0, y0 = t_xy[0, 0], t_xy[0, 1]
-    x1, y1 = x0, y0
-    for i in range(n_t):
-        x0, x1 = min(x0, t_xy[i, 0]), max(x1, t_xy[i, 0])
-        y0, y1 = min(y0, t_xy[i, 1]), max(y1, t_xy[i, 1])
-    # A margin of one cell around the frame stars: every g within the radius of one
-    # lies on the grid.
-    # (A hair above the radius: no rounding of the cell coordinates puts a pair closer
-    # than the radius two cells apart.)
-    cells_wanted = min(16384.0, max(256.0, 64.0 * n_t))
-    size = max(radius * (1.0 + 1e-9),
-               np.sqrt((x1 - x0 + 2 * radius) * (y1 - y0 + 2 * radius) / cells_wanted))
-    inverse = 1.0 / size
-    x0, y0 = x0 - size, y0 - size
-    nx = int((x1 - x0) / size) + 2
-    ny = int((y1 - y0) / size) + 2
+    x0, y0, inverse, nx, ny, cell, marked = marked_cells(t_xy, radius)
     cells = nx * ny
-    cell = np.empty(n_t, dtype=np.int64)
     start = np.zeros(cells + 1, dtype=np.int64)
-    marked = np.zeros(cells, dtype=np.uint8)
     for t in range(n_t):
-        cx, cy = int((t_xy[t, 0] - x0) * inverse), int((t_xy[t, 1] - y0) * inverse)
-        cell[t] = cy * nx + cx
         start[cell[t] + 1] += 1
-        for j in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for i in range(max(cx - 1, 0), min(cx + 2, nx)):
-                marked[j * nx + i] = 1
     for c in range(cells):
         start[c + 1] += start[c]
     members = np.empty(n_t, dtype=np.int64)
@@ -225,7 +237,7 @@ def _triad(v0, v1, out):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _camera_vectors(dx, dy, phi, parity, start, stop, out):
+def camera_vectors(dx, dy, phi, parity, start, stop, out):
     """Rows ``start:stop`` of ``out``: the unit camera vectors (7)-(9) of the pixel
     offsets ``dx, dy`` from the principal point at focal length Φ and parity."""
     for s in range(start, stop):
@@ -274,7 +286,7 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
         sky = _angle(e0, e1) + _angle(e0, e2) + _angle(e1, e2)
         phi = focal_px * measured_px_sum / sky
         focal[c] = phi
-        _camera_vectors(dx, dy, phi, p, 0, min(k, 3 + first), f)  # the rest when needed
+        camera_vectors(dx, dy, phi, p, 0, min(k, 3 + first), f)  # the rest when needed
         _triad(e0, e1, be)
         _triad(f[0], f[1], bf)
         for i in range(3):
@@ -286,7 +298,7 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
             if s == 3 + first:
                 if count == 0:
                     break
-                _camera_vectors(dx, dy, phi, p, s, k, f)
+                camera_vectors(dx, dy, phi, p, s, k, f)
             ex = R[c, 0, 0] * f[s, 0] + R[c, 1, 0] * f[s, 1] + R[c, 2, 0] * f[s, 2]
             ey = R[c, 0, 1] * f[s, 0] + R[c, 1, 1] * f[s, 1] + R[c, 2, 1] * f[s, 2]
             ez = R[c, 0, 2] * f[s, 0] + R[c, 1, 2] * f[s, 1] + R[c, 2, 2] * f[s, 2]

@@ -15,6 +15,7 @@ import numpy as np
 
 from boresight.solve.kernels import (
     gauss_newton,
+    marked_cells,
     neighbours_within,
     paper_counts,
     parameter_errors,
@@ -86,28 +87,16 @@ def _fit(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, max_cent
 def within_reach(t_xy, g_xy, reach):
     """Indices (ascending) of the ``g_xy`` that may lie within ``reach`` of a ``t_xy``:
     every one that does, and some up to twice as far (those in the 3×3 cells, of side
-    ``reach`` or more, around a t's cell; no distance is computed)."""
+    ``reach`` or more, around a t's cell: :func:`~boresight.solve.kernels.marked_cells`;
+    no distance is computed)."""
     n_t, n_g = t_xy.shape[0], g_xy.shape[0]
     out = np.empty(n_g, dtype=np.int64)
     if n_t == 0 or n_g == 0:
         return out[:0]
-    x0, x1, y0, y1 = t_xy[0, 0], t_xy[0, 0], t_xy[0, 1], t_xy[0, 1]
-    for i in range(n_t):
-        x0, x1 = min(x0, t_xy[i, 0]), max(x1, t_xy[i, 0])
-        y0, y1 = min(y0, t_xy[i, 1]), max(y1, t_xy[i, 1])
-    size = max(reach * (1.0 + 1e-9), np.sqrt((x1 - x0 + 2 * reach) * (y1 - y0 + 2 * reach)
-                                              / min(16384.0, max(256.0, 64.0 * n_t))))
-    x0, y0 = x0 - size, y0 - size
-    nx, ny = int((x1 - x0) / size) + 2, int((y1 - y0) / size) + 2
-    marked = np.zeros(nx * ny, dtype=np.uint8)
-    for t in range(n_t):
-        cx, cy = int((t_xy[t, 0] - x0) / size), int((t_xy[t, 1] - y0) / size)
-        for j in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for i in range(max(cx - 1, 0), min(cx + 2, nx)):
-                marked[j * nx + i] = 1
+    x0, y0, inverse, nx, ny, _, marked = marked_cells(t_xy, reach)
     count = 0
     for g in range(n_g):
-        u, v = (g_xy[g, 0] - x0) / size, (g_xy[g, 1] - y0) / size
+        u, v = (g_xy[g, 0] - x0) * inverse, (g_xy[g, 1] - y0) * inverse
         if u >= 0.0 and v >= 0.0 and u < nx and v < ny and marked[int(v) * nx + int(u)]:
             out[count] = g
             count += 1

@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from boresight.solve.examine import examine_candidates, nothing_accepted
-from boresight.solve.kernels import candidate_triangles
+from boresight.solve.kernels import camera_vectors, candidate_triangles
 
 FOUND, RAN_OUT, TIMED_OUT = 0, 1, 2
 """How :func:`search_triples` ended: a candidate accepted, the triples or the budget
@@ -54,12 +54,8 @@ def tiers_for(rank, tier_stars, frames_on_sky, counts, step, use_tiers):
 @numba.njit(cache=True, nogil=True)
 def _unit_vectors(xy, focal, cx, cy):
     """The unit vectors F (7)-(9) of the frame's stars at parity +1."""
-    n = xy.shape[0]
-    f = np.empty((n, 3))
-    for k in range(n):
-        fx, fy = (xy[k, 0] - cx) / focal, (xy[k, 1] - cy) / focal
-        norm = np.sqrt(fx * fx + fy * fy + 1.0)
-        f[k, 0], f[k, 1], f[k, 2] = fx / norm, fy / norm, 1.0 / norm
+    f = np.empty((xy.shape[0], 3))
+    camera_vectors(xy[:, 0] - cx, xy[:, 1] - cy, focal, 1.0, 0, xy.shape[0], f)
     return f
 
 
@@ -69,6 +65,19 @@ def _side(f, xy, a, b):
     dot = f[a, 0] * f[b, 0] + f[a, 1] * f[b, 1] + f[a, 2] * f[b, 2]
     return np.arccos(min(1.0, max(-1.0, dot))), np.hypot(xy[a, 0] - xy[b, 0],
                                                          xy[a, 1] - xy[b, 1])
+
+
+@numba.njit(cache=True, nogil=True)
+def sides_among(f, xy, stars):
+    """:func:`_side` of every pair of the first ``stars`` stars: the angles and the
+    distances in pixels, (stars, stars) each (their triples share them)."""
+    angle = np.zeros((stars, stars))
+    px = np.zeros((stars, stars))
+    for a in range(stars):
+        for b in range(a + 1, stars):
+            angle[a, b], px[a, b] = _side(f, xy, a, b)
+            angle[b, a], px[b, a] = angle[a, b], px[a, b]
+    return angle, px
 
 
 @numba.njit(cache=True, nogil=True)
@@ -82,9 +91,10 @@ def _newer(d3, examined):
 
 
 @numba.njit(cache=True, nogil=True)
-def ordered_triples(f, xy, stars, cheap_first, tier_stars, frames_on_sky, counts, step,
+def ordered_triples(angle, stars, cheap_first, tier_stars, frames_on_sky, counts, step,
                     use_tiers, small_perimeter):
-    """The triples i0 < i1 < i2 of the first ``stars`` stars in the order they are tried:
+    """The triples i0 < i1 < i2 of the first ``stars`` stars (``angle`` their sides,
+    :func:`sides_among`) in the order they are tried:
     the paper's (i2, then i1, then i0 ascending), or, with ``cheap_first``, the same
     triples stably sorted by what their first look-up costs: the square of the pairs
     of its first tier (:func:`tiers_for`) times their perimeter (radians), or times
@@ -100,8 +110,7 @@ def ordered_triples(f, xy, stars, cheap_first, tier_stars, frames_on_sky, counts
         for i1 in range(1, i2):
             for i0 in range(i1):
                 out[k, 0], out[k, 1], out[k, 2] = i0, i1, i2
-                perimeter = (_side(f, xy, i0, i1)[0] + _side(f, xy, i0, i2)[0]
-                             + _side(f, xy, i1, i2)[0])
+                perimeter = angle[i0, i1] + angle[i0, i2] + angle[i1, i2]
                 cost[k] = float(size) ** 2 * max(perimeter, small_perimeter)
                 k += 1
     if cheap_first:
@@ -192,7 +201,8 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     found = nothing_accepted(best, best_R, best_parity, False)  # no candidate yet
     joining = examining = 0.0
     brightest = min(count, triangle_stars)
-    first = ordered_triples(f, xy, brightest, cheapest_first, tier_stars, frames_on_sky,
+    angle, px = sides_among(f, xy, brightest)
+    first = ordered_triples(angle, brightest, cheapest_first, tier_stars, frames_on_sky,
                             tiers[0], step, use_tiers, small_perimeter)
     k = 0
     fainter = (brightest, 1, -1)  # (i2, i1, i0) before the first triple past those
@@ -210,9 +220,14 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
                     if i2 >= count or triangles >= budget:
                         break
             fainter = (i2, i1, i0)
-        d01, p01 = _side(f, xy, i0, i1)
-        d02, p02 = _side(f, xy, i0, i2)
-        d12, p12 = _side(f, xy, i1, i2)
+        if i2 < brightest:  # one of the first triples: its sides are made
+            d01, p01 = angle[i0, i1], px[i0, i1]
+            d02, p02 = angle[i0, i2], px[i0, i2]
+            d12, p12 = angle[i1, i2], px[i1, i2]
+        else:
+            d01, p01 = _side(f, xy, i0, i1)
+            d02, p02 = _side(f, xy, i0, i2)
+            d12, p12 = _side(f, xy, i1, i2)
         if (d01 >= largest or d02 >= largest or d12 >= largest or p01 < min_side_px
                 or p02 < min_side_px or p12 < min_side_px):
             continue

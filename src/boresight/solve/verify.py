@@ -29,13 +29,13 @@ class MatchCounts:
 
     @property
     def paper_criterion(self) -> bool:
-        """More than half of the shorter list identified (the paper's criterion)."""
-        n_t, n_g = self.T0 + self.T1 + self.T2, self.G0 + self.G1 + self.G2
-        if n_t == 0 or n_g == 0:
-            return False
-        if n_t <= n_g:
-            return self.T1 + self.T2 > 0.5 * n_t
-        return self.G1 + self.G2 > 0.5 * n_g
+        """More than half of the shorter list identified (the paper's criterion;
+        :func:`~boresight.solve.examine.paper_criterion`, which the compiled
+        verification applies)."""
+        from boresight.solve.examine import paper_criterion  # numba, imported when needed
+
+        return bool(paper_criterion((self.T0, self.T1, self.T2, self.G0, self.G1, self.G2,
+                                     self.GT)))
 
     def as_dict(self) -> dict[str, int]:
         return {name: int(getattr(self, name)) for name in ("T0", "T1", "T2", "G0", "G1",
