@@ -145,6 +145,10 @@ def test_candidate_screening_is_the_numpy_computation(catalog):
     assert np.array_equal(d3[np.argmax(hits), :2], d3[right[0], :2])
 
 
+SLACK = 16.0
+"""The finish's slack on a 1024×768 frame with ΔR = 3 px (2·ΔR + 1 % of the width)."""
+
+
 def _frame_stars(catalog, R, camera, count=25, false=5, seed=3):
     """The brightest ``count`` catalog stars in the frame, in order, and ``false``
     random dots after them: (x, y) rows."""
@@ -158,24 +162,75 @@ def _frame_stars(catalog, R, camera, count=25, false=5, seed=3):
 
 
 @pytest.mark.parametrize("ra_deg, dec_deg, roll", [(84.0, -2.0, 0.7), (355.2, 58.2, 2.0),
-                                                   (10.0, -89.9, 4.0)])
-def test_the_compiled_deep_list_is_the_cone_search(catalog, ra_deg, dec_deg, roll):
-    """:func:`examine.deep_cone`: the paper's G, the cone of diameter W × margin around
-    the frame's centre (19), is the catalog's cone search, rows and vectors."""
-    from boresight.solve.examine import deep_cone
+                                                   (10.0, -89.9, 4.0), (200.0, 0.3, 1.1)])
+def test_the_frames_view_is_the_cone_search_projected(catalog, ra_deg, dec_deg, roll):
+    """:func:`footprint.frame_view`: the paper's G, the cone of diameter W × margin around
+    the frame's centre (19) (the catalog's cone search), projected (18) and kept within
+    the slack of the frame, the cells that cannot reach it skipped: the same stars and
+    positions, and those inside the frame marked; in one pass over the grid."""
+    from boresight.solve.footprint import centre_cone, frame_view
 
-    for focal, centre, parity in ((5117.0, (511.5, 383.5), 1), (3000.0, (530.0, 370.0), -1)):
+    grid = catalog.cone_grid()
+    for focal, centre, parity, slack in ((5117.0, (511.5, 383.5), 1, 16.0),
+                                         (3000.0, (530.0, 370.0), -1, 40.0),
+                                         (800.0, (511.5, 383.5), 1, 5.0)):
         R = camera_from_pointing(np.radians(ra_deg), np.radians(dec_deg), roll)
         camera = CameraModel(focal, 1024, 768, centre, parity=parity)
         limit = catalog.count_brighter(9.0)
-        rows, vectors = deep_cone(R, float(parity), focal, centre[0], centre[1], 1024.0, 768.0,
-                                  1.05, limit, *catalog.cone_grid().cone_arrays())
+        cone = centre_cone(R, float(parity), focal, centre[0], centre[1], 1024.0, 768.0, 1.05)
+        rows, vectors, xy, inside = frame_view(*cone, R, float(parity), focal, centre[0],
+                                               centre[1], 1024.0, 768.0, slack, limit,
+                                               *grid.footprint_arrays())
         middle = np.array([parity * (511.5 - centre[0]) / focal, (383.5 - centre[1]) / focal, 1])
         direction = R.T @ (middle / np.linalg.norm(middle))
+        np.testing.assert_allclose(cone[:3], direction, atol=1e-15)
         expected, expected_vectors = catalog.cone_stars(direction, 0.5 * camera.fov_rad()[2]
                                                         * 1.05, mag_limit=9.0)
-        assert len(rows) > 100 and np.array_equal(rows, expected)
-        assert np.array_equal(vectors, expected_vectors)
+        positions = project(R, focal, centre, parity, expected_vectors)
+        near = ((positions[:, 0] >= -slack) & (positions[:, 0] <= 1024 + slack)
+                & (positions[:, 1] >= -slack) & (positions[:, 1] <= 768 + slack))
+        order = np.argsort(rows)
+        assert len(rows) > 100 and np.array_equal(rows[order], expected[near])
+        assert np.array_equal(vectors[order], expected_vectors[near])
+        np.testing.assert_allclose(xy[order], positions[near], atol=1e-9)
+        in_frame = ((xy[:, 0] >= -0.5) & (xy[:, 0] <= 1023.5) & (xy[:, 1] >= -0.5)
+                    & (xy[:, 1] <= 767.5))
+        assert np.array_equal(inside, np.flatnonzero(in_frame))
+
+
+def test_a_cell_that_cannot_reach_the_frame_holds_no_star_near_it(catalog):
+    """The cells :func:`footprint.cell_reaches_frame` skips, at many attitudes and fields,
+    hold no star that projects within the slack of the frame; and the bound is not
+    loose: most of the cone's cells that hold no such star are skipped."""
+    from boresight.solve.footprint import cell_reaches_frame
+
+    grid = catalog.cone_grid()
+    vectors, _, cell_start, band_offset, n_ra, _, centres, sin_rho, cos_rho = (
+        grid.footprint_arrays())
+    band = np.repeat(np.arange(len(n_ra)), n_ra)
+    rng = np.random.default_rng(8)
+    skipped = []
+    for _ in range(40):
+        R = _random_rotation(rng)
+        focal = 512 / np.tan(np.radians(rng.uniform(3, 60)) / 2)
+        slack = rng.uniform(0, 40)
+        f = vectors @ R.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u, v = focal * f[:, 0] / f[:, 2] + 511.5, focal * f[:, 1] / f[:, 2] + 383.5
+        near = (f[:, 2] > 0) & (u >= -slack) & (u <= 1024 + slack) & (v >= -slack) & (
+            v <= 768 + slack)
+        cells = np.unique(np.searchsorted(cell_start, np.flatnonzero(near), side="right") - 1)
+        for cell in cells:  # every cell holding such a star is read
+            assert cell_reaches_frame(centres[cell], sin_rho[band[cell]], cos_rho[band[cell]],
+                                      R, 1.0, focal, 511.5, 383.5, 1024.0, 768.0, slack)
+        # The cells of the cone (19) holding none: most are skipped.
+        radius = 1.05 * np.arctan(np.hypot(512, 384) / focal)
+        in_cone = np.flatnonzero(centres @ R[2] >= np.cos(radius))
+        others = np.setdiff1d(in_cone, cells)
+        skipped.append(np.mean([not cell_reaches_frame(
+            centres[c], sin_rho[band[c]], cos_rho[band[c]], R, 1.0, focal, 511.5, 383.5, 1024.0,
+            768.0, slack) for c in others]))
+    assert np.median(skipped) > 0.5
 
 
 def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
@@ -207,8 +262,8 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
      best_found, positions) = examine_candidates(
         d3, bright, xy, 0, 1, 2, quick_stars, camera.focal_length_px, 511.5, 383.5, sum(side),
         0, radius_px, 3, tails, *grid.arrays(), 100, 1024.0, 768.0, 1.05, limit,
-        *catalog.cone_grid().cone_arrays(), len(d3), BRIGHTEST_CUTS, True, threshold, np.inf,
-        ITERATIONS)
+        *catalog.cone_grid().footprint_arrays(), len(d3), BRIGHTEST_CUTS, True, threshold,
+        np.inf, ITERATIONS, SLACK)
     # The steps, one by one.
     hits, parities, focals, Rs = kernels.screen_candidates(
         d3, bright, xy[:quick_stars, 0] - 511.5, xy[:quick_stars, 1] - 383.5,
@@ -224,15 +279,21 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
     middle = R.T @ np.array([0.0, 0.0, 1.0])  # the frame's centre (19), at its own Φ
     expected_rows, expected_vectors = catalog.cone_stars(
         middle, 0.5 * CameraModel(focal, 1024, 768).fov_rad()[2] * 1.05, mag_limit=10.0)
-    assert np.array_equal(rows, expected_rows) and np.array_equal(vectors, expected_vectors)
     others = np.arange(3, len(xy))
     expected_positions, _, _, expected_counts, expected_probability = kernels.verify_candidate(
-        R, focal, 511.5, 383.5, 1.0, vectors, xy, radius_px, 1024.0, 768.0, others, len(d3),
-        BRIGHTEST_CUTS)
-    np.testing.assert_array_equal(positions, expected_positions)  # where the finish starts
+        R, focal, 511.5, 383.5, 1.0, expected_vectors, xy, radius_px, 1024.0, 768.0, others,
+        len(d3), BRIGHTEST_CUTS)
+    # The deep list within the slack of the frame (in the grid's order) and its positions,
+    # where the finish starts.
+    near = ((expected_positions[:, 0] >= -SLACK) & (expected_positions[:, 0] <= 1024 + SLACK)
+            & (expected_positions[:, 1] >= -SLACK) & (expected_positions[:, 1] <= 768 + SLACK))
+    order = np.argsort(rows)
+    assert np.array_equal(rows[order], expected_rows[near])
+    assert np.array_equal(vectors[order], expected_vectors[near])
+    np.testing.assert_array_equal(positions[order], expected_positions[near])
     assert counts == expected_counts and probability == expected_probability == best
     assert probability <= threshold and np.array_equal(best_R, R) and best_parity == 1
-    predicted = project(R, focal, (511.5, 383.5), 1, vectors)
+    predicted = project(R, focal, (511.5, 383.5), 1, expected_vectors)
     assert counts == tuple(match_counts(xy, predicted[
         (predicted[:, 0] >= -0.5) & (predicted[:, 0] <= 1023.5) & (predicted[:, 1] >= -0.5)
         & (predicted[:, 1] <= 767.5)], radius_px).as_dict().values())
@@ -241,8 +302,8 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
     refused = examine_candidates(
         d3, bright, xy, 0, 1, 2, quick_stars, camera.focal_length_px, 511.5, 383.5, sum(side),
         0, radius_px, 3, tails, *grid.arrays(), 100, 1024.0, 768.0, 1.05, limit,
-        *catalog.cone_grid().cone_arrays(), len(d3), BRIGHTEST_CUTS, True, 1e-300, np.inf,
-        ITERATIONS)
+        *catalog.cone_grid().footprint_arrays(), len(d3), BRIGHTEST_CUTS, True, 1e-300,
+        np.inf, ITERATIONS, SLACK)
     assert refused[0] == -1 and refused[11] and refused[8] <= probability
     assert angle_between(refused[9][2], R_true[2]) * 5117 < 0.5
 
@@ -687,6 +748,7 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
     of the corners' move here; 13 px from a focal length 2 % off, past the 9.5 px
     allowed, after which they project them all), with 6 px (less than ΔR) all of them:
     the same again."""
+    from boresight.solve import rounds
     from boresight.solve.refine import fit_sigma
     from boresight.solve.rounds import finish_rounds
     from boresight.solve.verify import Neighbours
@@ -710,9 +772,22 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
                               sigma, 3.0 * 3, size, 4, True, fit_centre, max_centre_sigma)
     given = (kernels.pinhole(start, start_focal, 511.5, 383.5, float(parity), e_deep, 0.0,
                              0.0)[0] if slack == 28.0 else np.zeros((0, 2)))  # or made there
-    got = finish_rounds(start, start_focal, 511.5, 383.5, float(parity), e_deep, stars,
-                        sigma, 9.0, *map(float, size), 4, True, fit_centre, max_centre_sigma,
-                        10, slack, given)
+    got = finish_rounds(start, start_focal, 511.5, 383.5, float(parity), e_deep,
+                        kernels.NO_KEYS, stars, sigma, 9.0, *map(float, size), 4, True,
+                        fit_centre, max_centre_sigma, 10, slack, given)
+    # The same list in another order, with its rows as keys: the same rounds.
+    shuffled = rng.permutation(len(e_deep))
+    again = finish_rounds(start, start_focal, 511.5, 383.5, float(parity),
+                          np.ascontiguousarray(e_deep[shuffled]), shuffled, stars, sigma, 9.0,
+                          *map(float, size), 4, True, fit_centre, max_centre_sigma, 10, slack,
+                          np.ascontiguousarray(given[shuffled]) if len(given) else given)
+    for a, b in zip(got[:10], again[:10], strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert got[13] == again[13]
+    t_again, g_again = rounds.mutual_pairs(again[12][2], again[12][3])
+    t_got, g_got = rounds.mutual_pairs(got[12][2], got[12][3])
+    np.testing.assert_array_equal(t_again, t_got)
+    np.testing.assert_array_equal(shuffled[again[11][g_again]], got[11][g_got])
     R_got, focal_got, cx, cy, A, rr, fit_stars, with_focal, with_centre, refits = got[:10]
     R_ref, focal_ref, centre_ref, refined, inside_ref, pairs_ref = expected
     assert refits >= 1 and fit_stars == 55  # the five moved stars left out

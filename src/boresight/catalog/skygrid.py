@@ -73,6 +73,7 @@ class SkyGrid:
         self.vectors = np.ascontiguousarray(vectors[order])
         self.cell_start = np.searchsorted(cells[order], np.arange(self.band_offset[-1] + 1)
                                           ).astype(np.int64)
+        self._geometry = None
 
     def nearest(self, directions, radius_rad: float) -> np.ndarray:
         """The row of the nearest vector within ``radius_rad`` of each direction, or −1."""
@@ -103,9 +104,32 @@ class SkyGrid:
         return (self.vectors, self.rows, self.cell_start, self.band_offset, self.n_ra,
                 self.band_height)
 
+    def footprint_arrays(self) -> tuple:
+        """:meth:`cone_arrays` and the cells' geometry (:func:`cell_geometry`): what
+        :func:`~boresight.solve.footprint.frame_view` takes (made once per grid)."""
+        if self._geometry is None:
+            self._geometry = cell_geometry(self.n_ra, self.band_offset, self.band_height)
+        return self.cone_arrays() + self._geometry
+
     def arrays(self) -> tuple:
         """The arrays :func:`grid_nearest` takes after the direction and cos(radius)."""
         return (self.vectors, self.cell_start, self.band_offset, self.n_ra, self.band_height)
+
+
+def cell_geometry(n_ra, band_offset, band_height) -> tuple:
+    """Each cell's centre (the unit vector of its middle declination and right
+    ascension, ``(cells, 3)``) and, per band, the sine and cosine of ρ = ½·w·cos δ_m
+    + ½·h: every point of a cell of the band lies within ρ of its centre (along the
+    centre's parallel, then the meridian; w the band's cell width in right ascension,
+    h its height, δ_m its middle declination)."""
+    band = np.repeat(np.arange(len(n_ra)), n_ra)
+    within = np.arange(band_offset[-1]) - band_offset[band]
+    dec = -np.pi / 2 + (band + 0.5) * band_height
+    ra = (within + 0.5) * (2 * np.pi / n_ra[band])
+    centres = np.column_stack([np.cos(dec) * np.cos(ra), np.cos(dec) * np.sin(ra), np.sin(dec)])
+    middle = -np.pi / 2 + (np.arange(len(n_ra)) + 0.5) * band_height
+    rho = 0.5 * (2 * np.pi / n_ra) * np.cos(middle) + 0.5 * band_height
+    return np.ascontiguousarray(centres), np.sin(rho), np.cos(rho)
 
 
 def _cells(vectors, height, n_ra, band_offset):
@@ -155,6 +179,40 @@ def _nearest_many(directions, cos_radius, vectors, cell_start, band_offset, n_ra
 
 
 @numba.njit(cache=True, nogil=True)
+def cone_bands(z, radius, n_bands, band_height):
+    """The declination of the unit direction with z-component ``z`` and the first and
+    last bands a cone of ``radius`` around it reaches (a little beyond its edge)."""
+    dec = np.arcsin(min(1.0, max(-1.0, z)))
+    reach = radius + 1e-9  # the cells looked at reach a little beyond the cone's edge
+    first_band = min(max(int((dec - reach + np.pi / 2) / band_height), 0), n_bands - 1)
+    last_band = min(max(int((dec + reach + np.pi / 2) / band_height), 0), n_bands - 1)
+    return dec, reach, first_band, last_band
+
+
+@numba.njit(cache=True, nogil=True)
+def band_cells(b, dec, ra, reach, sin_radius, cells, band_height):
+    """The first and last right-ascension cells (as numbers that may run past the
+    band's ``cells``: take them modulo) of band ``b`` a cone of half-width ``reach``
+    (sin of its radius ``sin_radius``) around (``ra``, ``dec``) reaches: those within the
+    cone's half-width in right ascension at the band's edge nearest a pole,
+    arcsin(sin r / cos δ), or the whole band when the cone reaches that pole."""
+    low = -np.pi / 2 + b * band_height
+    high = low + band_height
+    # The band's declination farthest from the equator within the cone's reach.
+    farthest = max(abs(max(low, dec - reach)), abs(min(high, dec + reach)))
+    cos_far = np.cos(farthest)
+    if cells <= 3 or farthest >= np.pi / 2 or sin_radius >= cos_far:
+        return 0, cells - 1
+    half = np.arcsin(sin_radius / cos_far) + 1e-9
+    width = 2 * np.pi / cells
+    first = int(np.floor((ra - half) / width))
+    last = int(np.floor((ra + half) / width))
+    if last - first + 1 >= cells:
+        return 0, cells - 1
+    return first, last
+
+
+@numba.njit(cache=True, nogil=True)
 def cone_rows(x, y, z, radius, vectors, rows, cell_start, band_offset, n_ra, band_height,
               row_limit):
     """Indices into the grid's ``vectors`` of those within ``radius`` (inclusive, by
@@ -167,33 +225,15 @@ def cone_rows(x, y, z, radius, vectors, rows, cell_start, band_offset, n_ra, ban
     """
     cos_radius = np.cos(radius)
     sin_radius = np.sin(radius)
-    dec = np.arcsin(min(1.0, max(-1.0, z)))
     ra = np.arctan2(y, x)
     if ra < 0:
         ra += 2 * np.pi
-    n_bands = n_ra.shape[0]
-    reach = radius + 1e-9  # the cells looked at reach a little beyond the cone's edge
-    first_band = min(max(int((dec - reach + np.pi / 2) / band_height), 0), n_bands - 1)
-    last_band = min(max(int((dec + reach + np.pi / 2) / band_height), 0), n_bands - 1)
+    dec, reach, first_band, last_band = cone_bands(z, radius, n_ra.shape[0], band_height)
     out = np.empty(1024, dtype=np.int64)
     count = 0
     for b in range(first_band, last_band + 1):
         cells = n_ra[b]
-        low = -np.pi / 2 + b * band_height
-        high = low + band_height
-        # The band's declination farthest from the equator within the cone's reach.
-        farthest = max(abs(max(low, dec - reach)), abs(min(high, dec + reach)))
-        cos_far = np.cos(farthest)
-        whole = cells <= 3 or farthest >= np.pi / 2 or sin_radius >= cos_far
-        if whole:
-            first, last = 0, cells - 1
-        else:
-            half = np.arcsin(sin_radius / cos_far) + 1e-9
-            width = 2 * np.pi / cells
-            first = int(np.floor((ra - half) / width))
-            last = int(np.floor((ra + half) / width))
-            if last - first + 1 >= cells:
-                first, last = 0, cells - 1
+        first, last = band_cells(b, dec, ra, reach, sin_radius, cells, band_height)
         for c in range(first, last + 1):
             cell = band_offset[b] + (c % cells)
             start, stop = cell_start[cell], cell_start[cell + 1]

@@ -14,13 +14,13 @@ is cold (a frame fresh from the camera), which made most of a solve's time.
 import numba
 import numpy as np
 
-from boresight.catalog.skygrid import by_row, cone_rows
+from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import (
     camera_vectors,
     gauss_newton,
     is_proper_rotation,
     screen_candidates,
-    verify_candidate,
+    verify_view,
 )
 from boresight.solve.rounds import mutual_pairs
 
@@ -50,37 +50,6 @@ def paper_criterion(counts):
 
 
 @numba.njit(cache=True, nogil=True)
-def deep_cone(R, parity, focal, cx, cy, width, height, margin, row_limit, vectors, rows,
-              cell_start, band_offset, n_ra, band_height):
-    """The deep list G of a candidate: the rows (ascending) and unit vectors of the
-    stars brighter than ``row_limit`` within the circle of diameter W (the frame's
-    diagonal field at Φ = ``focal``, times ``margin``, at most a hemisphere) around
-    the direction of the frame's centre (19), from the cone grid's arrays
-    (:meth:`~boresight.catalog.skygrid.SkyGrid.cone`)."""
-    fx = parity * ((width - 1) / 2 - cx) / focal
-    fy = ((height - 1) / 2 - cy) / focal
-    norm = np.sqrt(fx * fx + fy * fy + 1.0)
-    fx, fy, fz = fx / norm, fy / norm, 1.0 / norm
-    x = R[0, 0] * fx + R[1, 0] * fy + R[2, 0] * fz  # Rᵀ·f: the centre on the sky
-    y = R[0, 1] * fx + R[1, 1] * fy + R[2, 1] * fz
-    z = R[0, 2] * fx + R[1, 2] * fy + R[2, 2] * fz
-    norm = np.sqrt(x * x + y * y + z * z)
-    wx = 2 * np.arctan(width / (2 * focal))
-    wy = 2 * np.arctan(height / (2 * focal))
-    radius = min(0.5 * np.sqrt(wx * wx + wy * wy) * margin, np.pi / 2)
-    found = cone_rows(x / norm, y / norm, z / norm, radius, vectors, rows, cell_start,
-                      band_offset, n_ra, band_height, row_limit)
-    found = by_row(found, rows, row_limit)
-    deep = np.empty(found.shape[0], dtype=np.int64)
-    deep_e = np.empty((found.shape[0], 3))
-    for k in range(found.shape[0]):
-        j = found[k]
-        deep[k] = rows[j]
-        deep_e[k, 0], deep_e[k, 1], deep_e[k, 2] = vectors[j, 0], vectors[j, 1], vectors[j, 2]
-    return deep, deep_e
-
-
-@numba.njit(cache=True, nogil=True)
 def nothing_accepted(best_probability, best_R, best_parity, best_found):
     """:func:`examine_candidates`' outcome when no candidate is accepted (index −1)."""
     return (-1, best_R, 1, 0.0, 1.0, (0, 0, 0, 0, 0, 0, 0), np.zeros(0, dtype=np.int64),
@@ -93,8 +62,9 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
                        measured_px_sum, parity_only, radius_px, quick_first, quick_tails,
                        grid_vectors, grid_start, grid_offset, grid_n_ra, grid_band,
                        verify_stars, width, height, margin, row_limit, cone_vectors,
-                       cone_rows_, cone_start, cone_offset, cone_n_ra, cone_band, trials,
-                       cuts, by_probability, threshold, best_probability, iterations):
+                       cone_rows_, cone_start, cone_offset, cone_n_ra, cone_band,
+                       cone_centres, cone_sin_rho, cone_cos_rho, trials,
+                       cuts, by_probability, threshold, best_probability, iterations, slack):
     """Screen a triple's D3 candidates and verify them in order until one is accepted
     (steps 3-4 of :mod:`boresight.solve.lost_in_space`).
 
@@ -102,18 +72,20 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     the brightest ``quick_stars`` frame stars, the triple (i0, i1, i2) first; the
     candidates with enough hits (:func:`quick_needed`) are verified, most hits
     first (ties in D3's order).  A candidate must be a proper rotation and pass
-    (16)-(17); then the deep list around its centre (:func:`deep_cone`) is
-    projected and matched with the brightest ``verify_stars`` (the list T), and it
+    (16)-(17); then the deep list around its centre, where the frame sees it
+    (:func:`~boresight.solve.footprint.frame_view`, within ``slack`` pixels of
+    the frame), is matched with the brightest ``verify_stars`` (the list T), and it
     is accepted when the false-match probability of the stars other than the
     triple is at most ``threshold`` (``by_probability``), or else by the paper's
     rule.  One that falls short with at least four mutual matches is refitted on
     them (Gauss–Newton on R, and Φ from six matches) and verified once more.
 
     Returns the index of the accepted candidate in ``d3`` (−1 when none), its R,
-    parity, Φ, probability and counts and the deep list's rows and vectors; then
-    the smallest probability seen, ``best_probability`` included, with its R and
-    parity (``best_found`` says whether a candidate here set it); last the deep
-    list's positions at the accepted R and Φ (where the finish starts).
+    parity, Φ, probability and counts and the deep list's rows and vectors (those
+    within ``slack`` of the frame, in the grid's order); then the smallest
+    probability seen, ``best_probability`` included, with its R and parity
+    (``best_found`` says whether a candidate here set it); last the deep list's
+    positions at the accepted R and Φ (where the finish starts).
     """
     n_stars = xy.shape[0]
     stars = np.empty(quick_stars, dtype=np.int64)
@@ -171,13 +143,16 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
             off = max(off, abs(Rc[i, 0] * e0[0] + Rc[i, 1] * e0[1] + Rc[i, 2] * e0[2] - f0[i]))
         if off > 1e-12:
             continue
-        deep, deep_e = deep_cone(Rc, float(p), phi, cx, cy, width, height, margin, row_limit,
-                                 cone_vectors, cone_rows_, cone_start, cone_offset, cone_n_ra,
-                                 cone_band)
+        # The paper's circle (19) is the first R's: a refit projects the same stars.
+        cone_x, cone_y, cone_z, radius = centre_cone(Rc, float(p), phi, cx, cy, width, height,
+                                                     margin)
         for attempt in range(2):
-            projected, inside, found, counts, probability = verify_candidate(
-                Rc, phi, cx, cy, float(p), deep_e, t_xy, radius_px, width, height, others,
-                trials, cuts)
+            deep, deep_e, projected, inside = frame_view(
+                cone_x, cone_y, cone_z, radius, Rc, float(p), phi, cx, cy, width, height, slack,
+                row_limit, cone_vectors, cone_rows_, cone_start, cone_offset, cone_n_ra,
+                cone_band, cone_centres, cone_sin_rho, cone_cos_rho)
+            found, counts, probability = verify_view(deep, projected, inside, t_xy, radius_px,
+                                                     width * height, others, trials, cuts)
             if by_probability:
                 accepted = probability <= threshold
             else:

@@ -12,6 +12,7 @@ code is cold, as it is for a frame fresh from a camera.
 import numba
 import numpy as np
 
+from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import parameter_errors
 from boresight.solve.rounds import finish_rounds, mutual_pairs
 from boresight.solve.triples import FOUND, clock, search_triples
@@ -63,7 +64,7 @@ def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, 
         budget, max_candidates, tier_stars, frames_on_sky, step, use_tiers, tiers, bright,
         quick_stars, parity_only, radius_px, quick_first, quick_tails, grid, verify_stars,
         margin, row_limit, cone, cuts, by_probability, threshold, iterations, deadline,
-        cheapest_first, small_perimeter)
+        cheapest_first, small_perimeter, slack)
     search = (end, triangles, candidates, i0, i1, i2, best, best_R, best_parity, joining,
               examining)
     _, R, parity, phi, probability, counts, deep, deep_e = found[:8]
@@ -72,11 +73,16 @@ def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, 
     if end != FOUND:
         rounds = 0  # the finish below runs on nothing and is not reported
     # The finish starts from the candidate's Φ, where the verification projected the
-    # deep list already, or from the given one.
-    start_focal, projected = (phi, found[12]) if refine_focal else (focal_px, np.zeros((0, 2)))
+    # deep list already, or from the given one: its view of the same circle (19).
+    start_focal, projected = phi, found[12]
+    if not refine_focal and end == FOUND:
+        start_focal = focal_px
+        deep, deep_e, projected, _ = frame_view(
+            *centre_cone(R, float(parity), phi, cx, cy, width, height, margin), R, float(parity),
+            focal_px, cx, cy, width, height, slack, row_limit, *cone)
     (R_fit, focal, cx_fit, cy_fit, A, rr, fit_stars, focal_fitted, centre_fitted, refits,
      g_xy, inside, pairs, final_counts) = finish_rounds(
-        np.ascontiguousarray(R), start_focal, cx, cy, float(parity), deep_e, xy, sigma,
+        np.ascontiguousarray(R), start_focal, cx, cy, float(parity), deep_e, deep, xy, sigma,
         radius_px, width, height, rounds, refine_focal, fit_centre, max_centre_sigma,
         iterations, slack, projected)
     errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)

@@ -12,6 +12,9 @@ import numpy as np
 
 from boresight.catalog.skygrid import grid_nearest
 
+NO_KEYS = np.zeros(0, dtype=np.int64)
+"""The ``keys`` of :func:`neighbours_within` for predicted stars already in order."""
+
 
 @numba.njit(cache=True, nogil=True)
 def _by_first_star(first, second, vectors):
@@ -131,7 +134,7 @@ def marked_cells(t_xy, reach):
 
 
 @numba.njit(cache=True, nogil=True)
-def neighbours_within(t_xy, g_xy, radius):
+def neighbours_within(t_xy, g_xy, radius, keys):
     """Every pair of a frame star t and a predicted star g closer than ``radius``.
 
     The frame stars (tens) are binned, by a counting sort, in square cells no
@@ -147,6 +150,10 @@ def neighbours_within(t_xy, g_xy, radius):
     1,600 and 1,000 (200 µs).  The distance test is strict (``d < radius``), as
     the paper's ΔR window (20).
 
+    ``keys`` orders the predicted stars (their catalog rows: the lower, the
+    brighter), or, empty, their own order does; of equally near partners the lowest
+    is the nearest, and "brightest" is the lowest.
+
     Returns
     -------
     per_t, per_g : int64 arrays
@@ -156,8 +163,8 @@ def neighbours_within(t_xy, g_xy, radius):
     distance_t : float64 array
         The distance of each t to its nearest g (inf where none).
     brightest_g : int64 array
-        The smallest g index among each t's partners (g sorted brightest first:
-        the brightest), −1 where none.
+        The g of the lowest key among each t's partners (the brightest), −1 where
+        none.
     """
     n_t, n_g = t_xy.shape[0], g_xy.shape[0]
     per_t = np.zeros(n_t, dtype=np.int64)
@@ -168,6 +175,7 @@ def neighbours_within(t_xy, g_xy, radius):
     brightest_g = np.full(n_t, -1, dtype=np.int64)
     if n_t == 0 or n_g == 0 or not radius > 0:
         return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
+    keyed = keys.shape[0] > 0
     x0, y0, inverse, nx, ny, cell, marked = marked_cells(t_xy, radius)
     cells = nx * ny
     start = np.zeros(cells + 1, dtype=np.int64)
@@ -199,14 +207,16 @@ def neighbours_within(t_xy, g_xy, radius):
                     if d < radius:
                         per_t[t] += 1
                         per_g[g] += 1
-                        # g ascends: the first g of equal distance is the lowest.
-                        if d < distance_t[t]:
+                        key = keys[g] if keyed else g
+                        if d < distance_t[t] or (d == distance_t[t] and key < (
+                                keys[nearest_g[t]] if keyed else nearest_g[t])):
                             distance_t[t] = d
                             nearest_g[t] = g
                         if d < best_d or (d == best_d and t < nearest_t[g]):
                             best_d = d
                             nearest_t[g] = t
-                        if brightest_g[t] < 0:
+                        if brightest_g[t] < 0 or key < (keys[brightest_g[t]] if keyed
+                                                        else brightest_g[t]):
                             brightest_g[t] = g
     return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
 
@@ -610,11 +620,56 @@ def verify_candidate(R, focal, cx, cy, parity, e_deep, t_xy, radius, width, heig
     """
     projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
     g_xy = projected[inside]
-    found = neighbours_within(t_xy, g_xy, radius)
+    found = neighbours_within(t_xy, g_xy, radius, NO_KEYS)
     brightest_g = found[5]
     probability = chance_of_ranks(brightest_g[others], g_xy.shape[0], radius, width * height,
                                   trials, cuts)
     return projected, inside, found, paper_counts(found[0], found[1]), probability
+
+
+@numba.njit(cache=True, nogil=True)
+def ranks_by_key(chosen, keys, among):
+    """Each ``chosen`` index's rank by ``keys`` among the indices ``among`` (how many of
+    them have a lower key; −1 stays −1): the brightest partners'
+    (:func:`neighbours_within`) ranks in the list sorted by catalog row, without
+    sorting it.  The chosen keys are sorted (tens of them), and each of ``among``
+    (thousands) is counted in the gap its key falls in by a binary search."""
+    m = chosen.shape[0]
+    ranks = np.full(m, -1, dtype=np.int64)
+    wanted = np.empty(m, dtype=np.int64)
+    n = 0
+    for k in range(m):
+        if chosen[k] >= 0:
+            wanted[n] = keys[chosen[k]]
+            n += 1
+    if n == 0:
+        return ranks
+    wanted = np.sort(wanted[:n])
+    below = np.zeros(n + 1, dtype=np.int64)  # below[j]: keys with j of ``wanted`` under or at them
+    for i in range(among.shape[0]):
+        below[np.searchsorted(wanted, keys[among[i]], side="right")] += 1
+    for j in range(n):
+        below[j + 1] += below[j]
+    for k in range(m):
+        if chosen[k] >= 0:
+            # the keys below wanted[j] are those counted in gaps 0..j (j of wanted below)
+            j = np.searchsorted(wanted, keys[chosen[k]], side="left")
+            ranks[k] = below[j]
+    return ranks
+
+
+@numba.njit(cache=True, nogil=True)
+def verify_view(rows, g_xy, inside, t_xy, radius, area_px2, others, trials, cuts):
+    """:func:`verify_candidate` on a candidate's :func:`~boresight.solve.footprint.frame_view`
+    (its stars' catalog rows, positions and the indices of those inside the frame):
+    the arrays of :func:`neighbours_within` of the frame's stars with those inside
+    (ordered by row), the paper's counts, and the false-match probability of the
+    frame stars ``others``, the same as with the list sorted by row."""
+    keys = rows[inside]
+    found = neighbours_within(t_xy, np.ascontiguousarray(g_xy[inside]), radius, keys)
+    ranks = ranks_by_key(found[5][others], keys, np.arange(inside.shape[0]))
+    probability = chance_of_ranks(ranks, inside.shape[0], radius, area_px2, trials, cuts)
+    return found, paper_counts(found[0], found[1]), probability
 
 
 @numba.njit(cache=True, nogil=True)

@@ -388,7 +388,7 @@ class _Plan:
     grid: tuple
     """The quick test's sky grid (its arrays)."""
     cone: tuple
-    """The deep list's cone grid (its arrays)."""
+    """The deep list's cone grid (its arrays and its cells' geometry)."""
     deep_rows: int
     """The deep list G: the catalog's rows below this (G < mag_limit)."""
     tiers: tuple
@@ -433,7 +433,7 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
         quick_tails=pdtrc(np.arange(1, quick_stars + 1), quick_expected),
         # The grid's cells serve every candidate's ΔR (kernels.screen_candidates).
         grid=catalog.grid(1.5 * radius_px / camera.focal_length_px, quick_mag).arrays(),
-        cone=catalog.cone_grid().cone_arrays(),
+        cone=catalog.cone_grid().footprint_arrays(),
         deep_rows=catalog.count_brighter(mag_limit),
         tiers=catalog.pair_tiers(TIER_STEP).arrays())
 

@@ -125,15 +125,18 @@ def largest_shift(R0, focal0, cx0, cy0, R, focal, cx, cy, parity, width, height)
 
 
 @numba.njit(cache=True, nogil=True)
-def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, height,
+def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, width, height,
                   rounds, fit_focal, fit_centre, max_centre_sigma, iterations, slack,
                   projected):
     """Up to ``rounds`` rounds of matching and refitting (see the module docstring).
 
-    ``e_deep`` are the deep list's unit vectors, ``xy`` the frame's stars, ``sigma``
-    each star's σ (ones for equal weights).  Of the deep list (a cone) only the
-    stars that fall within ``slack`` pixels of the frame (a rectangle) with the
-    camera given can match in any round: the rounds project those alone, and of
+    ``e_deep`` are the deep list's unit vectors, ``keys`` their catalog rows (empty
+    when ``e_deep`` is in their order: :func:`~boresight.solve.kernels.neighbours_within`),
+    ``xy`` the frame's stars, ``sigma`` each star's σ (ones for equal weights).  Of
+    the deep list only the stars that fall within ``slack`` pixels of the frame (a
+    rectangle) with the camera given can match in any round (the verification's
+    :func:`~boresight.solve.footprint.frame_view` holds only those): the rounds
+    project those alone, and of
     those only the ones within ``slack`` of a frame star (:func:`within_reach`)
     while the fits have moved the frame (:func:`largest_shift`) by less than half
     of ``slack`` − ΔR, which none of them can have come within ΔR of; the whole list
@@ -159,9 +162,16 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
     """
     if projected.shape[0] != e_deep.shape[0]:  # not given (the verification's, at this R)
         projected = pinhole(R, focal, cx, cy, parity, e_deep, 0.0, 0.0)[0]
-    near = np.flatnonzero((projected[:, 0] >= -slack) & (projected[:, 0] <= width + slack)
-                          & (projected[:, 1] >= -slack) & (projected[:, 1] <= height + slack))
+    near = np.empty(projected.shape[0], dtype=np.int64)
+    n_near = 0
+    for k in range(projected.shape[0]):
+        u, v = projected[k, 0], projected[k, 1]
+        if -slack <= u <= width + slack and -slack <= v <= height + slack:
+            near[n_near] = k
+            n_near += 1
+    near = near[:n_near]
     e_deep = e_deep[near]
+    keys = keys[near] if keys.shape[0] else near
     # Only the stars within ``slack`` of a frame star can match in a round that moves the
     # frame by less than half of slack − ΔR: the rounds project those alone while
     # theirs do (each fit's move is checked), and the whole list once it does not.
@@ -184,7 +194,7 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
         else:
             projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
         g_xy = projected[inside]
-        found = neighbours_within(xy, g_xy, radius)
+        found = neighbours_within(xy, g_xy, radius, keys[close[inside]] if reach else keys[inside])
         t, g = mutual_pairs(found[2], found[3])
         rows = close[inside[g]] if reach else inside[g]
         if t.shape[0] < 4 or (round_ > 0 and t.shape[0] == previous_t.shape[0]
@@ -223,6 +233,6 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, xy, sigma, radius, width, he
             reach = False
     projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
     g_xy = projected[inside]
-    found = neighbours_within(xy, g_xy, radius)
+    found = neighbours_within(xy, g_xy, radius, keys[inside])
     return (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy,
             near[inside], found, paper_counts(found[0], found[1]))

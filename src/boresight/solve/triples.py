@@ -122,8 +122,8 @@ def ordered_triples(angle, stars, cheap_first, tier_stars, frames_on_sky, counts
 def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, frames_on_sky,
              step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
              radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
-             row_limit, cone, cuts, by_probability, threshold, iterations, candidates, best,
-             best_R, best_parity, found):
+             row_limit, cone, cuts, by_probability, threshold, iterations, slack, candidates,
+             best, best_R, best_parity, found):
     """One triple looked for in its tiers, smallest first, its candidates examined
     (steps 2-4): whether one was accepted, the candidates examined so far, the last
     examination's outcome, the best verified probability with its R and parity, and
@@ -159,7 +159,7 @@ def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, f
                 d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy, d01 + d02 + d12,
                 parity_only, radius_px, quick_first, quick_tails, *grid, verify_stars, width,
                 height, margin, row_limit, *cone, candidates, cuts, by_probability, threshold,
-                best, iterations)
+                best, iterations, slack)
             if found[11]:  # a candidate here was the best verified so far
                 best, best_R, best_parity = found[8], found[9], found[10]
         began = clock()
@@ -176,7 +176,7 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
                    use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
                    quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,
                    by_probability, threshold, iterations, deadline, cheapest_first,
-                   small_perimeter):
+                   small_perimeter, slack):
     """Try triples until a candidate is accepted, the stars or the ``budget`` of
     triangles run out, or :func:`clock` passes ``deadline`` (see the module docstring
     and :func:`boresight.solve.lost_in_space._solve` for the arguments).
@@ -187,7 +187,8 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
 
     ``tiers`` is :meth:`~boresight.catalog.pairs.PairTiers.arrays`, ``grid`` the quick
     test's :meth:`~boresight.catalog.skygrid.SkyGrid.arrays` and ``cone`` the deep
-    list's :meth:`~boresight.catalog.skygrid.SkyGrid.cone_arrays`.
+    list's :meth:`~boresight.catalog.skygrid.SkyGrid.cone_arrays`; the deep list of a
+    candidate is kept within ``slack`` pixels of its frame (what the finish uses).
 
     Returns how it ended (FOUND, RAN_OUT, TIMED_OUT), the triangles tried and the
     candidates examined, the accepted triple and :func:`examine_candidates`' outcome
@@ -241,8 +242,8 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
             i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, frames_on_sky,
             step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
             radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
-            row_limit, cone, cuts, by_probability, threshold, iterations, candidates, best,
-            best_R, best_parity, found)
+            row_limit, cone, cuts, by_probability, threshold, iterations, slack, candidates,
+            best, best_R, best_parity, found)
         joining += joined
         examining += examined
         if accepted:

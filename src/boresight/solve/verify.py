@@ -72,11 +72,11 @@ class Neighbours:
 
 def neighbours(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float) -> Neighbours:
     """The pairs of frame and predicted stars closer than ``radius_px``."""
-    from boresight.solve.kernels import neighbours_within  # numba, imported when needed
+    from boresight.solve.kernels import NO_KEYS, neighbours_within  # numba, when needed
 
     t_xy = np.ascontiguousarray(t_xy, dtype=np.float64).reshape(-1, 2)
     g_xy = np.ascontiguousarray(g_xy, dtype=np.float64).reshape(-1, 2)
-    return Neighbours(*neighbours_within(t_xy, g_xy, float(radius_px)))
+    return Neighbours(*neighbours_within(t_xy, g_xy, float(radius_px), NO_KEYS))
 
 
 def match_counts(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float) -> MatchCounts:
