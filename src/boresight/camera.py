@@ -25,6 +25,8 @@ import numpy as np
 
 from boresight.errors import InputError
 
+_NUMBERS = (int, float, np.number)
+
 
 @dataclass(frozen=True)
 class CameraModel:
@@ -67,7 +69,7 @@ class CameraModel:
     parity: int = 1
 
     def __post_init__(self):
-        if not (isinstance(self.focal_length_px, int | float | np.number)
+        if not (isinstance(self.focal_length_px, _NUMBERS)
                 and math.isfinite(self.focal_length_px) and self.focal_length_px > 0):
             raise InputError(f"focal_length_px={self.focal_length_px!r} must be positive")
         if int(self.width) < 1 or int(self.height) < 1:
@@ -79,8 +81,20 @@ class CameraModel:
         if self.principal_point_px is None:
             center = ((int(self.width) - 1) / 2.0, (int(self.height) - 1) / 2.0)
             object.__setattr__(self, "principal_point_px", center)
-        object.__setattr__(self, "radial", tuple(float(k) for k in self.radial))
-        object.__setattr__(self, "tangential", tuple(float(p) for p in self.tangential))
+        object.__setattr__(self, "radial", tuple(map(float, self.radial)))
+        object.__setattr__(self, "tangential", tuple(map(float, self.tangential)))
+
+    def refitted(self, focal_length_px: float, principal_point_px: tuple[float, float],
+                 parity: int) -> "CameraModel":
+        """This camera with a fitted focal length, principal point and parity (of a
+        solve, which made them finite and positive), made without checking them again
+        (a solve's last microseconds went into the checks)."""
+        fitted = object.__new__(CameraModel)
+        fitted.__dict__.update(self.__dict__, focal_length_px=float(focal_length_px),
+                               principal_point_px=(float(principal_point_px[0]),
+                                                   float(principal_point_px[1])),
+                               parity=int(parity))
+        return fitted
 
     @property
     def is_distorted(self) -> bool:

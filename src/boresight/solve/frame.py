@@ -12,6 +12,7 @@ code is cold, as it is for a frame fresh from a camera.
 import numba
 import numpy as np
 
+from boresight.solve.examine import paper_criterion
 from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import parameter_errors
 from boresight.solve.rounds import finish_rounds, mutual_pairs
@@ -52,11 +53,12 @@ def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, 
 
     Returns the search's outcome (how it ended, triangles, candidates, the triple, the
     best verified probability with its R and parity, the seconds of the join and of
-    the examination), the accepted candidate's (R, parity, Φ, probability, counts)
-    and then the finish's: R, Φ, centre, whether Φ and the centre were fitted and
-    the refits made, the parameters' errors (:func:`parameter_errors`, empty when no
-    refit), the final counts, the matched stars t (ascending), their deep-list rows
-    and predicted positions, the radial residuals, and the seconds it took.
+    the examination), the accepted candidate's (R, parity, Φ, probability, counts,
+    whether the counts meet the paper's rule) and then the finish's: R, Φ, centre,
+    whether Φ and the centre were fitted and the refits made, the parameters' errors
+    (:func:`parameter_errors`, empty when no refit), the final counts, the matched
+    stars t (ascending), their deep-list rows, their positions x and y and the
+    predicted ones, the radial residuals and their RMS, and the seconds it took.
     """
     (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity, joining,
      examining) = search_triples(
@@ -68,7 +70,7 @@ def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, 
     search = (end, triangles, candidates, i0, i1, i2, best, best_R, best_parity, joining,
               examining)
     _, R, parity, phi, probability, counts, deep, deep_e = found[:8]
-    candidate = (R, parity, phi, probability, counts)
+    candidate = (R, parity, phi, probability, counts, paper_criterion(counts))
     began = clock()
     if end != FOUND:
         rounds = 0  # the finish below runs on nothing and is not reported
@@ -87,13 +89,19 @@ def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, 
         iterations, slack, projected)
     errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)
     t, g = mutual_pairs(pairs[2], pairs[3])
-    predicted = np.empty((t.shape[0], 2))
-    residual = np.empty(t.shape[0])
-    rows = np.empty(t.shape[0], dtype=np.int64)
-    for k in range(t.shape[0]):
-        predicted[k, 0], predicted[k, 1] = g_xy[g[k], 0], g_xy[g[k], 1]
-        residual[k] = np.hypot(xy[t[k], 0] - predicted[k, 0], xy[t[k], 1] - predicted[k, 1])
+    n = t.shape[0]
+    x, y, predicted_x, predicted_y = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    residual = np.empty(n)
+    rows = np.empty(n, dtype=np.int64)
+    squares = 0.0
+    for k in range(n):
+        x[k], y[k] = xy[t[k], 0], xy[t[k], 1]
+        predicted_x[k], predicted_y[k] = g_xy[g[k], 0], g_xy[g[k], 1]
+        residual[k] = np.hypot(x[k] - predicted_x[k], y[k] - predicted_y[k])
+        squares += residual[k] * residual[k]
         rows[k] = deep[inside[g[k]]]
+    rmse = np.sqrt(squares / n) if n else np.nan
     finish = (R_fit, focal, cx_fit, cy_fit, focal_fitted, centre_fitted, refits, errors,
-              final_counts, t, rows, predicted, residual, clock() - began)
+              final_counts, t, rows, x, y, predicted_x, predicted_y, residual, rmse,
+              clock() - began)
     return search, candidate, finish

@@ -341,7 +341,7 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
     Solution
     """
     started = time.perf_counter()
-    from boresight.solve.frame import BAD_SIGMA, NOT_FINITE, stars_table  # numba, when needed
+    frame, _ = _compiled()
 
     settings = settings or DEFAULT_SETTINGS
     x, y = _vector(x, "star positions"), _vector(y, "star positions")
@@ -351,10 +351,10 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
                                                                  "position_sigma_px")
     if position_sigma_px is not None and len(sigma) != len(x):
         raise InputError(f"position_sigma_px has {len(sigma)} values for {len(x)} stars")
-    checked, xy, sigma = stars_table(x, y, sigma)
-    if checked == NOT_FINITE:
+    checked, xy, sigma = frame.stars_table(x, y, sigma)
+    if checked == frame.NOT_FINITE:
         raise InputError("star positions must be finite (a NaN or inf was given)")
-    if checked == BAD_SIGMA:
+    if checked == frame.BAD_SIGMA:
         raise InputError("position_sigma_px must be positive and finite")
     camera = CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
     timing = {"triangles_ms": 0.0, "verify_ms": 0.0, "refine_ms": 0.0}
@@ -405,14 +405,27 @@ PLANS_KEPT = 16
 def _plan(catalog, camera: CameraModel, settings: SolveSettings, stars: int) -> _Plan:
     """The :class:`_Plan` of a frame of ``stars`` stars (kept per catalog)."""
     quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), stars)
-    kept = _PLANS.setdefault(catalog, {})
+    kept = _PLANS.get(catalog)
+    if kept is None:
+        kept = _PLANS.setdefault(catalog, {})
+    last = kept.get(_LAST)
+    # Frame after frame of one camera: the last plan, without hashing the settings.
+    if (last is not None and last[1] is settings and last[2] == quick_stars
+            and last[0] == camera):
+        return last[3]
     key = (camera, settings, quick_stars)
     plan = kept.get(key)
     if plan is None:
         if len(kept) >= PLANS_KEPT:
             kept.clear()
         plan = kept[key] = _make_plan(catalog, camera, settings, quick_stars)
+    kept[_LAST] = (camera, settings, quick_stars, plan)
     return plan
+
+
+_LAST = "last"
+"""The key of a catalog's plans under which :func:`_plan` keeps the one it gave last,
+with its camera, settings (the same object) and quick-test stars."""
 
 
 def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
@@ -486,13 +499,11 @@ def _solve(xy, sigma, camera, catalog, settings, started, timing) -> Solution:
     σ.  The refined centre moves by a
     fraction of a pixel: the verification's cone serves every round (DEEP_MARGIN).
     """
-    from boresight.solve.frame import solve_frame  # numba, imported when first needed
-    from boresight.solve.triples import FOUND, TIMED_OUT
-
+    frame, triples = _compiled()
     plan = _plan(catalog, camera, settings, len(xy))
     cx, cy = map(float, camera.principal_point_px)
     limit = settings.timeout_s
-    search, candidate, finish = solve_frame(
+    search, candidate, finish = frame.solve_frame(
         xy, sigma,        camera.focal_length_px, cx, cy, float(camera.width), float(camera.height),
         plan.tolerance, plan.largest, settings.min_side_px, settings.triangle_stars,
         plan.budget, settings.max_candidates, TIER_STARS, plan.frames_on_sky, TIER_STEP,
@@ -508,27 +519,38 @@ def _solve(xy, sigma, camera, catalog, settings, started, timing) -> Solution:
     end, triangles, candidates, _, _, _, best, best_R, best_parity, joining, examining = search
     timing["triangles_ms"] += 1e3 * joining
     timing["verify_ms"] += 1e3 * examining
-    if end != FOUND:
-        best = {} if not np.isfinite(best) else {
-            "false_match_probability": float(best), "camera_from_icrs": best_R,
-            "parity": int(best_parity)}
-        return Solution("timeout" if end == TIMED_OUT else "no_match", triangles=triangles,
+    if end != triples.FOUND:
+        best = {} if not math.isfinite(best) else {
+            "false_match_probability": best, "camera_from_icrs": best_R,
+            "parity": best_parity}
+        return Solution("timeout" if end == triples.TIMED_OUT else "no_match", triangles=triangles,
                         candidates=candidates, timing_ms=_total(timing, started),
                         best_candidate=best)
-    _, parity, _, probability, verified = candidate
-    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, t, rows, predicted,
-     residual, finishing) = finish
+    _, parity, _, probability, _, paper = candidate
+    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, t, rows, x, y,
+     predicted_x, predicted_y, residual, rmse, finishing) = finish
     timing["refine_ms"] += 1e3 * finishing
-    camera = CameraModel(float(focal), camera.width, camera.height, (float(cx), float(cy)),
-                         parity=int(parity))
+    camera = camera.refitted(focal, (cx, cy), parity)
     sigma = sigma_dict(errors, focal_fitted, centre_fitted) if refits else {}
-    rmse = float(np.sqrt(residual @ residual / len(t))) if len(t) else float("nan")
-    matches = {"star": t, "row": rows, "x": xy[t, 0], "y": xy[t, 1],
-               "predicted_x": predicted[:, 0], "predicted_y": predicted[:, 1],
-               "residual_px": residual}
+    matches = {"star": t, "row": rows, "x": x, "y": y, "predicted_x": predicted_x,
+               "predicted_y": predicted_y, "residual_px": residual}
     return Solution("solved", camera, R, MatchCounts(*counts), matches, rmse,
-                    rmse / np.sqrt(2.0), float(probability), sigma, triangles, candidates,
-                    _total(timing, started), MatchCounts(*verified).paper_criterion)
+                    rmse / math.sqrt(2.0), probability, sigma, triangles, candidates,
+                    _total(timing, started), paper)
+
+
+def _compiled():
+    """The compiled solve's modules (numba, imported when first needed):
+    :mod:`~boresight.solve.frame` and :mod:`~boresight.solve.triples`."""
+    global _COMPILED
+    if _COMPILED is None:
+        from boresight.solve import frame, triples
+
+        _COMPILED = frame, triples
+    return _COMPILED
+
+
+_COMPILED = None
 
 
 def _vector(values, name: str) -> np.ndarray:
@@ -542,5 +564,6 @@ def _vector(values, name: str) -> np.ndarray:
 
 
 def _total(timing: dict, started: float) -> dict:
-    return {**{k: round(v, 3) for k, v in timing.items()},
-            "total_ms": round(1e3 * (time.perf_counter() - started), 3)}
+    timing = {k: round(v, 3) for k, v in timing.items()}
+    timing["total_ms"] = round(1e3 * (time.perf_counter() - started), 3)
+    return timing
