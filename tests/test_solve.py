@@ -1,6 +1,8 @@
 """Lost-in-space identification (paper 000 §4): the lists, the rotation, simulated frames,
 random dots and mirrored images.  The real frames are in ``test_solve_real.py``."""
 
+from itertools import combinations
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from boresight.frames.detect import detect_stars
 from boresight.frames.simulate import SimulationSettings, simulate_frame
 from boresight.solve import kernels
 from boresight.solve.attitude import is_rotation, rotation_from_two_pairs, wahba_rotation
-from boresight.solve.lost_in_space import SolveSettings, solve_lost_in_space
+from boresight.solve.lost_in_space import SolveSettings, _plan, solve_lost_in_space
 from boresight.solve.refine import project, refine_camera
 from boresight.solve.verify import match_counts
 
@@ -392,12 +394,23 @@ def test_the_triples_are_ordered_cheapest_first():
 
 
 def test_a_solve_past_its_time_limit_reports_timeout(catalog):
-    """A frame of random dots tries its 120 triangles; with no time for them it stops
-    and says so, with what it tried."""
+    """A frame of random dots tries its 120 triangles in the paper's join, after the
+    look-ups of those with sides up to the pattern index's largest; with no time for
+    them it stops and says so, with what it tried."""
     rng = np.random.default_rng(12)
     x, y = rng.uniform(0, 1023, 40), rng.uniform(0, 767, 40)
+    joined = solve_lost_in_space(x, y, 1024, 768, 5117.0, catalog,
+                                 settings=SolveSettings(pattern_index=False))
+    assert joined.status == "no_match" and joined.triangles == 120
+    f = CameraModel(5117.0, 1024, 768).unproject(x[:10], y[:10])
+    side = np.arccos(np.clip(f @ f.T, -1, 1))
+    longest = _plan(catalog, CameraModel(5117.0, 1024, 768), SolveSettings(), 40).pattern_side
+    px = np.hypot(x[:10, None] - x[:10], y[:10, None] - y[:10])
+    small = sum(max(side[a, b], side[a, c], side[b, c]) <= longest
+                and min(px[a, b], px[a, c], px[b, c]) >= 10.0  # min_side_px
+                for a, b, c in combinations(range(10), 3))
     unlimited = solve_lost_in_space(x, y, 1024, 768, 5117.0, catalog)
-    assert unlimited.status == "no_match" and unlimited.triangles == 120
+    assert unlimited.status == "no_match" and unlimited.triangles == 120 + small > 120
     limited = solve_lost_in_space(x, y, 1024, 768, 5117.0, catalog,
                                   settings=SolveSettings(timeout_s=1e-9))
     assert limited.status == "timeout" and limited.triangles == 0

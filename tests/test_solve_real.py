@@ -119,30 +119,38 @@ def test_openstartracker_frame_without_a_reference(data_dir, openstartracker_def
 
 
 @pytest.mark.parametrize("name", ["img0.png", "img2.png", "img3.png", "img4.png"])
-def test_both_triangle_orders_find_the_openstartracker_attitudes(
+def test_the_three_searches_find_the_openstartracker_attitudes(
         data_dir, openstartracker_defects, catalog, name, report):
-    """The cheapest triples first and the paper's order reach the same attitude, as
-    surely.  The focal length these frames are given is 0.35 % short of what their
-    stars say, 4 px over their brightest triangles' 1,100 px sides, beyond the ±3 px
-    windows: the paper's order spends triangles on those, the cheapest (smaller ones,
-    the brightest of those first) do not."""
+    """The pattern index (the default), the paper's join with the cheapest triples first,
+    and the paper's own search (its order, the whole bright list) reach the same
+    attitude, as surely.  The focal length these frames are given is 0.35 % short of
+    what their stars say, 4 px over their brightest triangles' 1,100 px sides, beyond
+    the ±3 px windows: the paper's order spends triangles on those, the cheapest
+    (smaller ones, the brightest of those first) do not; the index, whose triangles
+    are small, finds the frame's triples with few candidates."""
     from boresight.solve.lost_in_space import SolveSettings
 
     frame = read_frame(data_dir / "frames" / "openstartracker" / name)
     stars = detect_stars(frame, defects=openstartracker_defects, threshold_sigma=4.0)
+    searches = {"index": SolveSettings(),
+                "cheapest": SolveSettings(pattern_index=False),
+                "paper": SolveSettings(triangle_order="paper", magnitude_tiers=False,
+                                       pattern_index=False)}
     solved = {}
-    for order in ("cheapest", "paper"):
-        solved[order] = solve_lost_in_space(
+    for search, settings in searches.items():
+        solved[search] = solve_lost_in_space(
             stars.x[:30], stars.y[:30], frame.width, frame.height, OPENSTARTRACKER_FOCAL_PX,
-            catalog, settings=SolveSettings(triangle_order=order),
-            position_sigma_px=stars.position_sigma_px()[:30])
-        assert solved[order].solved, (order, solved[order].status)
-    cheap, paper = solved["cheapest"], solved["paper"]
-    axis_px = angle_between(cheap.camera_from_icrs[2], paper.camera_from_icrs[2]) * (
-        OPENSTARTRACKER_FOCAL_PX)
-    report(f"solve openstartracker/{name}: triangles tried {cheap.triangles} (cheapest "
-           f"first) and {paper.triangles} (paper's order), candidates {cheap.candidates} "
-           f"and {paper.candidates}; the attitudes {axis_px:.3f} px apart")
-    assert axis_px < 0.1
-    assert cheap.triangles <= paper.triangles
-    assert cheap.false_match_probability < 1e-15  # its candidate verified as well
+            catalog, settings=settings, position_sigma_px=stars.position_sigma_px()[:30])
+        assert solved[search].solved, (search, solved[search].status)
+    index, cheap, paper = solved["index"], solved["cheapest"], solved["paper"]
+    apart = [angle_between(s.camera_from_icrs[2], paper.camera_from_icrs[2])
+             * OPENSTARTRACKER_FOCAL_PX for s in (index, cheap)]
+    report(f"solve openstartracker/{name}: triangles tried {index.triangles} (pattern "
+           f"index), {cheap.triangles} (cheapest first) and {paper.triangles} (paper's "
+           f"order), candidates {index.candidates}, {cheap.candidates} and "
+           f"{paper.candidates}; the attitudes {apart[0]:.3f} and {apart[1]:.3f} px from "
+           "the paper's")
+    assert max(apart) < 0.1
+    assert cheap.triangles <= paper.triangles and index.candidates <= cheap.candidates
+    for s in (index, cheap):  # their candidates verified as well
+        assert s.false_match_probability < 1e-15

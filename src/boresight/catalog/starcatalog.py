@@ -101,6 +101,7 @@ class StarCatalog:
         self.info = info
         self._pair_tiers = {}
         self._grids = {}
+        self._patterns = {}
 
     def pair_tiers(self, step: float) -> PairTiers:
         """The pairs of the brightest stars in tiers ``step`` times apart, from the whole
@@ -160,6 +161,20 @@ class StarCatalog:
                 self._grids.clear()
             self._grids[key] = SkyGrid(self.stars.vectors[:count], key[1])
         return self._grids[key]
+
+    def pattern_index(self, radius_rad: float, per_radius: int, max_side_rad: float,
+                      bin_rad: float):
+        """The :class:`~boresight.catalog.patterns.PatternIndex` of the bright list's
+        triangles for these parameters (kept once made, a few at a time: a quarter of a
+        second to make and some 20 MB each for a 6° field)."""
+        from boresight.catalog.patterns import build_pattern_index  # numba, when needed
+
+        key = (float(radius_rad), int(per_radius), float(max_side_rad), float(bin_rad))
+        if key not in self._patterns:
+            if len(self._patterns) >= 4:
+                self._patterns.clear()
+            self._patterns[key] = build_pattern_index(self.pairs, self.info.bright_stars, *key)
+        return self._patterns[key]
 
     def nearest(self, directions, radius_rad: float, mag_limit: float | None = None):
         """Return the deep-list row nearest each direction within ``radius_rad``, or −1.

@@ -48,9 +48,10 @@ def register(commands) -> None:
                        help="accept by false-match probability (default) or the paper's "
                        "> 50 %% rule")
     solve.add_argument("--paper-order", action="store_true",
-                       help="try the triples and the catalog's stars in the paper's order "
-                       "(brightest first, the whole bright list at once) instead of the "
-                       "cheapest first; the same triangles, more slowly")
+                       help="the paper's search only: the triples in its order (brightest "
+                       "first) each joined in the whole bright list's pairs, instead of "
+                       "the pattern index first and then the cheapest first; the same "
+                       "attitude, more slowly")
     solve.add_argument("--false-match-threshold", type=float, default=1e-6,
                        help="largest false-match probability accepted (default: %(default)s)")
     solve.add_argument("--parity", type=int, choices=(1, -1), default=None,
@@ -81,6 +82,7 @@ def run_solve(args) -> int:
                              criterion=args.criterion,
                              triangle_order="paper" if args.paper_order else "cheapest",
                              magnitude_tiers=not args.paper_order,
+                             pattern_index=not args.paper_order,
                              false_match_threshold=args.false_match_threshold,
                              parity=args.parity, fit_principal_point=args.fit_principal_point,
                              timeout_s=args.timeout_s)

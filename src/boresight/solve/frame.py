@@ -46,7 +46,7 @@ def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, 
                 use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
                 quick_tails, grid, verify_stars, margin, row_limit, cone, cuts, by_probability,
                 threshold, iterations, deadline, cheapest_first, small_perimeter, rounds,
-                refine_focal, fit_centre, max_centre_sigma, slack):
+                refine_focal, fit_centre, max_centre_sigma, slack, patterns, pattern_side):
     """:func:`search_triples` (its arguments first, ``sigma`` the stars' σ, ones for equal
     weights), then, when a candidate was accepted, ``rounds`` rounds of the finish
     from its R and Φ (the given Φ when ``refine_focal`` is false) with its parity.
@@ -66,7 +66,7 @@ def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, 
         budget, max_candidates, tier_stars, frames_on_sky, step, use_tiers, tiers, bright,
         quick_stars, parity_only, radius_px, quick_first, quick_tails, grid, verify_stars,
         margin, row_limit, cone, cuts, by_probability, threshold, iterations, deadline,
-        cheapest_first, small_perimeter, slack)
+        cheapest_first, small_perimeter, slack, patterns, pattern_side)
     search = (end, triangles, candidates, i0, i1, i2, best, best_R, best_parity, joining,
               examining)
     _, R, parity, phi, probability, counts, deep, deep_e = found[:8]

@@ -30,6 +30,13 @@ Beyond the paper:
 - parity: a mirrored image (parity −1) turns the triangle's handedness over, so
   the sign of F0·(F1×F2) against E0·(E1×E2) gives each candidate's parity for
   free; the frame's x is mirrored accordingly before R is built;
+- the pattern index: for frames up to PATTERN_MAX_DIAGONAL across, each triple of
+  the brightest stars with sides up to PATTERN_SIDE of the frame's diagonal is looked
+  up first in an index of the triangles of the catalog's locally brightest stars
+  (:mod:`boresight.catalog.patterns`, made once per size of frame): D3 restricted to
+  those stars, in microseconds instead of a join of two windows of thousands of
+  pairs; its candidates are verified as the paper's, and the paper's search runs
+  where none is accepted (``pattern_index=False`` skips it);
 - magnitude tiers: the frame's brightest stars are mostly among the catalog's
   brightest in the field, so each triple is looked for first in the pairs of the
   catalog's brightest few thousand stars (tens of times fewer pairs, hundreds of
@@ -104,6 +111,26 @@ size on the sky's average (see :func:`~boresight.solve.triples.tiers_for`)."""
 TIER_STEP = 3.0
 """Each following tier holds this many times more catalog stars, up to the whole list."""
 
+PATTERN_RADIUS = 0.5
+"""The pattern stars (:mod:`boresight.catalog.patterns`) are the brightest PATTERN_STARS
+within this many of the frame's short sides of themselves."""
+
+PATTERN_STARS = 4
+
+PATTERN_SIDE = 0.6
+"""The pattern index lists the triangles whose sides are at most this many of the frame's
+diagonals (a quarter of the brightest stars' triples of a frame, a tenth of the
+triangles all its sides would have)."""
+
+PATTERN_MAX_DIAGONAL = 0.29
+"""The pattern index serves frames whose diagonal field is at most this many radians
+(16.6°: PATTERN_SIDE of it is the pair catalog's 10°); wider frames' brightest stars are
+the catalog's brightest, which the magnitude tiers find at once."""
+
+LADDER = 4
+"""The pattern index's radii and bin are rounded to powers of 2^(1/LADDER) radians, so
+that frames of nearly the same size share one index."""
+
 
 @dataclass(frozen=True)
 class SolveSettings:
@@ -156,6 +183,12 @@ class SolveSettings:
         the catalog's tiers serve it, and otherwise the brightest of the smaller
         triangles, which also a focal length a little off leaves inside the
         windows); "paper": i0 < i1 < i2 by brightness, i2 first.
+    pattern_index : bool
+        Beyond the paper: look the brightest stars' triples up first in a triangle
+        index of the catalog's locally brightest stars made for this size of frame
+        (:mod:`boresight.catalog.patterns`; True, the default, for frames up to
+        PATTERN_MAX_DIAGONAL across), then, where none is accepted, by the paper's
+        join; False: the paper's join only.
     timeout_s : float, optional
         Give up ("timeout") after this long.
     """
@@ -177,6 +210,7 @@ class SolveSettings:
     max_candidates: int = 100_000
     magnitude_tiers: bool = True
     triangle_order: str = "cheapest"
+    pattern_index: bool = True
     timeout_s: float | None = None
 
     def __post_init__(self):
@@ -391,6 +425,11 @@ class _Plan:
     """The deep list's cone grid (its arrays and its cells' geometry)."""
     deep_rows: int
     """The deep list G: the catalog's rows below this (G < mag_limit)."""
+    patterns: tuple
+    """The pattern index's arrays (:meth:`~boresight.catalog.patterns.PatternIndex.arrays`;
+    empty without one)."""
+    pattern_side: float
+    """The longest side a triple looked up in the pattern index may have (0 without one)."""
     tiers: tuple
     """The pair catalog's magnitude tiers (:meth:`~boresight.catalog.pairs.PairTiers.arrays`)."""
 
@@ -448,7 +487,33 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
         grid=catalog.grid(1.5 * radius_px / camera.focal_length_px, quick_mag).arrays(),
         cone=catalog.cone_grid().footprint_arrays(),
         deep_rows=catalog.count_brighter(mag_limit),
+        **_pattern_plan(catalog, camera, settings, tolerance),
         tiers=catalog.pair_tiers(TIER_STEP).arrays())
+
+
+def _pattern_plan(catalog, camera, settings, tolerance) -> dict:
+    """The pattern index of frames of this size (:mod:`boresight.catalog.patterns`), and
+    the longest side a triple looked up in it may have: its radius, largest side and
+    bin (at least twice the windows' half-width, so that a window spans two bins at
+    most) on the ladder of LADDER steps an octave.  None (an empty tuple and 0) when
+    the settings ask for the paper's join only or the frame is wider than
+    PATTERN_MAX_DIAGONAL."""
+    wx, wy, diagonal = camera.fov_rad()
+    reach = catalog.info.max_separation_rad
+    if not settings.pattern_index or diagonal > PATTERN_MAX_DIAGONAL:
+        return {"patterns": (), "pattern_side": 0.0}
+    radius = min(_on_ladder(PATTERN_RADIUS * min(wx, wy), math.floor), reach)
+    side = _on_ladder(PATTERN_SIDE * diagonal, math.ceil)
+    if side > reach:
+        side = _on_ladder(reach, math.floor)
+    index = catalog.pattern_index(radius, PATTERN_STARS, side,
+                                  min(_on_ladder(2 * tolerance, math.ceil), side))
+    return {"patterns": index.arrays(), "pattern_side": side - tolerance}
+
+
+def _on_ladder(value: float, rounding) -> float:
+    """``value`` rounded (``math.floor`` or ``math.ceil``) to a power of 2^(1/LADDER)."""
+    return 2.0 ** (rounding(math.log2(value) * LADDER) / LADDER)
 
 
 def _quick_test_plan(catalog, camera, radius_px, mag_limit, quick_stars, frames_on_sky):
@@ -515,7 +580,8 @@ def _solve(xy, sigma, camera, catalog, settings, started, timing) -> Solution:
         SMALL_PERIMETER * math.hypot(camera.width, camera.height) / camera.focal_length_px,
         FINISH_ROUNDS if settings.refine else 0, settings.refine and settings.fit_focal_length,
         settings.fit_principal_point, settings.max_principal_point_sigma_px,
-        2.0 * plan.radius_px + 0.01 * max(camera.width, camera.height))
+        2.0 * plan.radius_px + 0.01 * max(camera.width, camera.height), plan.patterns or
+        _NO_PATTERNS, plan.pattern_side)
     end, triangles, candidates, _, _, _, best, best_R, best_parity, joining, examining = search
     timing["triangles_ms"] += 1e3 * joining
     timing["verify_ms"] += 1e3 * examining
@@ -551,6 +617,10 @@ def _compiled():
 
 
 _COMPILED = None
+
+_NO_PATTERNS = (np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int32), np.zeros((0, 3)),
+                1.0, 2)
+"""An empty pattern index's arrays (its look-ups are never made)."""
 
 
 def _vector(values, name: str) -> np.ndarray:

@@ -10,6 +10,12 @@ first: the windows (14) on the tier's pairs by two binary searches, the join int
 had are dropped), and the screening and verification of the rest
 (:func:`~boresight.solve.examine.examine_candidates`).  As Python this loop had cost
 a dozen calls a triple, tens of microseconds each when the code is cold.
+
+Beyond the paper, before that loop, the brightest stars' triples with sides small
+enough are looked up in the pattern index of frames of this size
+(:mod:`boresight.catalog.patterns`: the paper's D3 of the catalog's locally
+brightest stars, in microseconds) and their candidates examined the same way
+(:func:`_in_patterns`); the join runs only where none of them is accepted.
 """
 
 import time
@@ -17,6 +23,7 @@ import time
 import numba
 import numpy as np
 
+from boresight.catalog.patterns import look_up
 from boresight.solve.examine import examine_candidates, nothing_accepted
 from boresight.solve.kernels import camera_vectors, candidate_triangles
 
@@ -119,6 +126,69 @@ def ordered_triples(angle, stars, cheap_first, tier_stars, frames_on_sky, counts
 
 
 @numba.njit(cache=True, nogil=True)
+def _examined(d3, i0, i1, i2, measured_sum, bright, xy, quick_stars, focal_px, cx, cy,
+              parity_only, radius_px, quick_first, quick_tails, grid, verify_stars, width,
+              height, margin, row_limit, cone, cuts, by_probability, threshold, iterations,
+              slack, candidates, best, best_R, best_parity):
+    """A triple's candidates ``d3`` examined (:func:`examine_candidates`, the candidates
+    so far and these its trials): the candidates, the outcome, and the best verified
+    probability with its R and parity."""
+    candidates += d3.shape[0]
+    found = examine_candidates(
+        d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy, measured_sum, parity_only,
+        radius_px, quick_first, quick_tails, *grid, verify_stars, width, height, margin,
+        row_limit, *cone, candidates, cuts, by_probability, threshold, best, iterations, slack)
+    if found[11]:  # a candidate here was the best verified so far
+        best, best_R, best_parity = found[8], found[9], found[10]
+    return candidates, found, best, best_R, best_parity
+
+
+@numba.njit(cache=True, nogil=True)
+def _in_patterns(angle, px, brightest, pattern_side, min_side_px, tolerance, patterns,
+                 bright, xy, quick_stars, focal_px, cx, cy, parity_only, radius_px,
+                 quick_first, quick_tails, grid, verify_stars, width, height, margin,
+                 row_limit, cone, cuts, by_probability, threshold, iterations, slack,
+                 deadline, candidates, best, best_R, best_parity, found):
+    """The triples of the ``brightest`` stars (``angle`` and ``px`` their sides,
+    :func:`sides_among`) in the paper's order, each with no side beyond
+    ``pattern_side`` nor below ``min_side_px`` looked up in the pattern index
+    (:func:`~boresight.catalog.patterns.look_up`) and its candidates examined, until one
+    is accepted: how it ended (FOUND, RAN_OUT, TIMED_OUT), the look-ups made, the
+    candidates, the triple, the outcome, the best verified probability with its R and
+    parity, and the seconds of the look-ups and of the examinations."""
+    looked = 0
+    joining = examining = 0.0
+    for i2 in range(2, brightest):
+        for i1 in range(1, i2):
+            for i0 in range(i1):
+                d01, d02, d12 = angle[i0, i1], angle[i0, i2], angle[i1, i2]
+                if (max(d01, d02, d12) > pattern_side
+                        or min(px[i0, i1], px[i0, i2], px[i1, i2]) < min_side_px):
+                    continue
+                began = clock()
+                if began > deadline:
+                    return (TIMED_OUT, looked, candidates, i0, i1, i2, found, best, best_R,
+                            best_parity, joining, examining)
+                looked += 1
+                d3 = look_up(d01, d02, d12, tolerance, *patterns)
+                joined = clock()
+                joining += joined - began
+                if d3.shape[0] == 0:
+                    continue
+                candidates, found, best, best_R, best_parity = _examined(
+                    d3, i0, i1, i2, d01 + d02 + d12, bright, xy, quick_stars, focal_px, cx, cy,
+                    parity_only, radius_px, quick_first, quick_tails, grid, verify_stars, width,
+                    height, margin, row_limit, cone, cuts, by_probability, threshold,
+                    iterations, slack, candidates, best, best_R, best_parity)
+                examining += clock() - joined
+                if found[0] >= 0:
+                    return (FOUND, looked, candidates, i0, i1, i2, found, best, best_R,
+                            best_parity, joining, examining)
+    return (RAN_OUT, looked, candidates, 0, 1, 2, found, best, best_R, best_parity, joining,
+            examining)
+
+
+@numba.njit(cache=True, nogil=True)
 def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, frames_on_sky,
              step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
              radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
@@ -154,14 +224,11 @@ def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, f
         joined = clock()
         joining += joined - began
         if d3.shape[0]:
-            candidates += d3.shape[0]
-            found = examine_candidates(
-                d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy, d01 + d02 + d12,
-                parity_only, radius_px, quick_first, quick_tails, *grid, verify_stars, width,
-                height, margin, row_limit, *cone, candidates, cuts, by_probability, threshold,
-                best, iterations, slack)
-            if found[11]:  # a candidate here was the best verified so far
-                best, best_R, best_parity = found[8], found[9], found[10]
+            candidates, found, best, best_R, best_parity = _examined(
+                d3, i0, i1, i2, d01 + d02 + d12, bright, xy, quick_stars, focal_px, cx, cy,
+                parity_only, radius_px, quick_first, quick_tails, grid, verify_stars, width,
+                height, margin, row_limit, cone, cuts, by_probability, threshold, iterations,
+                slack, candidates, best, best_R, best_parity)
         began = clock()
         examining += began - joined
         if d3.shape[0] and found[0] >= 0:
@@ -176,14 +243,18 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
                    use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
                    quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,
                    by_probability, threshold, iterations, deadline, cheapest_first,
-                   small_perimeter, slack):
+                   small_perimeter, slack, patterns, pattern_side):
     """Try triples until a candidate is accepted, the stars or the ``budget`` of
     triangles run out, or :func:`clock` passes ``deadline`` (see the module docstring
     and :func:`boresight.solve.lost_in_space._solve` for the arguments).
 
-    The triples of the brightest ``triangle_stars`` come first, in
+    With ``pattern_side`` > 0 the triples of the brightest ``triangle_stars`` with no
+    side beyond it are looked up first in the pattern index (``patterns``,
+    :meth:`~boresight.catalog.patterns.PatternIndex.arrays`; :func:`_in_patterns`).
+    Then the joins: the triples of the brightest ``triangle_stars`` come first, in
     :func:`ordered_triples`' order; then, while the budget lasts (where some of those
     could not be looked up), those with a fainter third star, in the paper's order.
+    The triangles reported count the look-ups and the joins; the budget, the joins.
 
     ``tiers`` is :meth:`~boresight.catalog.pairs.PairTiers.arrays`, ``grid`` the quick
     test's :meth:`~boresight.catalog.skygrid.SkyGrid.arrays` and ``cone`` the deep
@@ -203,6 +274,19 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     joining = examining = 0.0
     brightest = min(count, triangle_stars)
     angle, px = sides_among(f, xy, brightest)
+    if pattern_side > 0:  # the pattern index first (beyond the paper)
+        (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity, joining,
+         examining) = _in_patterns(
+            angle, px, brightest, pattern_side, min_side_px, tolerance, patterns, bright, xy,
+            quick_stars, focal_px, cx, cy, parity_only, radius_px, quick_first, quick_tails,
+            grid, verify_stars, width, height, margin, row_limit, cone, cuts, by_probability,
+            threshold, iterations, slack, deadline, candidates, best, best_R, best_parity,
+            found)
+        if end != RAN_OUT:
+            return (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity,
+                    joining, examining)
+    looked = triangles
+    triangles = 0
     first = ordered_triples(angle, brightest, cheapest_first, tier_stars, frames_on_sky,
                             tiers[0], step, use_tiers, small_perimeter)
     k = 0
@@ -235,7 +319,7 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
         if triangles >= budget:
             break
         if clock() > deadline:
-            return (TIMED_OUT, triangles, candidates, i0, i1, i2, found, best, best_R,
+            return (TIMED_OUT, looked + triangles, candidates, i0, i1, i2, found, best, best_R,
                     best_parity, joining, examining)
         triangles += 1
         accepted, candidates, found, best, best_R, best_parity, joined, examined = _look_up(
@@ -247,7 +331,7 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
         joining += joined
         examining += examined
         if accepted:
-            return (FOUND, triangles, candidates, i0, i1, i2, found, best, best_R,
+            return (FOUND, looked + triangles, candidates, i0, i1, i2, found, best, best_R,
                     best_parity, joining, examining)
-    return (RAN_OUT, triangles, candidates, 0, 1, 2, found, best, best_R, best_parity, joining,
-            examining)
+    return (RAN_OUT, looked + triangles, candidates, 0, 1, 2, found, best, best_R, best_parity,
+            joining, examining)

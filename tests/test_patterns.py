@@ -1,0 +1,111 @@
+"""The pattern index (catalog/patterns.py): its stars, its triangles and its look-up,
+each against the same thing made by brute force on the real catalog."""
+
+from itertools import combinations
+
+import numpy as np
+import pytest
+
+from boresight.api import angle_between
+from boresight.catalog.patterns import canonical, look_up
+from boresight.solve import kernels
+
+# A 6.1° × 4.6° field (the openstartracker camera): the solve's own parameters for it.
+FOCAL, WIDTH, HEIGHT = 13074.0, 1392, 1040
+TOLERANCE = 3.0 / FOCAL
+
+
+@pytest.fixture(scope="module")
+def index(catalog):
+    return catalog.pattern_index(0.5 * HEIGHT / FOCAL, 4, 0.6 * np.hypot(WIDTH, HEIGHT) / FOCAL,
+                                 2 * TOLERANCE)
+
+
+def test_the_pattern_stars_are_the_locally_brightest(catalog, index):
+    """A bright-list star is a pattern star exactly when fewer than four brighter
+    pattern stars lie within the radius of it."""
+    vectors = catalog.bright.vectors
+    pattern = index.pattern
+    chosen = np.flatnonzero(pattern)
+    rng = np.random.default_rng(1)
+    for n in rng.choice(len(vectors), 3000, replace=False):
+        brighter = chosen[chosen < n]
+        near = np.sum(vectors[brighter] @ vectors[n] >= np.cos(index.radius_rad))
+        assert pattern[n] == (near < 4), n
+    # Evenly spread: tens to a frame, against hundreds of the bright list's in the
+    # Milky Way.
+    frames_on_sky = 4 * np.pi * FOCAL**2 / (WIDTH * HEIGHT)
+    assert 5 < pattern.sum() / frames_on_sky < 20
+
+
+def test_every_triangle_of_pattern_stars_is_listed_once(catalog, index):
+    """Around three directions, the triangles of pattern stars with all sides up to
+    the largest are those the index lists, each once, its vertices in the order of
+    its sides |pq| ≥ |pr| ≥ |qr|, with those sides."""
+    vectors = catalog.bright.vectors
+    for direction in ([1.0, 0.2, 0.1], [-0.2, 0.3, 0.93], [0.1, -0.9, -0.4]):
+        direction = np.array(direction) / np.linalg.norm(direction)
+        near = np.flatnonzero(index.pattern & (vectors @ direction >= np.cos(np.radians(6))))
+        assert len(near) > 20
+        expected = set()
+        for a, b, c in combinations(near, 3):
+            sides = [angle_between(vectors[a], vectors[b]), angle_between(vectors[a], vectors[c]),
+                     angle_between(vectors[b], vectors[c])]
+            if max(sides) <= index.max_side_rad:
+                expected.add(frozenset((a, b, c)))
+        members = np.isin(index.stars, near).all(axis=1)
+        listed = [frozenset(row) for row in index.stars[members].tolist()]
+        assert len(listed) == len(set(listed)) and set(listed) == expected
+        for (p, q, r), sides in zip(index.stars[members], index.sides[members], strict=True):
+            np.testing.assert_allclose(sides, [angle_between(vectors[p], vectors[q]),
+                                               angle_between(vectors[p], vectors[r]),
+                                               angle_between(vectors[q], vectors[r])],
+                                       atol=1e-12)
+            assert sides[0] >= sides[1] >= sides[2]
+    assert np.all(np.diff(index.keys) >= 0)
+
+
+def test_canonical_order():
+    for sides in ([3.0, 2.0, 1.0], [1.0, 3.0, 2.0], [2.0, 1.0, 3.0], [1.0, 1.0, 1.0]):
+        p, q, r, s1, s2, s3 = canonical(10, 11, 12, *sides)
+        side = {frozenset((10, 11)): sides[0], frozenset((10, 12)): sides[1],
+                frozenset((11, 12)): sides[2]}
+        assert (s1, s2, s3) == (side[frozenset((p, q))], side[frozenset((p, r))],
+                                side[frozenset((q, r))])
+        assert s1 >= s2 >= s3 and {p, q, r} == {10, 11, 12}
+
+
+def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index):
+    """:func:`patterns.look_up` of a triple gives the paper's D3 (the join of the whole
+    pair catalog's windows, :func:`kernels.candidate_triangles`) less the triangles
+    with a star that is not a pattern star or a side past the largest: on triangles
+    of the index with their sides moved within the windows, in every order of their
+    vertices, and on isosceles and random ones."""
+    vectors, pairs = catalog.bright.vectors, catalog.pairs
+    rng = np.random.default_rng(4)
+    triples = []
+    for k in rng.choice(len(index), 60, replace=False):
+        triples.append(rng.permutation(index.stars[k]))
+    for _ in range(20):  # random triples of pattern stars near each other
+        star = rng.choice(np.flatnonzero(index.pattern))
+        near = np.flatnonzero(index.pattern & (vectors @ vectors[star] >= np.cos(0.05)))
+        if len(near) >= 3:
+            triples.append(rng.choice(near, 3, replace=False))
+    for k, (a, b, c) in enumerate(triples):
+        d01, d02, d12 = (angle_between(vectors[a], vectors[b]) + rng.uniform(-0.9, 0.9) * TOLERANCE,
+                         angle_between(vectors[a], vectors[c]) + rng.uniform(-0.9, 0.9) * TOLERANCE,
+                         angle_between(vectors[b], vectors[c]) + rng.uniform(-0.9, 0.9) * TOLERANCE)
+        got = {tuple(row) for row in look_up(d01, d02, d12, TOLERANCE, *index.arrays()).tolist()}
+        w1 = pairs.window(d01 - TOLERANCE, d01 + TOLERANCE)
+        w2 = pairs.window(d02 - TOLERANCE, d02 + TOLERANCE)
+        d3 = kernels.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
+                                         pairs.second[w2], vectors, np.cos(d12 + TOLERANCE),
+                                         np.cos(d12 - TOLERANCE), 10**7)
+        expected = {tuple(row) for row in d3.tolist()
+                    if index.pattern[row].all()
+                    and max(angle_between(vectors[row[0]], vectors[row[1]]),
+                            angle_between(vectors[row[0]], vectors[row[2]]),
+                            angle_between(vectors[row[1]], vectors[row[2]])) <= index.max_side_rad}
+        assert got == expected
+        if k < 60:  # a listed triangle is found from its own sides
+            assert (a, b, c) in got
