@@ -404,7 +404,7 @@ def test_a_solve_past_its_time_limit_reports_timeout(catalog):
     assert joined.status == "no_match" and joined.triangles == 120
     f = CameraModel(5117.0, 1024, 768).unproject(x[:10], y[:10])
     side = np.arccos(np.clip(f @ f.T, -1, 1))
-    longest = _plan(catalog, CameraModel(5117.0, 1024, 768), SolveSettings(), 40).pattern_side
+    longest = _plan(catalog, (5117.0, 1024, 768, None), SolveSettings(), 40)[1].pattern_side
     px = np.hypot(x[:10, None] - x[:10], y[:10, None] - y[:10])
     small = sum(max(side[a, b], side[a, c], side[b, c]) <= longest
                 and min(px[a, b], px[a, c], px[b, c]) >= 10.0  # min_side_px

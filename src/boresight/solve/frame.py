@@ -41,14 +41,15 @@ def stars_table(x, y, sigma):
 
 
 @numba.njit(cache=True, nogil=True)
-def solve_frame(xy, sigma, focal_px, cx, cy, width, height, tolerance, largest, min_side_px,
-                triangle_stars, budget, max_candidates, tier_stars, frames_on_sky, step,
-                use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
-                quick_tails, grid, verify_stars, margin, row_limit, cone, cuts, by_probability,
-                threshold, iterations, deadline, cheapest_first, small_perimeter, rounds,
+def solve_frame(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance, largest,
+                min_side_px, triangle_stars, budget, max_candidates, tier_stars, frames_on_sky,
+                step, use_tiers, tiers, bright, quick_stars, parity_only, radius_px,
+                quick_first, quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,
+                by_probability, threshold, iterations, cheapest_first, small_perimeter, rounds,
                 refine_focal, fit_centre, max_centre_sigma, slack, patterns, pattern_side):
-    """:func:`search_triples` (its arguments first, ``sigma`` the stars' σ, ones for equal
-    weights), then, when a candidate was accepted, ``rounds`` rounds of the finish
+    """:func:`search_triples` (its arguments, ``sigma`` the stars' σ, ones for equal
+    weights, and the ``deadline`` first, the rest what is the same frame after frame of
+    a camera), then, when a candidate was accepted, ``rounds`` rounds of the finish
     from its R and Φ (the given Φ when ``refine_focal`` is false) with its parity.
 
     Returns the search's outcome (how it ended, triangles, candidates, the triple, the

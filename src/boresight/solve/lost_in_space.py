@@ -390,11 +390,13 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
         raise InputError("star positions must be finite (a NaN or inf was given)")
     if checked == frame.BAD_SIGMA:
         raise InputError("position_sigma_px must be positive and finite")
-    camera = CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
     timing = {"triangles_ms": 0.0, "verify_ms": 0.0, "refine_ms": 0.0}
     if len(x) < 3:
+        CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
         return Solution("too_few_stars", timing_ms=_total(timing, started))
-    return _solve(xy, sigma, camera, catalog, settings, started, timing)
+    camera, plan = _plan(catalog, (focal_length_px, width, height, principal_point_px),
+                         settings, len(xy))
+    return _solve(xy, sigma, camera, plan, settings, started, timing)
 
 
 @dataclass(frozen=True, eq=False)
@@ -432,6 +434,9 @@ class _Plan:
     """The longest side a triple looked up in the pattern index may have (0 without one)."""
     tiers: tuple
     """The pair catalog's magnitude tiers (:meth:`~boresight.catalog.pairs.PairTiers.arrays`)."""
+    call: tuple
+    """The compiled solve's arguments after the stars and the deadline
+    (:func:`_constant_arguments`)."""
 
 
 _PLANS = weakref.WeakKeyDictionary()
@@ -441,30 +446,35 @@ frame of the same camera."""
 PLANS_KEPT = 16
 
 
-def _plan(catalog, camera: CameraModel, settings: SolveSettings, stars: int) -> _Plan:
-    """The :class:`_Plan` of a frame of ``stars`` stars (kept per catalog)."""
+def _plan(catalog, given: tuple, settings: SolveSettings, stars: int):
+    """The camera of ``given`` (focal length, width, height, principal point) and the
+    :class:`_Plan` of a frame of ``stars`` stars from it (kept per catalog).  Frame after
+    frame of one camera, the last ones again without checking the camera anew or
+    hashing the settings."""
     quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), stars)
     kept = _PLANS.get(catalog)
     if kept is None:
         kept = _PLANS.setdefault(catalog, {})
     last = kept.get(_LAST)
-    # Frame after frame of one camera: the last plan, without hashing the settings.
+    centre = given[3]
     if (last is not None and last[1] is settings and last[2] == quick_stars
-            and last[0] == camera):
-        return last[3]
+            and (centre is None or type(centre) is tuple) and last[0] == given):
+        return last[3], last[4]
+    camera = CameraModel(float(given[0]), int(given[1]), int(given[2]), centre)
     key = (camera, settings, quick_stars)
     plan = kept.get(key)
     if plan is None:
         if len(kept) >= PLANS_KEPT:
             kept.clear()
         plan = kept[key] = _make_plan(catalog, camera, settings, quick_stars)
-    kept[_LAST] = (camera, settings, quick_stars, plan)
-    return plan
+    kept[_LAST] = (given, settings, quick_stars, camera, plan)
+    return camera, plan
 
 
 _LAST = "last"
 """The key of a catalog's plans under which :func:`_plan` keeps the one it gave last,
-with its camera, settings (the same object) and quick-test stars."""
+with what it was given, the settings (the same object), the quick-test stars and the
+camera."""
 
 
 def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
@@ -475,7 +485,7 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
     frames_on_sky = 4 * np.pi * camera.focal_length_px**2 / (camera.width * camera.height)
     quick_mag, quick_expected = _quick_test_plan(catalog, camera, radius_px, mag_limit,
                                                  quick_stars, frames_on_sky)
-    return _Plan(
+    fields = dict(
         tolerance=tolerance, radius_px=radius_px,
         largest=catalog.info.max_separation_rad - tolerance, mag_limit=mag_limit,
         frames_on_sky=frames_on_sky, quick_stars=quick_stars,
@@ -489,6 +499,28 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
         deep_rows=catalog.count_brighter(mag_limit),
         **_pattern_plan(catalog, camera, settings, tolerance),
         tiers=catalog.pair_tiers(TIER_STEP).arrays())
+    return _Plan(**fields, call=_constant_arguments(catalog, camera, settings, **fields))
+
+
+def _constant_arguments(catalog, camera, settings, *, tolerance, radius_px, largest, budget,
+                        frames_on_sky, quick_stars, quick_tails, grid, deep_rows, cone, tiers,
+                        patterns, pattern_side, **_) -> tuple:
+    """:func:`~boresight.solve.frame.solve_frame`'s arguments after the stars and the
+    deadline: those of the catalog, the camera and the settings."""
+    cx, cy = map(float, camera.principal_point_px)
+    return (
+        camera.focal_length_px, cx, cy, float(camera.width), float(camera.height), tolerance,
+        largest, settings.min_side_px, settings.triangle_stars, budget,
+        settings.max_candidates, TIER_STARS, frames_on_sky, TIER_STEP,
+        settings.magnitude_tiers, tiers, catalog.bright.vectors, quick_stars,
+        settings.parity or 0, radius_px, QUICK_FIRST, quick_tails, grid, settings.verify_stars,
+        DEEP_MARGIN, deep_rows, cone, BRIGHTEST_CUTS, settings.criterion == "probability",
+        settings.false_match_threshold, ITERATIONS, settings.triangle_order == "cheapest",
+        SMALL_PERIMETER * math.hypot(camera.width, camera.height) / camera.focal_length_px,
+        FINISH_ROUNDS if settings.refine else 0, settings.refine and settings.fit_focal_length,
+        settings.fit_principal_point, settings.max_principal_point_sigma_px,
+        2.0 * radius_px + 0.01 * max(camera.width, camera.height), patterns or _NO_PATTERNS,
+        pattern_side)
 
 
 def _pattern_plan(catalog, camera, settings, tolerance) -> dict:
@@ -537,7 +569,7 @@ def _quick_test_plan(catalog, camera, radius_px, mag_limit, quick_stars, frames_
     return min(quick_mag, mag_limit), expected
 
 
-def _solve(xy, sigma, camera, catalog, settings, started, timing) -> Solution:
+def _solve(xy, sigma, camera, plan, settings, started, timing) -> Solution:
     """Steps 1-4 of the module docstring and the finish, in one compiled call
     (:func:`~boresight.solve.frame.solve_frame`), and the Solution.
 
@@ -565,23 +597,9 @@ def _solve(xy, sigma, camera, catalog, settings, started, timing) -> Solution:
     fraction of a pixel: the verification's cone serves every round (DEEP_MARGIN).
     """
     frame, triples = _compiled()
-    plan = _plan(catalog, camera, settings, len(xy))
-    cx, cy = map(float, camera.principal_point_px)
     limit = settings.timeout_s
     search, candidate, finish = frame.solve_frame(
-        xy, sigma,        camera.focal_length_px, cx, cy, float(camera.width), float(camera.height),
-        plan.tolerance, plan.largest, settings.min_side_px, settings.triangle_stars,
-        plan.budget, settings.max_candidates, TIER_STARS, plan.frames_on_sky, TIER_STEP,
-        settings.magnitude_tiers, plan.tiers, catalog.bright.vectors, plan.quick_stars,
-        settings.parity or 0, plan.radius_px, QUICK_FIRST, plan.quick_tails, plan.grid,
-        settings.verify_stars, DEEP_MARGIN, plan.deep_rows, plan.cone, BRIGHTEST_CUTS,
-        settings.criterion == "probability", settings.false_match_threshold, ITERATIONS,
-        np.inf if limit is None else started + limit, settings.triangle_order == "cheapest",
-        SMALL_PERIMETER * math.hypot(camera.width, camera.height) / camera.focal_length_px,
-        FINISH_ROUNDS if settings.refine else 0, settings.refine and settings.fit_focal_length,
-        settings.fit_principal_point, settings.max_principal_point_sigma_px,
-        2.0 * plan.radius_px + 0.01 * max(camera.width, camera.height), plan.patterns or
-        _NO_PATTERNS, plan.pattern_side)
+        xy, sigma, np.inf if limit is None else started + limit, *plan.call)
     end, triangles, candidates, _, _, _, best, best_R, best_parity, joining, examining = search
     timing["triangles_ms"] += 1e3 * joining
     timing["verify_ms"] += 1e3 * examining
