@@ -890,3 +890,40 @@ def test_the_compiled_rotation_check_is_the_papers():
     for R in cases:
         R = np.ascontiguousarray(R)
         assert kernels.is_proper_rotation(R, 1e-9) == is_rotation(R, 1e-9)
+
+
+def test_the_polar_rotation_is_the_svds():
+    """:func:`kernels.polar_rotation`: U·Vᵀ of the SVD of B where det B > 0 (Wahba's
+    rotation, as numpy's SVD gives it), to 1e-13; refused (the SVD taken instead) where
+    det B ≤ 0 or B is nearly singular."""
+    rng = np.random.default_rng(21)
+    for scale in (1e-3, 1.0, 1e6):
+        for _ in range(200):
+            B = rng.normal(size=(3, 3)) * scale
+            R, settled = kernels.polar_rotation(B)
+            u, s, vt = np.linalg.svd(B)
+            if np.linalg.det(B) > 1e-9 * (np.linalg.norm(B) / np.sqrt(3)) ** 3:
+                assert settled
+                np.testing.assert_allclose(R, u @ vt, atol=1e-13)
+                assert is_rotation(R)
+            else:
+                assert not settled
+    # Wahba's B of two directions has rank 2: left to the SVD.
+    R_true = _random_rotation(rng)
+    e = np.array([[0.0, 0.0, 1.0], [1e-2, 0.0, 1.0]])
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    assert not kernels.polar_rotation((e @ R_true.T).T @ e)[1]
+
+
+def test_parameter_errors_by_cholesky_are_the_inverses():
+    """:func:`kernels.parameter_errors` by Cholesky against numpy's inverse of JᵀJ, and
+    inf where it is singular."""
+    rng = np.random.default_rng(22)
+    for k in (3, 4, 6):
+        J = rng.normal(size=(40, k)) * np.logspace(0, 4, k)
+        A = J.T @ J
+        errors = kernels.parameter_errors(A, 7.5, 20)
+        expected = np.sqrt(np.diag(np.linalg.inv(A)) * 7.5 / max(2 * 20 - k, 1))
+        np.testing.assert_allclose(errors, expected, rtol=1e-9)
+    singular = np.outer([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])
+    assert np.all(np.isinf(kernels.parameter_errors(singular, 1.0, 10)))

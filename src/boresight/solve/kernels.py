@@ -427,24 +427,36 @@ def _times(A, B):
 
 
 @numba.njit(cache=True, nogil=True)
-def solve_normal(A, b):
-    """x with A·x = b for the symmetric JᵀJ of a fit, by Cholesky (k ≤ 6: written out,
-    a tenth of the time of numba's LAPACK call for such a matrix); where A is not
-    numerically positive definite (singular), the least-squares minimum-norm step."""
-    k = b.shape[0]
+def cholesky(A):
+    """L (lower triangular) with A = L·Lᵀ of the symmetric k×k ``A`` of a fit (k ≤ 6:
+    written out, a tenth of the time of numba's LAPACK call for such a matrix), and
+    whether A is numerically positive definite (False: singular, L unfinished)."""
+    k = A.shape[0]
     L = np.zeros((k, k))
     for j in range(k):
         d = A[j, j]
         for m in range(j):
             d -= L[j, m] * L[j, m]
         if not d > 1e-300 * max(abs(A[j, j]), 1.0):
-            return np.linalg.lstsq(A, b)[0]
+            return L, False
         L[j, j] = np.sqrt(d)
         for i in range(j + 1, k):
             v = A[i, j]
             for m in range(j):
                 v -= L[i, m] * L[j, m]
             L[i, j] = v / L[j, j]
+    return L, True
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_normal(A, b):
+    """x with A·x = b for the symmetric JᵀJ of a fit, by Cholesky (:func:`cholesky`);
+    where A is not numerically positive definite (singular), the least-squares
+    minimum-norm step."""
+    k = b.shape[0]
+    L, definite = cholesky(A)
+    if not definite:
+        return np.linalg.lstsq(A, b)[0]
     y = np.empty(k)
     for i in range(k):
         v = b[i]
@@ -503,6 +515,47 @@ def _orthonormal(R):
                 gram[i, j] = (3.0 if i == j else 0.0) - gram[i, j]
         R = 0.5 * _times(R, gram)
     return R
+
+
+@numba.njit(cache=True, nogil=True)
+def polar_rotation(B):
+    """The orthogonal polar factor of the 3×3 ``B`` (U·Vᵀ of its SVD U·Σ·Vᵀ, the rotation
+    nearest it) where det B > 0, by the scaled Newton iteration X ← (ζX + X⁻ᵀ/ζ)/2,
+    ζ = (‖X⁻¹‖/‖X‖)^½, which converges quadratically in a few steps (written out: the
+    3×3 SVD is a LAPACK call, a fifth of a small solve's time); and whether it did
+    (False where det B ≤ 0, B is nearly singular or the steps did not settle: take
+    the SVD then)."""
+    X = B.copy()
+    norm = np.sqrt(np.sum(X * X))
+    det = _determinant(X)
+    if not (norm > 0 and det > 1e-9 * (norm / np.sqrt(3.0)) ** 3):
+        return X, False
+    for _ in range(30):
+        det = _determinant(X)
+        # X⁻ᵀ = cof(X) / det (the cofactor matrix)
+        C = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                a, b = (i + 1) % 3, (i + 2) % 3
+                c, d = (j + 1) % 3, (j + 2) % 3
+                C[i, j] = (X[a, c] * X[b, d] - X[a, d] * X[b, c]) / det
+        zeta = np.sqrt(np.sqrt(np.sum(C * C)) / np.sqrt(np.sum(X * X)))
+        step = 0.0
+        for i in range(3):
+            for j in range(3):
+                value = 0.5 * (zeta * X[i, j] + C[i, j] / zeta)
+                step = max(step, abs(value - X[i, j]))
+                X[i, j] = value
+        if step < 1e-14:
+            return _orthonormal(X), True
+    return X, False
+
+
+@numba.njit(cache=True, nogil=True)
+def _determinant(X):
+    return (X[0, 0] * (X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1])
+            - X[0, 1] * (X[1, 0] * X[2, 2] - X[1, 2] * X[2, 0])
+            + X[0, 2] * (X[1, 0] * X[2, 1] - X[1, 1] * X[2, 0]))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -575,11 +628,27 @@ def chance_of_ranks(brightest_g, n_g, radius_px, area_px2, trials, cuts):
 @numba.njit(cache=True, nogil=True)
 def parameter_errors(A, rr, stars):
     """One-sigma errors of a fit's parameters: the square roots of the diagonal of
-    (JᵀJ)⁻¹·rᵀr/dof, dof = 2·stars − parameters (at least 1); inf where JᵀJ is
-    singular."""
+    (JᵀJ)⁻¹·rᵀr/dof, dof = 2·stars − parameters (at least 1), by :func:`cholesky`
+    (LAPACK's inverse where JᵀJ is not numerically positive definite); inf where JᵀJ
+    is singular."""
     k = A.shape[0]
     dof = max(2 * stars - k, 1)
     errors = np.full(k, np.inf)
+    L, definite = cholesky(A)
+    if definite:  # diag A⁻¹ = Σ_j (L⁻¹)_ji², L⁻¹ by forward substitution
+        inverse_L = np.zeros((k, k))
+        for c in range(k):
+            for i in range(c, k):
+                v = 1.0 if i == c else 0.0
+                for m in range(c, i):
+                    v -= L[i, m] * inverse_L[m, c]
+                inverse_L[i, c] = v / L[i, i]
+        for i in range(k):
+            diagonal = 0.0
+            for j in range(i, k):
+                diagonal += inverse_L[j, i] * inverse_L[j, i]
+            errors[i] = np.sqrt(max(diagonal * (rr / dof), 0.0))
+        return errors
     try:
         inverse = np.linalg.inv(A)
     except Exception:  # singular: numpy's LinAlgError

@@ -20,6 +20,7 @@ from boresight.solve.kernels import (
     paper_counts,
     parameter_errors,
     pinhole,
+    polar_rotation,
 )
 
 RAYLEIGH_MEDIAN = float(np.sqrt(np.log(4.0)))
@@ -61,6 +62,9 @@ def _wahba(e, xy, weights, focal, cx, cy, parity):
         for i in range(3):
             for j in range(3):
                 B[i, j] += weights[n] * f[i] * e[n, j]
+    R, settled = polar_rotation(B)  # U·Vᵀ without LAPACK where det B > 0
+    if settled:
+        return R
     u, _, vt = np.linalg.svd(B)
     if np.linalg.det(u @ vt) < 0:
         u[:, 2] = -u[:, 2]
