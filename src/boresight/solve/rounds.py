@@ -174,8 +174,11 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
             near[n_near] = k
             n_near += 1
     near = near[:n_near]
-    e_deep = e_deep[near]
-    keys = keys[near] if keys.shape[0] else near
+    if n_near < projected.shape[0]:  # (the verification's view holds only those)
+        e_deep = e_deep[near]
+        keys = keys[near] if keys.shape[0] else near
+    elif keys.shape[0] == 0:
+        keys = near
     # Only the stars within ``slack`` of a frame star can match in a round that moves the
     # frame by less than half of slack − ΔR: the rounds project those alone while
     # theirs do (each fit's move is checked), and the whole list once it does not.
