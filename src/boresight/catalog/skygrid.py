@@ -179,14 +179,18 @@ def _nearest_many(directions, cos_radius, vectors, cell_start, band_offset, n_ra
 
 
 @numba.njit(cache=True, nogil=True)
-def cone_bands(z, radius, n_bands, band_height):
-    """The declination of the unit direction with z-component ``z`` and the first and
-    last bands a cone of ``radius`` around it reaches (a little beyond its edge)."""
+def cone_bands(x, y, z, radius, n_bands, band_height):
+    """The right ascension and declination of the unit direction (x, y, z), the reach
+    of a cone of ``radius`` around it (a little beyond its edge), and the first and
+    last bands it reaches."""
+    ra = np.arctan2(y, x)
+    if ra < 0:
+        ra += 2 * np.pi
     dec = np.arcsin(min(1.0, max(-1.0, z)))
     reach = radius + 1e-9  # the cells looked at reach a little beyond the cone's edge
     first_band = min(max(int((dec - reach + np.pi / 2) / band_height), 0), n_bands - 1)
     last_band = min(max(int((dec + reach + np.pi / 2) / band_height), 0), n_bands - 1)
-    return dec, reach, first_band, last_band
+    return ra, dec, reach, first_band, last_band
 
 
 @numba.njit(cache=True, nogil=True)
@@ -225,10 +229,8 @@ def cone_rows(x, y, z, radius, vectors, rows, cell_start, band_offset, n_ra, ban
     """
     cos_radius = np.cos(radius)
     sin_radius = np.sin(radius)
-    ra = np.arctan2(y, x)
-    if ra < 0:
-        ra += 2 * np.pi
-    dec, reach, first_band, last_band = cone_bands(z, radius, n_ra.shape[0], band_height)
+    ra, dec, reach, first_band, last_band = cone_bands(x, y, z, radius, n_ra.shape[0],
+                                                       band_height)
     out = np.empty(1024, dtype=np.int64)
     count = 0
     for b in range(first_band, last_band + 1):

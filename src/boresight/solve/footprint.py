@@ -103,10 +103,8 @@ def frame_view(x, y, z, radius, R, parity, focal, cx, cy, width, height, slack, 
     """
     cos_radius = np.cos(radius)
     sin_radius = np.sin(radius)
-    ra = np.arctan2(y, x)
-    if ra < 0:
-        ra += 2 * np.pi
-    dec, reach, first_band, last_band = cone_bands(z, radius, n_ra.shape[0], band_height)
+    ra, dec, reach, first_band, last_band = cone_bands(x, y, z, radius, n_ra.shape[0],
+                                                       band_height)
     # The cells first (hundreds), so that the stars' loop writes without a check.
     kept = np.empty(64, dtype=np.int64)
     n_cells = total = 0
