@@ -927,3 +927,16 @@ def test_parameter_errors_by_cholesky_are_the_inverses():
         np.testing.assert_allclose(errors, expected, rtol=1e-9)
     singular = np.outer([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])
     assert np.all(np.isinf(kernels.parameter_errors(singular, 1.0, 10)))
+
+
+def test_ranks_by_key_are_the_ranks_in_the_sorted_list():
+    """:func:`kernels.ranks_by_key`: how many of a list have a lower key than each chosen
+    one, as its index in the list sorted by key would say; −1 stays −1."""
+    rng = np.random.default_rng(23)
+    keys = rng.permutation(5000)[:3000].astype(np.int64)
+    among = rng.choice(3000, 2000, replace=False).astype(np.int64)
+    chosen = np.r_[rng.choice(among, 30), [-1, -1]]
+    ranks = kernels.ranks_by_key(chosen, keys, among)
+    expected = [np.sum(keys[among] < keys[c]) if c >= 0 else -1 for c in chosen]
+    assert ranks.tolist() == expected
+    assert kernels.ranks_by_key(np.array([-1]), keys, among).tolist() == [-1]

@@ -714,14 +714,17 @@ def ranks_by_key(chosen, keys, among):
     if n == 0:
         return ranks
     wanted = np.sort(wanted[:n])
-    below = np.zeros(n + 1, dtype=np.int64)  # below[j]: keys with j of ``wanted`` under or at them
+    # How many of ``among`` have exactly j of the wanted keys at or under their key,
+    # then (summed) at most j.
+    below = np.zeros(n + 1, dtype=np.int64)
     for i in range(among.shape[0]):
         below[np.searchsorted(wanted, keys[among[i]], side="right")] += 1
     for j in range(n):
         below[j + 1] += below[j]
     for k in range(m):
         if chosen[k] >= 0:
-            # the keys below wanted[j] are those counted in gaps 0..j (j of wanted below)
+            # those under the j-th wanted key (j = how many wanted keys are under this
+            # one) have at most j of them at or under theirs: gaps 0..j, summed above
             j = np.searchsorted(wanted, keys[chosen[k]], side="left")
             ranks[k] = below[j]
     return ranks

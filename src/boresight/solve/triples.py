@@ -258,8 +258,8 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
 
     ``tiers`` is :meth:`~boresight.catalog.pairs.PairTiers.arrays`, ``grid`` the quick
     test's :meth:`~boresight.catalog.skygrid.SkyGrid.arrays` and ``cone`` the deep
-    list's :meth:`~boresight.catalog.skygrid.SkyGrid.cone_arrays`; the deep list of a
-    candidate is kept within ``slack`` pixels of its frame (what the finish uses).
+    list's :meth:`~boresight.catalog.skygrid.SkyGrid.footprint_arrays`; the deep list of
+    a candidate is kept within ``slack`` pixels of its frame (what the finish uses).
 
     Returns how it ended (FOUND, RAN_OUT, TIMED_OUT), the triangles tried and the
     candidates examined, the accepted triple and :func:`examine_candidates`' outcome
