@@ -9,7 +9,7 @@ import pytest
 from boresight.api import CameraModel, angle_between, camera_from_pointing
 from boresight.frames.detect import detect_stars
 from boresight.frames.simulate import SimulationSettings, simulate_frame
-from boresight.solve import kernels
+from boresight.solve import fitting, kernels
 from boresight.solve.attitude import is_rotation, rotation_from_two_pairs, wahba_rotation
 from boresight.solve.lost_in_space import SolveSettings, _plan, solve_lost_in_space
 from boresight.solve.refine import project, refine_camera
@@ -282,9 +282,15 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
     expected_rows, expected_vectors = catalog.cone_stars(
         middle, 0.5 * CameraModel(focal, 1024, 768).fov_rad()[2] * 1.05, mag_limit=10.0)
     others = np.arange(3, len(xy))
-    expected_positions, _, _, expected_counts, expected_probability = kernels.verify_candidate(
-        R, focal, 511.5, 383.5, 1.0, expected_vectors, xy, radius_px, 1024.0, 768.0, others,
-        len(d3), BRIGHTEST_CUTS)
+    # The verification made literally: the whole circle projected, the stars in the
+    # frame paired in the order of their rows, the brightest partners' ranks.
+    expected_positions, inside = kernels.pinhole(R, focal, 511.5, 383.5, 1.0, expected_vectors,
+                                                 1024.0, 768.0)
+    pairs = kernels.neighbours_within(xy, np.ascontiguousarray(expected_positions[inside]),
+                                      radius_px, kernels.NO_KEYS)
+    expected_counts = kernels.paper_counts(pairs[0], pairs[1])
+    expected_probability = kernels.chance_of_ranks(pairs[5][others], len(inside), radius_px,
+                                                   1024.0 * 768.0, len(d3), BRIGHTEST_CUTS)
     # The deep list within the slack of the frame (in the grid's order) and its positions,
     # where the finish starts.
     near = ((expected_positions[:, 0] >= -SLACK) & (expected_positions[:, 0] <= 1024 + SLACK)
@@ -635,7 +641,7 @@ def test_the_weighted_refinement_gives_a_noisy_star_its_weight():
 
 @pytest.mark.parametrize("fit_focal, fit_centre", [(True, False), (True, True), (False, False)])
 def test_the_compiled_normal_equations_are_the_jacobians(fit_focal, fit_centre):
-    """kernels.normal_equations against JᵀWJ, JᵀWr built from refine._linearise."""
+    """fitting.normal_equations against JᵀWJ, JᵀWr built from refine._linearise."""
     from boresight.solve import refine
 
     rng = np.random.default_rng(2)
@@ -643,12 +649,12 @@ def test_the_compiled_normal_equations_are_the_jacobians(fit_focal, fit_centre):
     camera_f = np.column_stack([rng.uniform(-0.1, 0.1, (40, 2)), np.ones(40)])
     e = (camera_f / np.linalg.norm(camera_f, axis=1, keepdims=True)) @ R
     xy = project(R, 5000.0, (511.5, 383.5), -1, e) + rng.normal(scale=0.1, size=(40, 2))
-    start = kernels._small_rotation(1e-4, -2e-4, 3e-4) @ R
+    start = fitting.small_rotation(1e-4, -2e-4, 3e-4) @ R
     scale = rng.uniform(0.5, 2.0, 40)
     J, r = refine._linearise(start, 5010.0, np.array([510.0, 384.0]), -1, e, xy, fit_focal,
                              fit_centre)
     rows = np.repeat(scale, 2)[:, None]
-    A, b, rr = kernels.normal_equations(start, 5010.0, 510.0, 384.0, -1.0, e, xy, scale,
+    A, b, rr = fitting.normal_equations(start, 5010.0, 510.0, 384.0, -1.0, e, xy, scale,
                                         fit_focal, fit_centre)
     np.testing.assert_allclose(A, (J * rows).T @ (J * rows), rtol=1e-12, atol=1e-6)
     np.testing.assert_allclose(b, (J * rows).T @ (r * rows[:, 0]), rtol=1e-10, atol=1e-6)
@@ -779,7 +785,7 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
     stars[:5] += rng.uniform(2, 6, (5, 2)) * rng.choice([-1, 1], (5, 2))
     stars = np.r_[stars, rng.uniform([0, 0], size, (20, 2))]
     sigma = rng.uniform(0.05, 0.3, len(stars))
-    start = kernels._small_rotation(0.5 / focal, -0.3 / focal, 1e-4) @ R
+    start = fitting.small_rotation(0.5 / focal, -0.3 / focal, 1e-4) @ R
     start_focal = (1 + focal_error) * focal
     expected = _python_rounds(start, start_focal, (511.5, 383.5), parity, e_deep, stars,
                               sigma, 3.0 * 3, size, 4, True, fit_centre, max_centre_sigma)
@@ -893,14 +899,14 @@ def test_the_compiled_rotation_check_is_the_papers():
 
 
 def test_the_polar_rotation_is_the_svds():
-    """:func:`kernels.polar_rotation`: U·Vᵀ of the SVD of B where det B > 0 (Wahba's
+    """:func:`fitting.polar_rotation`: U·Vᵀ of the SVD of B where det B > 0 (Wahba's
     rotation, as numpy's SVD gives it), to 1e-13; refused (the SVD taken instead) where
     det B ≤ 0 or B is nearly singular."""
     rng = np.random.default_rng(21)
     for scale in (1e-3, 1.0, 1e6):
         for _ in range(200):
             B = rng.normal(size=(3, 3)) * scale
-            R, settled = kernels.polar_rotation(B)
+            R, settled = fitting.polar_rotation(B)
             u, s, vt = np.linalg.svd(B)
             if np.linalg.det(B) > 1e-9 * (np.linalg.norm(B) / np.sqrt(3)) ** 3:
                 assert settled
@@ -912,31 +918,30 @@ def test_the_polar_rotation_is_the_svds():
     R_true = _random_rotation(rng)
     e = np.array([[0.0, 0.0, 1.0], [1e-2, 0.0, 1.0]])
     e /= np.linalg.norm(e, axis=1, keepdims=True)
-    assert not kernels.polar_rotation((e @ R_true.T).T @ e)[1]
+    assert not fitting.polar_rotation((e @ R_true.T).T @ e)[1]
 
 
 def test_parameter_errors_by_cholesky_are_the_inverses():
-    """:func:`kernels.parameter_errors` by Cholesky against numpy's inverse of JᵀJ, and
+    """:func:`fitting.parameter_errors` by Cholesky against numpy's inverse of JᵀJ, and
     inf where it is singular."""
     rng = np.random.default_rng(22)
     for k in (3, 4, 6):
         J = rng.normal(size=(40, k)) * np.logspace(0, 4, k)
         A = J.T @ J
-        errors = kernels.parameter_errors(A, 7.5, 20)
+        errors = fitting.parameter_errors(A, 7.5, 20)
         expected = np.sqrt(np.diag(np.linalg.inv(A)) * 7.5 / max(2 * 20 - k, 1))
         np.testing.assert_allclose(errors, expected, rtol=1e-9)
     singular = np.outer([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])
-    assert np.all(np.isinf(kernels.parameter_errors(singular, 1.0, 10)))
+    assert np.all(np.isinf(fitting.parameter_errors(singular, 1.0, 10)))
 
 
 def test_ranks_by_key_are_the_ranks_in_the_sorted_list():
-    """:func:`kernels.ranks_by_key`: how many of a list have a lower key than each chosen
-    one, as its index in the list sorted by key would say; −1 stays −1."""
+    """:func:`kernels.ranks_by_key`: how many keys are lower than each chosen one's, as
+    its index in the list sorted by key would say; −1 stays −1."""
     rng = np.random.default_rng(23)
     keys = rng.permutation(5000)[:3000].astype(np.int64)
-    among = rng.choice(3000, 2000, replace=False).astype(np.int64)
-    chosen = np.r_[rng.choice(among, 30), [-1, -1]]
-    ranks = kernels.ranks_by_key(chosen, keys, among)
-    expected = [np.sum(keys[among] < keys[c]) if c >= 0 else -1 for c in chosen]
+    chosen = np.r_[rng.choice(3000, 30), [-1, -1]]
+    ranks = kernels.ranks_by_key(chosen, keys)
+    expected = [np.sum(keys < keys[c]) if c >= 0 else -1 for c in chosen]
     assert ranks.tolist() == expected
-    assert kernels.ranks_by_key(np.array([-1]), keys, among).tolist() == [-1]
+    assert kernels.ranks_by_key(np.array([-1]), keys).tolist() == [-1]

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from boresight.catalog.buffers import grown
 from boresight.catalog.pairs import PairCatalog
 from boresight.errors import InputError
 
@@ -202,9 +203,9 @@ def pattern_triangles(first, second, separation, pattern, stars, bin_rad, bins):
                 else:
                     if count == size:
                         size *= 2
-                        keys = _grown(keys, count, size)
-                        triangles = _grown(triangles, count, size)
-                        sides = _grown(sides, count, size)
+                        keys = grown(keys, count, size)
+                        triangles = grown(triangles, count, size)
+                        sides = grown(sides, count, size)
                     p, q, r, s1, s2, s3 = canonical(a, b, partner[j], length[i], length[j],
                                                     length[m])
                     keys[count] = side_key(s1, s2, s3, bin_rad, bins)
@@ -214,13 +215,6 @@ def pattern_triangles(first, second, separation, pattern, stars, bin_rad, bins):
                     j += 1
                     m += 1
     return keys[:count], triangles[:count], sides[:count]
-
-
-@numba.njit(cache=True, nogil=True)
-def _grown(array, count, size):
-    out = np.empty((size,) + array.shape[1:], dtype=array.dtype)
-    out[:count] = array[:count]
-    return out
 
 
 @numba.njit(cache=True, nogil=True)
@@ -269,7 +263,7 @@ def look_up(d01, d02, d12, tolerance, keys, stars, sides, bin_rad, bins):
                                 or abs(sides[k, 2] - s3) > tolerance):
                             continue
                         if count == out.shape[0]:
-                            out = _grown(out, count, 2 * count)
+                            out = grown(out, count, 2 * count)
                         row = np.empty(3, dtype=np.int32)
                         row[p], row[q], row[r] = stars[k, 0], stars[k, 1], stars[k, 2]
                         out[count, 0], out[count, 1], out[count, 2] = row[0], row[1], row[2]

@@ -17,6 +17,7 @@ grid serves every radius up to h.
 import numba
 import numpy as np
 
+from boresight.catalog.buffers import grown
 from boresight.errors import InputError
 
 STARS_PER_CELL = 1.5
@@ -240,9 +241,7 @@ def cone_rows(x, y, z, radius, vectors, rows, cell_start, band_offset, n_ra, ban
             cell = band_offset[b] + (c % cells)
             start, stop = cell_start[cell], cell_start[cell + 1]
             if count + stop - start > out.shape[0]:
-                grown = np.empty(2 * (count + stop - start), dtype=np.int64)
-                grown[:count] = out[:count]
-                out = grown
+                out = grown(out, count, 2 * (count + stop - start))
             for k in range(start, stop):  # branch-free: every row written, kept or not
                 out[count] = k
                 dot = vectors[k, 0] * x + vectors[k, 1] * y + vectors[k, 2] * z

@@ -78,6 +78,10 @@ class CatalogInfo:
         }
 
 
+PATTERN_INDICES_KEPT = 4
+"""How many pattern indices (:meth:`StarCatalog.pattern_index`) a catalog keeps at once."""
+
+
 class StarCatalog:
     """The deep list, the bright list and the pair catalog, ready to query.
 
@@ -165,13 +169,13 @@ class StarCatalog:
     def pattern_index(self, radius_rad: float, per_radius: int, max_side_rad: float,
                       bin_rad: float):
         """The :class:`~boresight.catalog.patterns.PatternIndex` of the bright list's
-        triangles for these parameters (kept once made, a few at a time: a quarter of a
-        second to make and some 20 MB each for a 6° field)."""
+        triangles for these parameters (kept once made, PATTERN_INDICES_KEPT at a time:
+        0.1–1 s to make and 10–50 MB each)."""
         from boresight.catalog.patterns import build_pattern_index  # numba, when needed
 
         key = (float(radius_rad), int(per_radius), float(max_side_rad), float(bin_rad))
         if key not in self._patterns:
-            if len(self._patterns) >= 4:
+            if len(self._patterns) >= PATTERN_INDICES_KEPT:
                 self._patterns.clear()
             self._patterns[key] = build_pattern_index(self.pairs, self.info.bright_stars, *key)
         return self._patterns[key]

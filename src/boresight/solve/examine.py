@@ -14,10 +14,10 @@ is cold (a frame fresh from the camera), which made most of a solve's time.
 import numba
 import numpy as np
 
+from boresight.solve.fitting import gauss_newton
 from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import (
     camera_vectors,
-    gauss_newton,
     is_proper_rotation,
     screen_candidates,
     verify_view,

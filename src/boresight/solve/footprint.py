@@ -23,6 +23,7 @@ probability and the matches are those of the sorted list.
 import numba
 import numpy as np
 
+from boresight.catalog.buffers import grown
 from boresight.catalog.skygrid import band_cells, cone_bands
 
 FAR_FROM_AXIS = 1.4
@@ -119,7 +120,7 @@ def frame_view(x, y, z, radius, R, parity, focal, cx, cy, width, height, slack, 
                                                     slack):
                 continue
             if n_cells == kept.shape[0]:
-                kept = _grown(kept, n_cells, 2 * n_cells)
+                kept = grown(kept, n_cells, 2 * n_cells)
             kept[n_cells] = cell
             n_cells += 1
             total += cell_start[cell + 1] - cell_start[cell]
@@ -151,11 +152,3 @@ def frame_view(x, y, z, radius, R, parity, focal, cx, cy, width, height, slack, 
                 n_inside += 1
             count += 1
     return out_rows[:count], out_e[:count], out_xy[:count], inside[:n_inside]
-
-
-@numba.njit(cache=True, nogil=True)
-def _grown(array, count, size):
-    """``array``'s first ``count`` values in a new array of ``size``."""
-    out = np.empty(size, dtype=array.dtype)
-    out[:count] = array[:count]
-    return out

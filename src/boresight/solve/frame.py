@@ -13,8 +13,8 @@ import numba
 import numpy as np
 
 from boresight.solve.examine import paper_criterion
+from boresight.solve.fitting import parameter_errors
 from boresight.solve.footprint import centre_cone, frame_view
-from boresight.solve.kernels import parameter_errors
 from boresight.solve.rounds import finish_rounds, mutual_pairs
 from boresight.solve.triples import FOUND, clock, search_triples
 

@@ -10,7 +10,9 @@ import math
 import numba
 import numpy as np
 
+from boresight.catalog.buffers import grown
 from boresight.catalog.skygrid import grid_nearest
+from boresight.solve.fitting import determinant
 
 NO_KEYS = np.zeros(0, dtype=np.int64)
 """The ``keys`` of :func:`neighbours_within` for predicted stars already in order."""
@@ -83,12 +85,8 @@ def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_
                 if dot < cos_low or dot > cos_high or n1 == partner2[i]:
                     continue
                 if count == out.shape[0]:
-                    grown = np.empty((2 * count, 3), dtype=np.int32)
-                    grown[:count] = out
-                    out = grown
-                    longer = np.empty((2 * count, 3), dtype=np.int64)
-                    longer[:count] = key
-                    key = longer
+                    out = grown(out, count, 2 * count)
+                    key = grown(key, count, 2 * count)
                 out[count, 0], out[count, 1], out[count, 2] = n0, n1, partner2[i]
                 key[count, 0], key[count, 1], key[count, 2] = n0, i, 2 * k + orientation
                 count += 1
@@ -350,215 +348,6 @@ def pinhole(R, focal, cx, cy, parity, e, width, height):
 
 
 @numba.njit(cache=True, nogil=True)
-def normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre):
-    """JᵀJ, Jᵀr and rᵀr of the weighted pinhole fit (:mod:`boresight.solve.refine`).
-
-    The same linearisation as ``refine._linearise`` (a small rotation δ applied to R,
-    then Φ, then the principal point), accumulated star by star so that no
-    ``(2N, k)`` Jacobian is built; ``scale`` is each star's 1/σ.
-    """
-    k = 3 + (1 if fit_focal else 0) + (2 if fit_centre else 0)
-    A = np.zeros((k, k))
-    b = np.zeros(k)
-    rr = 0.0
-    jx = np.zeros(k)
-    jy = np.zeros(k)
-    for n in range(e.shape[0]):
-        fx = R[0, 0] * e[n, 0] + R[0, 1] * e[n, 1] + R[0, 2] * e[n, 2]
-        fy = R[1, 0] * e[n, 0] + R[1, 1] * e[n, 1] + R[1, 2] * e[n, 2]
-        fz = R[2, 0] * e[n, 0] + R[2, 1] * e[n, 1] + R[2, 2] * e[n, 2]
-        u, v = fx / fz, fy / fz
-        # d f / d δ for f ← f + δ × f: dfx = (0, fz, −fy), dfy = (−fz, 0, fx), dfz = (fy, −fx, 0)
-        jx[0] = parity * focal * (0.0 - u * fy) / fz
-        jx[1] = parity * focal * (fz + u * fx) / fz
-        jx[2] = parity * focal * (-fy) / fz
-        jy[0] = focal * (-fz - v * fy) / fz
-        jy[1] = focal * (v * fx) / fz
-        jy[2] = focal * fx / fz
-        c = 3
-        if fit_focal:
-            jx[c], jy[c] = parity * u, v
-            c += 1
-        if fit_centre:
-            jx[c], jy[c] = 1.0, 0.0
-            jx[c + 1], jy[c + 1] = 0.0, 1.0
-        rx = xy[n, 0] - (parity * focal * u + cx)
-        ry = xy[n, 1] - (focal * v + cy)
-        w = scale[n] * scale[n]
-        for i in range(k):
-            b[i] += w * (jx[i] * rx + jy[i] * ry)
-            for j in range(k):
-                A[i, j] += w * (jx[i] * jx[j] + jy[i] * jy[j])
-        rr += w * (rx * rx + ry * ry)
-    return A, b, rr
-
-
-@numba.njit(cache=True, nogil=True)
-def _small_rotation(dx, dy, dz):
-    """exp([δ]×): the rotation by |δ| about δ (Rodrigues), written out (numba's 3×3
-    matrix products call BLAS, which costs more than the arithmetic)."""
-    angle = np.sqrt(dx * dx + dy * dy + dz * dz)
-    out = np.eye(3)
-    if angle < 1e-15:
-        return out
-    kx, ky, kz = dx / angle, dy / angle, dz / angle
-    s, c = np.sin(angle), 1.0 - np.cos(angle)
-    # I + sin·K + (1 − cos)·K², K = [k]×, K² = k kᵀ − I
-    out[0, 0] += c * (kx * kx - 1.0)
-    out[1, 1] += c * (ky * ky - 1.0)
-    out[2, 2] += c * (kz * kz - 1.0)
-    out[0, 1] = -s * kz + c * kx * ky
-    out[1, 0] = s * kz + c * kx * ky
-    out[0, 2] = s * ky + c * kx * kz
-    out[2, 0] = -s * ky + c * kx * kz
-    out[1, 2] = -s * kx + c * ky * kz
-    out[2, 1] = s * kx + c * ky * kz
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
-def _times(A, B):
-    """A·B of two 3×3 matrices, written out."""
-    out = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
-def cholesky(A):
-    """L (lower triangular) with A = L·Lᵀ of the symmetric k×k ``A`` of a fit (k ≤ 6:
-    written out, a tenth of the time of numba's LAPACK call for such a matrix), and
-    whether A is numerically positive definite (False: singular, L unfinished)."""
-    k = A.shape[0]
-    L = np.zeros((k, k))
-    for j in range(k):
-        d = A[j, j]
-        for m in range(j):
-            d -= L[j, m] * L[j, m]
-        if not d > 1e-300 * max(abs(A[j, j]), 1.0):
-            return L, False
-        L[j, j] = np.sqrt(d)
-        for i in range(j + 1, k):
-            v = A[i, j]
-            for m in range(j):
-                v -= L[i, m] * L[j, m]
-            L[i, j] = v / L[j, j]
-    return L, True
-
-
-@numba.njit(cache=True, nogil=True)
-def solve_normal(A, b):
-    """x with A·x = b for the symmetric JᵀJ of a fit, by Cholesky (:func:`cholesky`);
-    where A is not numerically positive definite (singular), the least-squares
-    minimum-norm step."""
-    k = b.shape[0]
-    L, definite = cholesky(A)
-    if not definite:
-        return np.linalg.lstsq(A, b)[0]
-    y = np.empty(k)
-    for i in range(k):
-        v = b[i]
-        for m in range(i):
-            v -= L[i, m] * y[m]
-        y[i] = v / L[i, i]
-    x = np.empty(k)
-    for i in range(k - 1, -1, -1):
-        v = y[i]
-        for m in range(i + 1, k):
-            v -= L[m, i] * x[m]
-        x[i] = v / L[i, i]
-    return x
-
-
-@numba.njit(cache=True, nogil=True)
-def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, iterations):
-    """Gauss–Newton steps on :func:`normal_equations` until a step moves the attitude by
-    less than 1e-7 px and Φ and the centre by less than 1e-7 px, at most ``iterations``
-    (the loop of ``refine._gauss_newton``, compiled).  Returns R (made orthonormal to
-    the last bit, :func:`_orthonormal`), Φ, the centre, and JᵀJ and rᵀr at the
-    solution.  Where
-    JᵀJ is singular the step is the least-squares (minimum-norm) one
-    (:func:`solve_normal`)."""
-    R = R.copy()
-    for _ in range(iterations):
-        A, b, _ = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal,
-                                   fit_centre)
-        step = solve_normal(A, b)
-        R = _times(_small_rotation(step[0], step[1], step[2]), R)
-        k = 3
-        if fit_focal:
-            focal += step[k]
-            k += 1
-        if fit_centre:
-            cx += step[k]
-            cy += step[k + 1]
-        big = 0.0
-        for i in range(3, step.shape[0]):
-            big = max(big, abs(step[i]))
-        if max(abs(step[0]), abs(step[1]), abs(step[2])) * focal < 1e-7 and big < 1e-7:
-            break
-    A, _, rr = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre)
-    return _orthonormal(R), focal, cx, cy, A, rr
-
-
-@numba.njit(cache=True, nogil=True)
-def _orthonormal(R):
-    """The orthonormal matrix nearest a product of rotations, R·(3I − RᵀR)/2 twice:
-    the polar iteration, quadratic from the rounding of the products (1e-15) to the
-    last bit, as the SVD's U·Vᵀ would be, at a tenth of its cost."""
-    for _ in range(2):
-        gram = _times(R.T.copy(), R)
-        for i in range(3):
-            for j in range(3):
-                gram[i, j] = (3.0 if i == j else 0.0) - gram[i, j]
-        R = 0.5 * _times(R, gram)
-    return R
-
-
-@numba.njit(cache=True, nogil=True)
-def polar_rotation(B):
-    """The orthogonal polar factor of the 3×3 ``B`` (U·Vᵀ of its SVD U·Σ·Vᵀ, the rotation
-    nearest it) where det B > 0, by the scaled Newton iteration X ← (ζX + X⁻ᵀ/ζ)/2,
-    ζ = (‖X⁻¹‖/‖X‖)^½, which converges quadratically in a few steps (written out: the
-    3×3 SVD is a LAPACK call, a fifth of a small solve's time); and whether it did
-    (False where det B ≤ 0, B is nearly singular or the steps did not settle: take
-    the SVD then)."""
-    X = B.copy()
-    norm = np.sqrt(np.sum(X * X))
-    det = _determinant(X)
-    if not (norm > 0 and det > 1e-9 * (norm / np.sqrt(3.0)) ** 3):
-        return X, False
-    for _ in range(30):
-        det = _determinant(X)
-        # X⁻ᵀ = cof(X) / det (the cofactor matrix)
-        C = np.empty((3, 3))
-        for i in range(3):
-            for j in range(3):
-                a, b = (i + 1) % 3, (i + 2) % 3
-                c, d = (j + 1) % 3, (j + 2) % 3
-                C[i, j] = (X[a, c] * X[b, d] - X[a, d] * X[b, c]) / det
-        zeta = np.sqrt(np.sqrt(np.sum(C * C)) / np.sqrt(np.sum(X * X)))
-        step = 0.0
-        for i in range(3):
-            for j in range(3):
-                value = 0.5 * (zeta * X[i, j] + C[i, j] / zeta)
-                step = max(step, abs(value - X[i, j]))
-                X[i, j] = value
-        if step < 1e-14:
-            return _orthonormal(X), True
-    return X, False
-
-
-@numba.njit(cache=True, nogil=True)
-def _determinant(X):
-    return (X[0, 0] * (X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1])
-            - X[0, 1] * (X[1, 0] * X[2, 2] - X[1, 2] * X[2, 0])
-            + X[0, 2] * (X[1, 0] * X[2, 1] - X[1, 1] * X[2, 0]))
-
-
-@numba.njit(cache=True, nogil=True)
 def _log_binomial_term(j, n, p):
     """ln P(K = j) for K ~ binomial(n, p), 0 < p < 1."""
     return (math.lgamma(n + 1.0) - math.lgamma(j + 1.0) - math.lgamma(n - j + 1.0)
@@ -626,39 +415,6 @@ def chance_of_ranks(brightest_g, n_g, radius_px, area_px2, trials, cuts):
 
 
 @numba.njit(cache=True, nogil=True)
-def parameter_errors(A, rr, stars):
-    """One-sigma errors of a fit's parameters: the square roots of the diagonal of
-    (JᵀJ)⁻¹·rᵀr/dof, dof = 2·stars − parameters (at least 1), by :func:`cholesky`
-    (LAPACK's inverse where JᵀJ is not numerically positive definite); inf where JᵀJ
-    is singular."""
-    k = A.shape[0]
-    dof = max(2 * stars - k, 1)
-    errors = np.full(k, np.inf)
-    L, definite = cholesky(A)
-    if definite:  # diag A⁻¹ = Σ_j (L⁻¹)_ji², L⁻¹ by forward substitution
-        inverse_L = np.zeros((k, k))
-        for c in range(k):
-            for i in range(c, k):
-                v = 1.0 if i == c else 0.0
-                for m in range(c, i):
-                    v -= L[i, m] * inverse_L[m, c]
-                inverse_L[i, c] = v / L[i, i]
-        for i in range(k):
-            diagonal = 0.0
-            for j in range(i, k):
-                diagonal += inverse_L[j, i] * inverse_L[j, i]
-            errors[i] = np.sqrt(max(diagonal * (rr / dof), 0.0))
-        return errors
-    try:
-        inverse = np.linalg.inv(A)
-    except Exception:  # singular: numpy's LinAlgError
-        return errors
-    for i in range(k):
-        errors[i] = np.sqrt(max(inverse[i, i] * (rr / dof), 0.0))
-    return errors
-
-
-@numba.njit(cache=True, nogil=True)
 def is_proper_rotation(R, tolerance):
     """Whether the 3×3 ``R`` is finite, orthonormal (|R·Rᵀ − I| ≤ tolerance) with
     det R = +1 within tolerance (:func:`boresight.solve.attitude.is_rotation`)."""
@@ -669,40 +425,15 @@ def is_proper_rotation(R, tolerance):
             dot = R[i, 0] * R[j, 0] + R[i, 1] * R[j, 1] + R[i, 2] * R[j, 2]
             if abs(dot - (1.0 if i == j else 0.0)) > tolerance:
                 return False
-    det = (R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
-           - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
-           + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
-    return abs(det - 1.0) < tolerance
+    return abs(determinant(R) - 1.0) < tolerance
 
 
 @numba.njit(cache=True, nogil=True)
-def verify_candidate(R, focal, cx, cy, parity, e_deep, t_xy, radius, width, height, others,
-                     trials, cuts):
-    """One verification of a candidate in one call: the deep list's positions (18) in
-    the frame, the pairs with the frame's stars within ΔR (20), the paper's counts
-    and the false-match probability of the frame stars ``others``.
-
-    Returns the positions of all of ``e_deep`` (:func:`pinhole`) and the indices of
-    those in the frame, the arrays of :func:`neighbours_within` for these, the counts
-    (T0, T1, T2, G0, G1, G2, GT) and the probability (:func:`chance_of_ranks` over the
-    area ``width·height``).
-    """
-    projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
-    g_xy = projected[inside]
-    found = neighbours_within(t_xy, g_xy, radius, NO_KEYS)
-    brightest_g = found[5]
-    probability = chance_of_ranks(brightest_g[others], g_xy.shape[0], radius, width * height,
-                                  trials, cuts)
-    return projected, inside, found, paper_counts(found[0], found[1]), probability
-
-
-@numba.njit(cache=True, nogil=True)
-def ranks_by_key(chosen, keys, among):
-    """Each ``chosen`` index's rank by ``keys`` among the indices ``among`` (how many of
-    them have a lower key; −1 stays −1): the brightest partners'
-    (:func:`neighbours_within`) ranks in the list sorted by catalog row, without
-    sorting it.  The chosen keys are sorted (tens of them), and each of ``among``
-    (thousands) is counted in the gap its key falls in by a binary search."""
+def ranks_by_key(chosen, keys):
+    """Each ``chosen`` index's rank by ``keys`` (how many keys are lower; −1 stays −1):
+    the brightest partners' (:func:`neighbours_within`) ranks in the list sorted by
+    catalog row, without sorting it.  The chosen keys are sorted (tens of them), and
+    each key (thousands) is counted in the gap it falls in by a binary search."""
     m = chosen.shape[0]
     ranks = np.full(m, -1, dtype=np.int64)
     wanted = np.empty(m, dtype=np.int64)
@@ -714,11 +445,11 @@ def ranks_by_key(chosen, keys, among):
     if n == 0:
         return ranks
     wanted = np.sort(wanted[:n])
-    # How many of ``among`` have exactly j of the wanted keys at or under their key,
-    # then (summed) at most j.
+    # How many keys have exactly j of the wanted keys at or under them, then (summed)
+    # at most j.
     below = np.zeros(n + 1, dtype=np.int64)
-    for i in range(among.shape[0]):
-        below[np.searchsorted(wanted, keys[among[i]], side="right")] += 1
+    for i in range(keys.shape[0]):
+        below[np.searchsorted(wanted, keys[i], side="right")] += 1
     for j in range(n):
         below[j + 1] += below[j]
     for k in range(m):
@@ -732,14 +463,16 @@ def ranks_by_key(chosen, keys, among):
 
 @numba.njit(cache=True, nogil=True)
 def verify_view(rows, g_xy, inside, t_xy, radius, area_px2, others, trials, cuts):
-    """:func:`verify_candidate` on a candidate's :func:`~boresight.solve.footprint.frame_view`
-    (its stars' catalog rows, positions and the indices of those inside the frame):
-    the arrays of :func:`neighbours_within` of the frame's stars with those inside
-    (ordered by row), the paper's counts, and the false-match probability of the
-    frame stars ``others``, the same as with the list sorted by row."""
+    """One verification of a candidate, on its
+    :func:`~boresight.solve.footprint.frame_view` (its stars' catalog rows, positions
+    and the indices of those inside the frame): the arrays of
+    :func:`neighbours_within` of the frame's stars with those inside (ordered by row),
+    the paper's counts (20), and the false-match probability of the frame stars
+    ``others`` (:func:`chance_of_ranks` over the area ``area_px2``), the same as with
+    the list sorted by row."""
     keys = rows[inside]
     found = neighbours_within(t_xy, np.ascontiguousarray(g_xy[inside]), radius, keys)
-    ranks = ranks_by_key(found[5][others], keys, np.arange(inside.shape[0]))
+    ranks = ranks_by_key(found[5][others], keys)
     probability = chance_of_ranks(ranks, inside.shape[0], radius, area_px2, trials, cuts)
     return found, paper_counts(found[0], found[1]), probability
 

@@ -429,7 +429,7 @@ class _Plan:
     """The deep list G: the catalog's rows below this (G < mag_limit)."""
     patterns: tuple
     """The pattern index's arrays (:meth:`~boresight.catalog.patterns.PatternIndex.arrays`;
-    empty without one)."""
+    an empty index's without one)."""
     pattern_side: float
     """The longest side a triple looked up in the pattern index may have (0 without one)."""
     tiers: tuple
@@ -519,21 +519,20 @@ def _constant_arguments(catalog, camera, settings, *, tolerance, radius_px, larg
         SMALL_PERIMETER * math.hypot(camera.width, camera.height) / camera.focal_length_px,
         FINISH_ROUNDS if settings.refine else 0, settings.refine and settings.fit_focal_length,
         settings.fit_principal_point, settings.max_principal_point_sigma_px,
-        2.0 * radius_px + 0.01 * max(camera.width, camera.height), patterns or _NO_PATTERNS,
-        pattern_side)
+        2.0 * radius_px + 0.01 * max(camera.width, camera.height), patterns, pattern_side)
 
 
 def _pattern_plan(catalog, camera, settings, tolerance) -> dict:
     """The pattern index of frames of this size (:mod:`boresight.catalog.patterns`), and
     the longest side a triple looked up in it may have: its radius, largest side and
     bin (at least twice the windows' half-width, so that a window spans two bins at
-    most) on the ladder of LADDER steps an octave.  None (an empty tuple and 0) when
+    most) on the ladder of LADDER steps an octave.  None (an empty index and 0) when
     the settings ask for the paper's join only or the frame is wider than
     PATTERN_MAX_DIAGONAL."""
     wx, wy, diagonal = camera.fov_rad()
     reach = catalog.info.max_separation_rad
     if not settings.pattern_index or diagonal > PATTERN_MAX_DIAGONAL:
-        return {"patterns": (), "pattern_side": 0.0}
+        return {"patterns": _NO_PATTERNS, "pattern_side": 0.0}
     radius = min(_on_ladder(PATTERN_RADIUS * min(wx, wy), math.floor), reach)
     side = _on_ladder(PATTERN_SIDE * diagonal, math.ceil)
     if side > reach:

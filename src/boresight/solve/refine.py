@@ -87,16 +87,16 @@ def refine_camera(R, focal_length_px: float, principal_point_px, parity: int, e,
 
 def _gauss_newton(R, focal, centre, parity, e, xy, fit_focal, fit_centre, iterations, scale):
     """Gauss–Newton on the normal equations, the loop compiled
-    (:func:`~boresight.solve.kernels.gauss_newton` over
-    :func:`~boresight.solve.kernels.normal_equations`; the design matrix is
+    (:func:`~boresight.solve.fitting.gauss_newton` over
+    :func:`~boresight.solve.fitting.normal_equations`; the design matrix is
     ``_linearise``'s, which the tests check it against)."""
-    from boresight.solve import kernels  # numba, imported when needed
+    from boresight.solve import fitting  # numba, imported when needed
 
     R = np.ascontiguousarray(R, dtype=np.float64)
     centre = np.asarray(centre, float)
     e, xy = np.ascontiguousarray(e, dtype=np.float64), np.ascontiguousarray(xy, dtype=np.float64)
     scale = np.ascontiguousarray(scale, dtype=np.float64)
-    R, focal, cx, cy, A, rr = kernels.gauss_newton(
+    R, focal, cx, cy, A, rr = fitting.gauss_newton(
         R, float(focal), float(centre[0]), float(centre[1]), float(parity), e, xy, scale,
         bool(fit_focal), bool(fit_centre), int(iterations))
     centre = np.array([cx, cy])
@@ -109,9 +109,9 @@ def fit_sigma(A, rr, stars: int, fit_focal: bool, fit_centre: bool) -> dict:
     """One-sigma errors of a fit's parameters from its JᵀJ and rᵀr, scaled by χ²/dof:
     ``attitude_rad`` (3,), ``focal_length_px`` and ``principal_point_px`` (2,), None
     for those not fitted; inf where JᵀJ is singular."""
-    from boresight.solve import kernels  # numba, imported when needed
+    from boresight.solve import fitting  # numba, imported when needed
 
-    errors = kernels.parameter_errors(np.ascontiguousarray(A, dtype=np.float64), float(rr),
+    errors = fitting.parameter_errors(np.ascontiguousarray(A, dtype=np.float64), float(rr),
                                       int(stars))
     return sigma_dict(errors, fit_focal, fit_centre)
 

@@ -13,15 +13,8 @@ on the same candidates and compares the matches and the camera.
 import numba
 import numpy as np
 
-from boresight.solve.kernels import (
-    gauss_newton,
-    marked_cells,
-    neighbours_within,
-    paper_counts,
-    parameter_errors,
-    pinhole,
-    polar_rotation,
-)
+from boresight.solve.fitting import gauss_newton, parameter_errors, polar_rotation
+from boresight.solve.kernels import marked_cells, neighbours_within, paper_counts, pinhole
 
 RAYLEIGH_MEDIAN = float(np.sqrt(np.log(4.0)))
 """The median of a Rayleigh distribution of unit σ: a 2-D error's median over its σ."""
