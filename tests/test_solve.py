@@ -597,6 +597,34 @@ def test_without_refinement_the_verified_candidate_is_the_solution(catalog):
     assert len(plain.matches["star"]) >= 0.8 * len(refined.matches["star"])
 
 
+def test_a_solution_made_without_its_init_has_every_field(catalog):
+    """The solve makes its Solution and MatchCounts without their frozen ``__init__``
+    (microseconds of a solve): every field is set, as the ``__init__`` would set it."""
+    import dataclasses
+
+    from boresight.solve.lost_in_space import Solution
+    from boresight.solve.verify import MatchCounts
+
+    camera = CameraModel(4000.0, 1024, 768)
+    R = camera_from_pointing(np.radians(200.0), np.radians(-20.0), np.radians(10.0))
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=7).to_frame())
+    solution = solve_lost_in_space(stars.x, stars.y, 1024, 768, 4000.0, catalog)
+    assert solution.solved
+    assert set(vars(solution)) == {f.name for f in dataclasses.fields(Solution)}
+    again = dataclasses.replace(solution)  # through __init__, every field given
+    for f in dataclasses.fields(Solution):
+        assert getattr(again, f.name) is getattr(solution, f.name)
+    counts = dataclasses.astuple(solution.stats)
+    assert solution.stats == MatchCounts(*counts) and hash(solution.stats) == hash(
+        MatchCounts(*counts))
+    m = solution.matches
+    assert len({len(v) for v in m.values()}) == 1 and len(m["x"]) >= 10
+    np.testing.assert_allclose(m["residual_px"], np.hypot(m["x"] - m["predicted_x"],
+                                                          m["y"] - m["predicted_y"]))
+    np.testing.assert_array_equal(m["x"], stars.x[m["star"]])
+    assert np.sqrt(np.mean(m["residual_px"] ** 2)) == pytest.approx(solution.rmse_px)
+
+
 def test_bad_settings_and_input_are_refused(catalog):
     from boresight.errors import InputError
 
@@ -689,6 +717,15 @@ def test_neighbours_are_every_pair_closer_than_the_radius():
         np.testing.assert_array_equal(found.brightest_g, np.where(has, close.argmax(axis=1), -1))
         has_g = close.any(axis=0)
         np.testing.assert_array_equal(found.nearest_t, np.where(has_g, d_t.argmin(axis=0), -1))
+        # The frame stars binned once serve one predicted list after another.
+        bins = kernels.frame_bins(np.ascontiguousarray(t), radius)
+        for other in (g, g[::-1].copy(), g[: n_g // 3].copy()):
+            again = kernels.neighbours_in(bins, np.ascontiguousarray(t), other, radius,
+                                          kernels.NO_KEYS)
+            fresh = kernels.neighbours_within(np.ascontiguousarray(t), other, radius,
+                                              kernels.NO_KEYS)
+            for a, b in zip(again, fresh, strict=True):
+                np.testing.assert_array_equal(a, b)
 
 
 def test_the_stars_within_reach_are_every_one_near_a_frame_star():

@@ -18,6 +18,7 @@ from boresight.solve.fitting import gauss_newton
 from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import (
     camera_vectors,
+    frame_bins,
     is_proper_rotation,
     screen_candidates,
     verify_view,
@@ -113,6 +114,7 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     needed = quick_needed(quick_tails, d3.shape[0], quick_stars - 3)
     n_t = min(verify_stars, n_stars)
     t_xy = np.ascontiguousarray(xy[:n_t])
+    bins = frame_bins(t_xy, radius_px)  # for every candidate verified
     others = np.empty(n_t, dtype=np.int64)
     n_others = 0
     for k in range(n_t):
@@ -151,8 +153,9 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
                 cone_x, cone_y, cone_z, radius, Rc, float(p), phi, cx, cy, width, height, slack,
                 row_limit, cone_vectors, cone_rows_, cone_start, cone_offset, cone_n_ra,
                 cone_band, cone_centres, cone_sin_rho, cone_cos_rho)
-            found, counts, probability = verify_view(deep, projected, inside, t_xy, radius_px,
-                                                     width * height, others, trials, cuts)
+            found, counts, probability = verify_view(deep, projected, inside, t_xy, bins,
+                                                     radius_px, width * height, others, trials,
+                                                     cuts)
             if by_probability:
                 accepted = probability <= threshold
             else:

@@ -12,11 +12,12 @@ code is cold, as it is for a frame fresh from a camera.
 import numba
 import numpy as np
 
+from boresight.solve.clock import clock
 from boresight.solve.examine import paper_criterion
 from boresight.solve.fitting import parameter_errors
 from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.rounds import finish_rounds, mutual_pairs
-from boresight.solve.triples import FOUND, clock, search_triples
+from boresight.solve.triples import FOUND, search_triples
 
 GOOD, NOT_FINITE, BAD_SIGMA = 0, 1, 2
 """What :func:`stars_table` found of its input."""
@@ -52,14 +53,15 @@ def solve_frame(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     a camera), then, when a candidate was accepted, ``rounds`` rounds of the finish
     from its R and Φ (the given Φ when ``refine_focal`` is false) with its parity.
 
-    Returns the search's outcome (how it ended, triangles, candidates, the triple, the
-    best verified probability with its R and parity, the seconds of the join and of
-    the examination), the accepted candidate's (R, parity, Φ, probability, counts,
-    whether the counts meet the paper's rule) and then the finish's: R, Φ, centre,
-    whether Φ and the centre were fitted and the refits made, the parameters' errors
+    Returns the search's outcome (how it ended, triangles, candidates, the best
+    verified probability with its R and parity, the seconds of the join and of the
+    examination), the accepted candidate's (parity, probability, whether its counts
+    meet the paper's rule) and then the finish's: R, Φ, centre, whether Φ and the
+    centre were fitted and the refits made, the parameters' errors
     (:func:`parameter_errors`, empty when no refit), the final counts, the matched
-    stars t (ascending), their deep-list rows, their positions x and y and the
-    predicted ones, the radial residuals and their RMS, and the seconds it took.
+    stars t (ascending) over their deep-list rows (2, n), their positions x and y
+    over the predicted ones and the radial residuals (5, n), the residuals' RMS, and
+    the seconds it took.
     """
     (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity, joining,
      examining) = search_triples(
@@ -68,10 +70,9 @@ def solve_frame(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
         quick_stars, parity_only, radius_px, quick_first, quick_tails, grid, verify_stars,
         margin, row_limit, cone, cuts, by_probability, threshold, iterations, deadline,
         cheapest_first, small_perimeter, slack, patterns, pattern_side)
-    search = (end, triangles, candidates, i0, i1, i2, best, best_R, best_parity, joining,
-              examining)
+    search = (end, triangles, candidates, best, best_R, best_parity, joining, examining)
     _, R, parity, phi, probability, counts, deep, deep_e = found[:8]
-    candidate = (R, parity, phi, probability, counts, paper_criterion(counts))
+    candidate = (parity, probability, paper_criterion(counts))
     began = clock()
     if end != FOUND:
         rounds = 0  # the finish below runs on nothing and is not reported
@@ -91,18 +92,19 @@ def solve_frame(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)
     t, g = mutual_pairs(pairs[2], pairs[3])
     n = t.shape[0]
-    x, y, predicted_x, predicted_y = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    residual = np.empty(n)
-    rows = np.empty(n, dtype=np.int64)
+    # Two arrays rather than seven: each array returned to Python is boxed anew.
+    positions = np.empty((5, n))  # x, y, predicted x, predicted y, residual
+    stars = np.empty((2, n), dtype=np.int64)  # t, deep-list row
     squares = 0.0
     for k in range(n):
-        x[k], y[k] = xy[t[k], 0], xy[t[k], 1]
-        predicted_x[k], predicted_y[k] = g_xy[g[k], 0], g_xy[g[k], 1]
-        residual[k] = np.hypot(x[k] - predicted_x[k], y[k] - predicted_y[k])
-        squares += residual[k] * residual[k]
-        rows[k] = deep[inside[g[k]]]
+        x, y = xy[t[k], 0], xy[t[k], 1]
+        predicted_x, predicted_y = g_xy[g[k], 0], g_xy[g[k], 1]
+        residual = np.hypot(x - predicted_x, y - predicted_y)
+        positions[0, k], positions[1, k], positions[4, k] = x, y, residual
+        positions[2, k], positions[3, k] = predicted_x, predicted_y
+        squares += residual * residual
+        stars[0, k], stars[1, k] = t[k], deep[inside[g[k]]]
     rmse = np.sqrt(squares / n) if n else np.nan
     finish = (R_fit, focal, cx_fit, cy_fit, focal_fitted, centre_fitted, refits, errors,
-              final_counts, t, rows, x, y, predicted_x, predicted_y, residual, rmse,
-              clock() - began)
+              final_counts, stars, positions, rmse, clock() - began)
     return search, candidate, finish

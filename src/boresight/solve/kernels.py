@@ -164,16 +164,20 @@ def neighbours_within(t_xy, g_xy, radius, keys):
         The g of the lowest key among each t's partners (the brightest), −1 where
         none.
     """
-    n_t, n_g = t_xy.shape[0], g_xy.shape[0]
-    per_t = np.zeros(n_t, dtype=np.int64)
-    per_g = np.zeros(n_g, dtype=np.int64)
-    nearest_g = np.full(n_t, -1, dtype=np.int64)
-    nearest_t = np.full(n_g, -1, dtype=np.int64)
-    distance_t = np.full(n_t, np.inf)
-    brightest_g = np.full(n_t, -1, dtype=np.int64)
-    if n_t == 0 or n_g == 0 or not radius > 0:
-        return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
-    keyed = keys.shape[0] > 0
+    return neighbours_in(frame_bins(t_xy, radius), t_xy, g_xy, radius, keys)
+
+
+@numba.njit(cache=True, nogil=True)
+def frame_bins(t_xy, radius):
+    """The frame stars binned for :func:`neighbours_in` within ``radius``: the grid of
+    :func:`marked_cells` (origin, 1 / cell side, columns, rows, the marks) and the
+    stars of each cell (``members[start[c]:start[c + 1]]``, ascending), by a counting
+    sort.  The same frame stars are matched with one predicted list after another
+    (each candidate verified, each round of the finish): binned once, they serve all."""
+    n_t = t_xy.shape[0]
+    if n_t == 0 or not radius > 0:
+        return (0.0, 0.0, 1.0, 0, 0, np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64),
+                np.zeros(0, dtype=np.uint8))
     x0, y0, inverse, nx, ny, cell, marked = marked_cells(t_xy, radius)
     cells = nx * ny
     start = np.zeros(cells + 1, dtype=np.int64)
@@ -186,6 +190,24 @@ def neighbours_within(t_xy, g_xy, radius, keys):
     for t in range(n_t):  # ascending within each cell
         members[filled[cell[t]]] = t
         filled[cell[t]] += 1
+    return x0, y0, inverse, nx, ny, start, members, marked
+
+
+@numba.njit(cache=True, nogil=True)
+def neighbours_in(bins, t_xy, g_xy, radius, keys):
+    """:func:`neighbours_within` with the frame stars ``t_xy`` binned already
+    (:func:`frame_bins` of them and ``radius``)."""
+    n_t, n_g = t_xy.shape[0], g_xy.shape[0]
+    per_t = np.zeros(n_t, dtype=np.int64)
+    per_g = np.zeros(n_g, dtype=np.int64)
+    nearest_g = np.full(n_t, -1, dtype=np.int64)
+    nearest_t = np.full(n_g, -1, dtype=np.int64)
+    distance_t = np.full(n_t, np.inf)
+    brightest_g = np.full(n_t, -1, dtype=np.int64)
+    if n_t == 0 or n_g == 0 or not radius > 0:
+        return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
+    keyed = keys.shape[0] > 0
+    x0, y0, inverse, nx, ny, start, members, marked = bins
     for g in range(n_g):
         gx, gy = g_xy[g, 0], g_xy[g, 1]
         u, v = (gx - x0) * inverse, (gy - y0) * inverse
@@ -397,20 +419,32 @@ def chance_of_ranks(brightest_g, n_g, radius_px, area_px2, trials, cuts):
     n_t = brightest_g.shape[0]
     if n_t == 0 or n_g == 0:
         return 1.0
-    g_cuts = [m for m in cuts if m < n_g] + [n_g]
-    t_cuts = [n for n in cuts if n < n_t] + [n_t]
+    # The cuts below n_g and then n_g itself; the same for n_t (no list is made).
+    n_cuts = len(cuts)
+    g_tests = t_tests = 1
+    for c in range(n_cuts):
+        if cuts[c] < n_g:
+            g_tests += 1
+        if cuts[c] < n_t:
+            t_tests += 1
     best = 0.0  # ln 1
-    for m in g_cuts:
+    for a in range(n_cuts + 1):
+        m = cuts[a] if a < n_cuts else n_g
+        if a < n_cuts and m >= n_g:
+            continue
         p = min(1.0, m * np.pi * radius_px**2 / area_px2)
         matched, t = 0, 0
-        for n in t_cuts:
+        for b in range(n_cuts + 1):
+            n = cuts[b] if b < n_cuts else n_t
+            if b < n_cuts and n >= n_t:
+                continue
             while t < n:
                 if 0 <= brightest_g[t] < m:
                     matched += 1
                 t += 1
             if matched > 0:
                 best = min(best, log_binomial_tail(matched, n, p))
-    tests = len(g_cuts) * len(t_cuts)
+    tests = g_tests * t_tests
     return min(1.0, math.exp(best) * tests * max(trials, 1))
 
 
@@ -462,16 +496,17 @@ def ranks_by_key(chosen, keys):
 
 
 @numba.njit(cache=True, nogil=True)
-def verify_view(rows, g_xy, inside, t_xy, radius, area_px2, others, trials, cuts):
+def verify_view(rows, g_xy, inside, t_xy, bins, radius, area_px2, others, trials, cuts):
     """One verification of a candidate, on its
     :func:`~boresight.solve.footprint.frame_view` (its stars' catalog rows, positions
     and the indices of those inside the frame): the arrays of
-    :func:`neighbours_within` of the frame's stars with those inside (ordered by row),
+    :func:`neighbours_within` of the frame's stars ``t_xy`` (``bins`` theirs,
+    :func:`frame_bins`) with those inside (ordered by row),
     the paper's counts (20), and the false-match probability of the frame stars
     ``others`` (:func:`chance_of_ranks` over the area ``area_px2``), the same as with
     the list sorted by row."""
     keys = rows[inside]
-    found = neighbours_within(t_xy, np.ascontiguousarray(g_xy[inside]), radius, keys)
+    found = neighbours_in(bins, t_xy, np.ascontiguousarray(g_xy[inside]), radius, keys)
     ranks = ranks_by_key(found[5][others], keys)
     probability = chance_of_ranks(ranks, inside.shape[0], radius, area_px2, trials, cuts)
     return found, paper_counts(found[0], found[1]), probability

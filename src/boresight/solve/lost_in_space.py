@@ -599,7 +599,7 @@ def _solve(xy, sigma, camera, plan, settings, started, timing) -> Solution:
     limit = settings.timeout_s
     search, candidate, finish = frame.solve_frame(
         xy, sigma, np.inf if limit is None else started + limit, *plan.call)
-    end, triangles, candidates, _, _, _, best, best_R, best_parity, joining, examining = search
+    end, triangles, candidates, best, best_R, best_parity, joining, examining = search
     timing["triangles_ms"] += 1e3 * joining
     timing["verify_ms"] += 1e3 * examining
     if end != triples.FOUND:
@@ -609,17 +609,24 @@ def _solve(xy, sigma, camera, plan, settings, started, timing) -> Solution:
         return Solution("timeout" if end == triples.TIMED_OUT else "no_match", triangles=triangles,
                         candidates=candidates, timing_ms=_total(timing, started),
                         best_candidate=best)
-    _, parity, _, probability, _, paper = candidate
-    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, t, rows, x, y,
-     predicted_x, predicted_y, residual, rmse, finishing) = finish
+    parity, probability, paper = candidate
+    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, stars, positions,
+     rmse, finishing) = finish
+    t, rows = stars
+    x, y, predicted_x, predicted_y, residual = positions
     timing["refine_ms"] += 1e3 * finishing
-    camera = camera.refitted(focal, (cx, cy), parity)
-    sigma = sigma_dict(errors, focal_fitted, centre_fitted) if refits else {}
-    matches = {"star": t, "row": rows, "x": x, "y": y, "predicted_x": predicted_x,
-               "predicted_y": predicted_y, "residual_px": residual}
-    return Solution("solved", camera, R, MatchCounts(*counts), matches, rmse,
-                    rmse / math.sqrt(2.0), probability, sigma, triangles, candidates,
-                    _total(timing, started), paper)
+    # Made without the frozen __init__'s fourteen object.__setattr__ (every field given).
+    solution = object.__new__(Solution)
+    solution.__dict__.update(
+        status="solved", camera=camera.refitted(focal, (cx, cy), parity), camera_from_icrs=R,
+        stats=MatchCounts.of(counts),
+        matches={"star": t, "row": rows, "x": x, "y": y, "predicted_x": predicted_x,
+                 "predicted_y": predicted_y, "residual_px": residual},
+        rmse_px=rmse, delta_x_px=rmse / math.sqrt(2.0), false_match_probability=probability,
+        sigma=sigma_dict(errors, focal_fitted, centre_fitted) if refits else {},
+        triangles=triangles, candidates=candidates, timing_ms=_total(timing, started),
+        paper_criterion=paper, best_candidate={})
+    return solution
 
 
 def _compiled():
@@ -651,6 +658,8 @@ def _vector(values, name: str) -> np.ndarray:
 
 
 def _total(timing: dict, started: float) -> dict:
-    timing = {k: round(v, 3) for k, v in timing.items()}
-    timing["total_ms"] = round(1e3 * (time.perf_counter() - started), 3)
-    return timing
+    """The stages' times rounded to the microsecond, and the whole solve's."""
+    return {"triangles_ms": round(timing["triangles_ms"], 3),
+            "verify_ms": round(timing["verify_ms"], 3),
+            "refine_ms": round(timing["refine_ms"], 3),
+            "total_ms": round(1e3 * (time.perf_counter() - started), 3)}

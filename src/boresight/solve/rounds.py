@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from boresight.solve.fitting import gauss_newton, parameter_errors, polar_rotation
-from boresight.solve.kernels import marked_cells, neighbours_within, paper_counts, pinhole
+from boresight.solve.kernels import frame_bins, marked_cells, neighbours_in, paper_counts, pinhole
 
 RAYLEIGH_MEDIAN = float(np.sqrt(np.log(4.0)))
 """The median of a Rayleigh distribution of unit σ: a 2-D error's median over its σ."""
@@ -176,6 +176,7 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     # frame by less than half of slack − ΔR: the rounds project those alone while
     # theirs do (each fit's move is checked), and the whole list once it does not.
     close = within_reach(xy, np.ascontiguousarray(projected[near]), slack)
+    bins = frame_bins(xy, radius)  # the frame's stars, for every round's matching
     e_close = e_deep[close]
     allowed_shift = 0.5 * (slack - radius)
     reach = allowed_shift > 0
@@ -194,7 +195,8 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
         else:
             projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
         g_xy = projected[inside]
-        found = neighbours_within(xy, g_xy, radius, keys[close[inside]] if reach else keys[inside])
+        found = neighbours_in(bins, xy, g_xy, radius,
+                              keys[close[inside]] if reach else keys[inside])
         t, g = mutual_pairs(found[2], found[3])
         rows = close[inside[g]] if reach else inside[g]
         if t.shape[0] < 4 or (round_ > 0 and t.shape[0] == previous_t.shape[0]
@@ -233,6 +235,6 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
             reach = False
     projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
     g_xy = projected[inside]
-    found = neighbours_within(xy, g_xy, radius, keys[inside])
+    found = neighbours_in(bins, xy, g_xy, radius, keys[inside])
     return (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy,
             near[inside], found, paper_counts(found[0], found[1]))

@@ -18,12 +18,11 @@ brightest stars, in microseconds) and their candidates examined the same way
 (:func:`_in_patterns`); the join runs only where none of them is accepted.
 """
 
-import time
-
 import numba
 import numpy as np
 
 from boresight.catalog.patterns import look_up
+from boresight.solve.clock import clock
 from boresight.solve.examine import examine_candidates, nothing_accepted
 from boresight.solve.kernels import camera_vectors, candidate_triangles
 
@@ -32,13 +31,6 @@ FOUND, RAN_OUT, TIMED_OUT = 0, 1, 2
 run out, or past the deadline."""
 
 
-@numba.njit(cache=True)
-def clock():
-    """``time.perf_counter()`` from compiled code (about a microsecond a call; it takes
-    the GIL)."""
-    with numba.objmode(now="float64"):
-        now = time.perf_counter()
-    return now
 
 
 @numba.njit(cache=True, nogil=True)
@@ -75,15 +67,43 @@ def _side(f, xy, a, b):
 
 
 @numba.njit(cache=True, nogil=True)
+def unknown_sides(stars):
+    """The tables of the sides of the first ``stars`` stars, (stars, stars) angles and
+    distances in pixels, none made yet (NaN; 0 on the diagonal): :func:`known_side`
+    makes each when first read, for a solve whose first triples are accepted reads
+    three of the 435 of 30 stars, and an arc cosine costs tens of nanoseconds."""
+    angle = np.full((stars, stars), np.nan)
+    px = np.full((stars, stars), np.nan)
+    for a in range(stars):
+        angle[a, a] = px[a, a] = 0.0
+    return angle, px
+
+
+@numba.njit(cache=True, nogil=True)
+def known_side(f, xy, angle, px, a, b):
+    """:func:`_side` of stars a and b from the tables (:func:`unknown_sides`), made and
+    kept there when not yet."""
+    if np.isnan(angle[a, b]):
+        angle[a, b], px[a, b] = _side(f, xy, a, b)
+        angle[b, a], px[b, a] = angle[a, b], px[a, b]
+    return angle[a, b], px[a, b]
+
+
+@numba.njit(cache=True, nogil=True)
+def all_sides(f, xy, angle, px):
+    """Every side of the tables (:func:`unknown_sides`) made."""
+    stars = angle.shape[0]
+    for a in range(stars):
+        for b in range(a + 1, stars):
+            known_side(f, xy, angle, px, a, b)
+
+
+@numba.njit(cache=True, nogil=True)
 def sides_among(f, xy, stars):
     """:func:`_side` of every pair of the first ``stars`` stars: the angles and the
     distances in pixels, (stars, stars) each (their triples share them)."""
-    angle = np.zeros((stars, stars))
-    px = np.zeros((stars, stars))
-    for a in range(stars):
-        for b in range(a + 1, stars):
-            angle[a, b], px[a, b] = _side(f, xy, a, b)
-            angle[b, a], px[b, a] = angle[a, b], px[a, b]
+    angle, px = unknown_sides(stars)
+    all_sides(f, xy, angle, px)
     return angle, px
 
 
@@ -144,26 +164,32 @@ def _examined(d3, i0, i1, i2, measured_sum, bright, xy, quick_stars, focal_px, c
 
 
 @numba.njit(cache=True, nogil=True)
-def _in_patterns(angle, px, brightest, pattern_side, min_side_px, tolerance, patterns,
+def _in_patterns(f, angle, px, brightest, pattern_side, min_side_px, tolerance, patterns,
                  bright, xy, quick_stars, focal_px, cx, cy, parity_only, radius_px,
                  quick_first, quick_tails, grid, verify_stars, width, height, margin,
                  row_limit, cone, cuts, by_probability, threshold, iterations, slack,
                  deadline, candidates, best, best_R, best_parity, found):
-    """The triples of the ``brightest`` stars (``angle`` and ``px`` their sides,
-    :func:`sides_among`) in the paper's order, each with no side beyond
-    ``pattern_side`` nor below ``min_side_px`` looked up in the pattern index
-    (:func:`~boresight.catalog.patterns.look_up`) and its candidates examined, until one
-    is accepted: how it ended (FOUND, RAN_OUT, TIMED_OUT), the look-ups made, the
-    candidates, the triple, the outcome, the best verified probability with its R and
-    parity, and the seconds of the look-ups and of the examinations."""
+    """The triples of the ``brightest`` stars (``f`` their unit vectors, ``angle`` and
+    ``px`` the tables of their sides, :func:`unknown_sides`) in the paper's order, each
+    with no side beyond ``pattern_side`` nor below ``min_side_px`` looked up in the
+    pattern index (:func:`~boresight.catalog.patterns.look_up`) and its candidates
+    examined, until one is accepted: how it ended (FOUND, RAN_OUT, TIMED_OUT), the
+    look-ups made, the candidates, the triple, the outcome, the best verified
+    probability with its R and parity, and the seconds of the look-ups and of the
+    examinations."""
     looked = 0
     joining = examining = 0.0
     for i2 in range(2, brightest):
         for i1 in range(1, i2):
             for i0 in range(i1):
-                d01, d02, d12 = angle[i0, i1], angle[i0, i2], angle[i1, i2]
-                if (max(d01, d02, d12) > pattern_side
-                        or min(px[i0, i1], px[i0, i2], px[i1, i2]) < min_side_px):
+                d01, p01 = known_side(f, xy, angle, px, i0, i1)
+                if d01 > pattern_side or p01 < min_side_px:
+                    continue
+                d02, p02 = known_side(f, xy, angle, px, i0, i2)
+                if d02 > pattern_side or p02 < min_side_px:
+                    continue
+                d12, p12 = known_side(f, xy, angle, px, i1, i2)
+                if d12 > pattern_side or p12 < min_side_px:
                     continue
                 began = clock()
                 if began > deadline:
@@ -273,11 +299,11 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     found = nothing_accepted(best, best_R, best_parity, False)  # no candidate yet
     joining = examining = 0.0
     brightest = min(count, triangle_stars)
-    angle, px = sides_among(f, xy, brightest)
+    angle, px = unknown_sides(brightest)
     if pattern_side > 0:  # the pattern index first (beyond the paper)
         (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity, joining,
          examining) = _in_patterns(
-            angle, px, brightest, pattern_side, min_side_px, tolerance, patterns, bright, xy,
+            f, angle, px, brightest, pattern_side, min_side_px, tolerance, patterns, bright, xy,
             quick_stars, focal_px, cx, cy, parity_only, radius_px, quick_first, quick_tails,
             grid, verify_stars, width, height, margin, row_limit, cone, cuts, by_probability,
             threshold, iterations, slack, deadline, candidates, best, best_R, best_parity,
@@ -287,6 +313,7 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
                     joining, examining)
     looked = triangles
     triangles = 0
+    all_sides(f, xy, angle, px)
     first = ordered_triples(angle, brightest, cheapest_first, tier_stars, frames_on_sky,
                             tiers[0], step, use_tiers, small_perimeter)
     k = 0

@@ -27,6 +27,17 @@ class MatchCounts:
     G2: int
     GT: int
 
+    @classmethod
+    def of(cls, counts) -> "MatchCounts":
+        """The counts of the tuple (T0, T1, T2, G0, G1, G2, GT) of the compiled
+        verification, made without the frozen ``__init__``'s seven
+        ``object.__setattr__`` (a microsecond of a solve's few tens)."""
+        made = object.__new__(cls)
+        fields = made.__dict__
+        (fields["T0"], fields["T1"], fields["T2"], fields["G0"], fields["G1"], fields["G2"],
+         fields["GT"]) = counts
+        return made
+
     @property
     def paper_criterion(self) -> bool:
         """More than half of the shorter list identified (the paper's criterion;
