@@ -634,6 +634,8 @@ def test_bad_settings_and_input_are_refused(catalog):
         SolveSettings(triangle_order="random")
     with pytest.raises(InputError, match="finite"):
         solve_lost_in_space([1.0, np.nan, 3.0], [1.0, 2.0, 3.0], 100, 100, 500.0, catalog)
+    with pytest.raises(InputError, match="finite"):  # too few, and not finite either
+        solve_lost_in_space([1.0, np.inf], [1.0, 2.0], 100, 100, 500.0, catalog)
     assert solve_lost_in_space([1.0, 2.0], [1.0, 2.0], 100, 100, 500.0, catalog).status == (
         "too_few_stars")
     with pytest.raises(InputError, match="position_sigma_px has 2 values for 3 stars"):

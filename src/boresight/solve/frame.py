@@ -17,7 +17,7 @@ from boresight.solve.examine import paper_criterion
 from boresight.solve.fitting import parameter_errors
 from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.rounds import finish_rounds, mutual_pairs
-from boresight.solve.triples import FOUND, search_triples
+from boresight.solve.triples import FOUND, RAN_OUT, search_triples
 
 GOOD, NOT_FINITE, BAD_SIGMA = 0, 1, 2
 """What :func:`stars_table` found of its input."""
@@ -42,7 +42,31 @@ def stars_table(x, y, sigma):
 
 
 @numba.njit(cache=True, nogil=True)
-def solve_frame(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance, largest,
+def solve_frame(x, y, sigma, deadline, *constants):
+    """The stars checked and tabled (:func:`stars_table`; ``sigma`` empty for equal
+    weights) and solved (:func:`solve_table`, the ``deadline`` and its ``constants``),
+    in one call from Python: each call from Python costs microseconds, tens of them
+    when the code is cold.  Returns :func:`stars_table`'s code and, where it is GOOD,
+    :func:`solve_table`'s outcome (else an outcome of nothing solved: refuse the
+    input)."""
+    code, xy, weights = stars_table(x, y, sigma)
+    if code != GOOD:
+        return code, _nothing_solved()
+    return code, solve_table(xy, weights, deadline, *constants)
+
+
+@numba.njit(cache=True, nogil=True)
+def _nothing_solved():
+    """:func:`solve_table`'s outcome of no frame: no triple tried, no candidate, no
+    finish."""
+    search = (RAN_OUT, 0, 0, np.inf, np.eye(3), 1, 0.0, 0.0)
+    finish = (np.eye(3), 0.0, 0.0, 0.0, False, False, 0, np.zeros(0), (0, 0, 0, 0, 0, 0, 0),
+              np.zeros((2, 0), dtype=np.int64), np.zeros((5, 0)), np.nan, 0.0)
+    return search, (1, 1.0, False), finish
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance, largest,
                 min_side_px, triangle_stars, budget, max_candidates, tier_stars, frames_on_sky,
                 step, use_tiers, tiers, bright, quick_stars, parity_only, radius_px,
                 quick_first, quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,

@@ -385,18 +385,23 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
                                                                  "position_sigma_px")
     if position_sigma_px is not None and len(sigma) != len(x):
         raise InputError(f"position_sigma_px has {len(sigma)} values for {len(x)} stars")
-    checked, xy, sigma = frame.stars_table(x, y, sigma)
+    timing = {"triangles_ms": 0.0, "verify_ms": 0.0, "refine_ms": 0.0}
+    if len(x) < 3:
+        _refuse_bad(frame.stars_table(x, y, sigma)[0])
+        CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
+        return Solution("too_few_stars", timing_ms=_total(timing, started))
+    camera, plan = _plan(catalog, (focal_length_px, width, height, principal_point_px),
+                         settings, len(x))
+    return _solve(x, y, sigma, camera, plan, settings, started, timing)
+
+
+def _refuse_bad(checked: int) -> None:
+    """The InputError of :func:`~boresight.solve.frame.stars_table`'s code, if not GOOD."""
+    frame, _ = _compiled()
     if checked == frame.NOT_FINITE:
         raise InputError("star positions must be finite (a NaN or inf was given)")
     if checked == frame.BAD_SIGMA:
         raise InputError("position_sigma_px must be positive and finite")
-    timing = {"triangles_ms": 0.0, "verify_ms": 0.0, "refine_ms": 0.0}
-    if len(x) < 3:
-        CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
-        return Solution("too_few_stars", timing_ms=_total(timing, started))
-    camera, plan = _plan(catalog, (focal_length_px, width, height, principal_point_px),
-                         settings, len(xy))
-    return _solve(xy, sigma, camera, plan, settings, started, timing)
 
 
 @dataclass(frozen=True, eq=False)
@@ -568,7 +573,7 @@ def _quick_test_plan(catalog, camera, radius_px, mag_limit, quick_stars, frames_
     return min(quick_mag, mag_limit), expected
 
 
-def _solve(xy, sigma, camera, plan, settings, started, timing) -> Solution:
+def _solve(x, y, sigma, camera, plan, settings, started, timing) -> Solution:
     """Steps 1-4 of the module docstring and the finish, in one compiled call
     (:func:`~boresight.solve.frame.solve_frame`), and the Solution.
 
@@ -597,8 +602,10 @@ def _solve(xy, sigma, camera, plan, settings, started, timing) -> Solution:
     """
     frame, triples = _compiled()
     limit = settings.timeout_s
-    search, candidate, finish = frame.solve_frame(
-        xy, sigma, np.inf if limit is None else started + limit, *plan.call)
+    checked, (search, candidate, finish) = frame.solve_frame(
+        x, y, sigma, np.inf if limit is None else started + limit, *plan.call)
+    if checked:
+        _refuse_bad(checked)
     end, triangles, candidates, best, best_R, best_parity, joining, examining = search
     timing["triangles_ms"] += 1e3 * joining
     timing["verify_ms"] += 1e3 * examining
