@@ -610,8 +610,13 @@ def test_a_solution_made_without_its_init_has_every_field(catalog):
     stars = detect_stars(simulate_frame(catalog, camera, R, seed=7).to_frame())
     solution = solve_lost_in_space(stars.x, stars.y, 1024, 768, 4000.0, catalog)
     assert solution.solved
-    assert set(vars(solution)) == {f.name for f in dataclasses.fields(Solution)}
+    names = {f.name for f in dataclasses.fields(Solution)}
+    lazy = {"camera", "stats", "matches", "sigma", "timing_ms"}  # made when first read
+    assert names - set(vars(solution)) == lazy
+    made = solution.camera
+    assert solution.camera is made and "camera" in vars(solution)  # made once, kept
     again = dataclasses.replace(solution)  # through __init__, every field given
+    assert names <= set(vars(solution))
     for f in dataclasses.fields(Solution):
         assert getattr(again, f.name) is getattr(solution, f.name)
     counts = dataclasses.astuple(solution.stats)
@@ -623,6 +628,11 @@ def test_a_solution_made_without_its_init_has_every_field(catalog):
                                                           m["y"] - m["predicted_y"]))
     np.testing.assert_array_equal(m["x"], stars.x[m["star"]])
     assert np.sqrt(np.mean(m["residual_px"] ** 2)) == pytest.approx(solution.rmse_px)
+    assert set(solution.timing_ms) == {"triangles_ms", "verify_ms", "refine_ms", "total_ms"}
+    assert 0 < sum(solution.timing_ms[k] for k in ("triangles_ms", "verify_ms", "refine_ms")
+                   ) <= solution.timing_ms["total_ms"]
+    with pytest.raises(AttributeError, match="no attribute 'focal'"):
+        solution.focal  # noqa: B018 (only the lazy fields are made)
 
 
 def test_bad_settings_and_input_are_refused(catalog):

@@ -239,6 +239,10 @@ DEFAULT_SETTINGS = SolveSettings()
 millisecond, and checking the settings anew each time was a tenth of it)."""
 
 
+LAZY_FIELDS = frozenset(("camera", "stats", "matches", "sigma", "timing_ms"))
+"""The fields of a solved frame's :class:`Solution` made when first read."""
+
+
 @dataclass(frozen=True, eq=False)
 class Solution:
     """The outcome of a solve.
@@ -276,6 +280,10 @@ class Solution:
         (``false_match_probability``, ``camera_from_icrs``, ``parity``), empty when
         no candidate reached the verification; what a frame that fails "looked
         like" and how far it was from being accepted.
+
+    A solved frame's ``camera``, ``stats``, ``matches``, ``sigma`` and ``timing_ms``
+    are made from the compiled solve's arrays when first read (the same values; a
+    frame's attitude is then ready microseconds sooner).
     """
 
     status: str
@@ -296,6 +304,16 @@ class Solution:
     @property
     def solved(self) -> bool:
         return self.status == "solved"
+
+    def __getattr__(self, name):
+        """A field a solve leaves to be made when first read (:class:`_Fitted`: the
+        camera, the counts, the matches, the σ and the times), made and kept."""
+        fitted = self.__dict__.get("_fitted")
+        if fitted is None or name not in LAZY_FIELDS:
+            raise AttributeError(f"'Solution' object has no attribute {name!r}")
+        value = getattr(fitted, name)()
+        self.__dict__[name] = value
+        return value
 
     def pointing_rad(self) -> tuple[float, float, float]:
         """(RA, Dec, roll) of the optical axis, radians (see :mod:`boresight.geometry`)."""
@@ -344,6 +362,12 @@ class Solution:
         return out
 
 
+# A solved frame's Solution holds no lazy field until it is read, and must reach
+# __getattr__ then: the class-level defaults of those fields go (__init__ keeps them).
+for _name in LAZY_FIELDS & set(vars(Solution)):
+    delattr(Solution, _name)
+
+
 def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, catalog, *,
                         settings: SolveSettings | None = None,
                         principal_point_px=None, position_sigma_px=None) -> Solution:
@@ -385,14 +409,13 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
                                                                  "position_sigma_px")
     if position_sigma_px is not None and len(sigma) != len(x):
         raise InputError(f"position_sigma_px has {len(sigma)} values for {len(x)} stars")
-    timing = {"triangles_ms": 0.0, "verify_ms": 0.0, "refine_ms": 0.0}
     if len(x) < 3:
         _refuse_bad(frame.stars_table(x, y, sigma)[0])
         CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
-        return Solution("too_few_stars", timing_ms=_total(timing, started))
+        return Solution("too_few_stars", timing_ms=_total(0.0, 0.0, 0.0, started))
     camera, plan = _plan(catalog, (focal_length_px, width, height, principal_point_px),
                          settings, len(x))
-    return _solve(x, y, sigma, camera, plan, settings, started, timing)
+    return _solve(x, y, sigma, camera, plan, settings, started)
 
 
 def _refuse_bad(checked: int) -> None:
@@ -456,15 +479,16 @@ def _plan(catalog, given: tuple, settings: SolveSettings, stars: int):
     :class:`_Plan` of a frame of ``stars`` stars from it (kept per catalog).  Frame after
     frame of one camera, the last ones again without checking the camera anew or
     hashing the settings."""
+    global _LAST
     quick_stars = min(max(settings.triangle_stars, QUICK_TEST_STARS), stars)
+    last, centre = _LAST, given[3]
+    if (last is not None and last[2] is settings and last[3] == quick_stars
+            and (centre is None or type(centre) is tuple) and last[1] == given
+            and last[0]() is catalog):
+        return last[4], last[5]
     kept = _PLANS.get(catalog)
     if kept is None:
         kept = _PLANS.setdefault(catalog, {})
-    last = kept.get(_LAST)
-    centre = given[3]
-    if (last is not None and last[1] is settings and last[2] == quick_stars
-            and (centre is None or type(centre) is tuple) and last[0] == given):
-        return last[3], last[4]
     camera = CameraModel(float(given[0]), int(given[1]), int(given[2]), centre)
     key = (camera, settings, quick_stars)
     plan = kept.get(key)
@@ -472,14 +496,14 @@ def _plan(catalog, given: tuple, settings: SolveSettings, stars: int):
         if len(kept) >= PLANS_KEPT:
             kept.clear()
         plan = kept[key] = _make_plan(catalog, camera, settings, quick_stars)
-    kept[_LAST] = (given, settings, quick_stars, camera, plan)
+    _LAST = (weakref.ref(catalog), given, settings, quick_stars, camera, plan)
     return camera, plan
 
 
-_LAST = "last"
-"""The key of a catalog's plans under which :func:`_plan` keeps the one it gave last,
-with what it was given, the settings (the same object), the quick-test stars and the
-camera."""
+_LAST = None
+"""What :func:`_plan` gave last: a weak reference to the catalog, what it was given,
+the settings (the same object), the quick-test stars, the camera and the plan (whose
+arrays it keeps until another camera's plan is made, even if the catalog goes)."""
 
 
 def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
@@ -573,7 +597,7 @@ def _quick_test_plan(catalog, camera, radius_px, mag_limit, quick_stars, frames_
     return min(quick_mag, mag_limit), expected
 
 
-def _solve(x, y, sigma, camera, plan, settings, started, timing) -> Solution:
+def _solve(x, y, sigma, camera, plan, settings, started) -> Solution:
     """Steps 1-4 of the module docstring and the finish, in one compiled call
     (:func:`~boresight.solve.frame.solve_frame`), and the Solution.
 
@@ -607,33 +631,62 @@ def _solve(x, y, sigma, camera, plan, settings, started, timing) -> Solution:
     if checked:
         _refuse_bad(checked)
     end, triangles, candidates, best, best_R, best_parity, joining, examining = search
-    timing["triangles_ms"] += 1e3 * joining
-    timing["verify_ms"] += 1e3 * examining
     if end != triples.FOUND:
         best = {} if not math.isfinite(best) else {
             "false_match_probability": best, "camera_from_icrs": best_R,
             "parity": best_parity}
         return Solution("timeout" if end == triples.TIMED_OUT else "no_match", triangles=triangles,
-                        candidates=candidates, timing_ms=_total(timing, started),
+                        candidates=candidates,
+                        timing_ms=_total(joining, examining, 0.0, started),
                         best_candidate=best)
     parity, probability, paper = candidate
-    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, stars, positions,
-     rmse, finishing) = finish
-    t, rows = stars
-    x, y, predicted_x, predicted_y, residual = positions
-    timing["refine_ms"] += 1e3 * finishing
-    # Made without the frozen __init__'s fourteen object.__setattr__ (every field given).
+    # Made without the frozen __init__'s object.__setattr__; the fields Python objects
+    # are made of (the camera, the counts, the matches, the σ, the times) when first read.
     solution = object.__new__(Solution)
+    rmse = finish[11]
     solution.__dict__.update(
-        status="solved", camera=camera.refitted(focal, (cx, cy), parity), camera_from_icrs=R,
-        stats=MatchCounts.of(counts),
-        matches={"star": t, "row": rows, "x": x, "y": y, "predicted_x": predicted_x,
-                 "predicted_y": predicted_y, "residual_px": residual},
-        rmse_px=rmse, delta_x_px=rmse / math.sqrt(2.0), false_match_probability=probability,
-        sigma=sigma_dict(errors, focal_fitted, centre_fitted) if refits else {},
-        triangles=triangles, candidates=candidates, timing_ms=_total(timing, started),
-        paper_criterion=paper, best_candidate={})
+        status="solved", camera_from_icrs=finish[0], rmse_px=rmse,
+        delta_x_px=rmse / math.sqrt(2.0), false_match_probability=probability,
+        triangles=triangles, candidates=candidates, paper_criterion=paper, best_candidate={},
+        _fitted=_Fitted(camera, parity, finish, joining, examining, started,
+                        time.perf_counter()))
     return solution
+
+
+class _Fitted:
+    """What the compiled call gave of a solved frame, and the fields of its
+    :class:`Solution` made from it when first read (:meth:`Solution.__getattr__`): a
+    control centre solving frame after frame reads R, and each Python object made
+    costs microseconds when the code is cold (a frame fresh from a camera)."""
+
+    __slots__ = ("_camera", "_parity", "_finish", "_joining", "_examining", "_started",
+                 "_ended")
+
+    def __init__(self, camera, parity, finish, joining, examining, started, ended):
+        self._camera, self._parity, self._finish = camera, parity, finish
+        self._joining, self._examining = joining, examining
+        self._started, self._ended = started, ended
+
+    def camera(self) -> CameraModel:
+        _, focal, cx, cy = self._finish[:4]
+        return self._camera.refitted(focal, (cx, cy), self._parity)
+
+    def stats(self) -> MatchCounts:
+        return MatchCounts.of(self._finish[8])
+
+    def matches(self) -> dict:
+        t, rows = self._finish[9]
+        x, y, predicted_x, predicted_y, residual = self._finish[10]
+        return {"star": t, "row": rows, "x": x, "y": y, "predicted_x": predicted_x,
+                "predicted_y": predicted_y, "residual_px": residual}
+
+    def sigma(self) -> dict:
+        _, _, _, _, focal_fitted, centre_fitted, refits, errors = self._finish[:8]
+        return sigma_dict(errors, focal_fitted, centre_fitted) if refits else {}
+
+    def timing_ms(self) -> dict:
+        return _total(self._joining, self._examining, self._finish[12], self._started,
+                      self._ended)
 
 
 def _compiled():
@@ -664,9 +717,11 @@ def _vector(values, name: str) -> np.ndarray:
         raise InputError(f"{name} must be numbers: {error}") from None
 
 
-def _total(timing: dict, started: float) -> dict:
-    """The stages' times rounded to the microsecond, and the whole solve's."""
-    return {"triangles_ms": round(timing["triangles_ms"], 3),
-            "verify_ms": round(timing["verify_ms"], 3),
-            "refine_ms": round(timing["refine_ms"], 3),
-            "total_ms": round(1e3 * (time.perf_counter() - started), 3)}
+def _total(joining: float, examining: float, finishing: float, started: float,
+           ended: float | None = None) -> dict:
+    """The stages' times (seconds) and the whole solve's since ``started`` (until now, or
+    ``ended``), milliseconds rounded to the microsecond."""
+    ended = time.perf_counter() if ended is None else ended
+    return {"triangles_ms": round(1e3 * joining, 3), "verify_ms": round(1e3 * examining, 3),
+            "refine_ms": round(1e3 * finishing, 3),
+            "total_ms": round(1e3 * (ended - started), 3)}
