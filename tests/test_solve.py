@@ -635,6 +635,27 @@ def test_a_solution_made_without_its_init_has_every_field(catalog):
         solution.focal  # noqa: B018 (only the lazy fields are made)
 
 
+def test_strided_and_read_only_star_lists_are_solved_by_the_same_compiled_code(catalog):
+    """Columns of a table and read-only arrays are solved as the star list itself, by
+    the compiled solve already made (no other signature: one would cost seconds)."""
+    from boresight.solve import frame
+
+    camera = CameraModel(4000.0, 1024, 768)
+    R = camera_from_pointing(np.radians(150.0), np.radians(40.0), np.radians(-30.0))
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=8).to_frame())
+    plain = solve_lost_in_space(stars.x, stars.y, 1024, 768, 4000.0, catalog)
+    made = set(frame.solve_frame.signatures)
+    table = np.c_[stars.x, stars.y]
+    frozen_x, frozen_y = stars.x.copy(), stars.y.copy()
+    frozen_x.flags.writeable = frozen_y.flags.writeable = False
+    for x, y in ((table[:, 0], table[:, 1]), (frozen_x, frozen_y)):
+        again = solve_lost_in_space(x, y, 1024, 768, 4000.0, catalog)
+        assert again.solved and np.array_equal(again.camera_from_icrs, plain.camera_from_icrs)
+        assert np.array_equal(again.matches["star"], plain.matches["star"])
+    assert set(frame.solve_frame.signatures) == made
+    assert not frozen_x.flags.writeable  # the input is left as it was
+
+
 def test_bad_settings_and_input_are_refused(catalog):
     from boresight.errors import InputError
 

@@ -708,13 +708,17 @@ _NO_PATTERNS = (np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int32), n
 
 
 def _vector(values, name: str) -> np.ndarray:
-    """``values`` as a 1-D float64 array (itself when it is one already)."""
-    if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
+    """``values`` as a 1-D, contiguous, writeable float64 array (itself when it is one
+    already): the one kind of array the compiled solve is made for (a strided or
+    read-only one would have it compiled anew, for seconds)."""
+    if (type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1
+            and values.flags.c_contiguous and values.flags.writeable):
         return values
     try:
-        return np.asarray(values, dtype=np.float64).ravel()
+        vector = np.asarray(values, dtype=np.float64).ravel()
     except (TypeError, ValueError) as error:
         raise InputError(f"{name} must be numbers: {error}") from None
+    return vector if vector.flags.c_contiguous and vector.flags.writeable else vector.copy()
 
 
 def _total(joining: float, examining: float, finishing: float, started: float,
