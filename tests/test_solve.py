@@ -372,13 +372,14 @@ def test_the_triples_are_ordered_cheapest_first():
     squared times the perimeter counted as at least ``small_perimeter``: among the
     triangles of one tier the small ones keep the paper's order, the larger follow by
     perimeter, and a triple served by a smaller tier goes before them all."""
-    from boresight.solve.triples import _unit_vectors, ordered_triples, sides_among
+    from boresight.solve.triples import _unit_vectors, all_sides, ordered_triples, unknown_sides
 
     rng = np.random.default_rng(4)
     xy = rng.uniform(0, 1000, (10, 2))
     focal = 5000.0
     f = _unit_vectors(xy, focal, 500.0, 500.0)
-    angle, _ = sides_among(f, xy, 10)
+    angle, px = unknown_sides(10)
+    all_sides(f, xy, angle, px)
     counts = np.array([36733, 12245, 4082, 1361], dtype=np.int64)
     paper = ordered_triples(angle, 10, False, 3.0, 1.0, counts, 3.0, False, 0.0)
     assert [tuple(t) for t in paper[:4]] == [(0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)]

@@ -99,15 +99,6 @@ def all_sides(f, xy, angle, px):
 
 
 @numba.njit(cache=True, nogil=True)
-def sides_among(f, xy, stars):
-    """:func:`_side` of every pair of the first ``stars`` stars: the angles and the
-    distances in pixels, (stars, stars) each (their triples share them)."""
-    angle, px = unknown_sides(stars)
-    all_sides(f, xy, angle, px)
-    return angle, px
-
-
-@numba.njit(cache=True, nogil=True)
 def _newer(d3, examined):
     """The triangles of ``d3`` with a star outside the brightest ``examined`` (those a
     smaller tier did not hold)."""
@@ -121,7 +112,7 @@ def _newer(d3, examined):
 def ordered_triples(angle, stars, cheap_first, tier_stars, frames_on_sky, counts, step,
                     use_tiers, small_perimeter):
     """The triples i0 < i1 < i2 of the first ``stars`` stars (``angle`` their sides,
-    :func:`sides_among`) in the order they are tried:
+    :func:`all_sides`) in the order they are tried:
     the paper's (i2, then i1, then i0 ascending), or, with ``cheap_first``, the same
     triples stably sorted by what their first look-up costs: the square of the pairs
     of its first tier (:func:`tiers_for`) times their perimeter (radians), or times
