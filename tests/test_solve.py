@@ -657,6 +657,43 @@ def test_strided_and_read_only_star_lists_are_solved_by_the_same_compiled_code(c
     assert not frozen_x.flags.writeable  # the input is left as it was
 
 
+def test_the_packed_constants_come_back_as_they_were_given(catalog):
+    """The compiled solve reads the plan's arrays and numbers from two packed arrays
+    (:func:`boresight.solve.frame.pack_constants`): it must get back the very arrays
+    (same memory, dtype and shape) and the numbers with their kinds, in their order;
+    constants of another layout are refused."""
+    import dataclasses
+
+    from boresight.solve import frame
+    from boresight.solve import lost_in_space as lis
+
+    solve_lost_in_space(np.arange(5.0) * 90, np.arange(5.0) * 70, 1024, 768, 4000.0, catalog)
+    _, _, settings, _, camera, plan = lis._LAST
+    fields = {f.name: getattr(plan, f.name) for f in dataclasses.fields(plan)}
+    del fields["packed"]
+    given = lis._constant_arguments(catalog, camera, settings, **fields)
+    back = frame._unpacked(plan.packed.table, plan.packed.values)
+
+    def same(a, b):
+        if isinstance(a, tuple):
+            assert isinstance(b, tuple) and len(a) == len(b)
+            for u, v in zip(a, b, strict=True):
+                same(u, v)
+        elif isinstance(a, np.ndarray):
+            assert (b.dtype, b.shape) == (a.dtype, a.shape)
+            assert b.ctypes.data == a.ctypes.data  # a view, not a copy
+            np.testing.assert_array_equal(b, a)
+        else:
+            kind = bool if isinstance(a, (bool, np.bool_)) else int if isinstance(
+                a, (int, np.integer)) else float
+            assert type(b) is kind and b == a
+
+    same(tuple(given), back)
+    assert sum(isinstance(v, np.ndarray) for v in given) == 3  # and 22 more in tuples
+    with pytest.raises(RuntimeError, match="layout"):
+        frame.pack_constants(given[:-1])
+
+
 def test_bad_settings_and_input_are_refused(catalog):
     from boresight.errors import InputError
 

@@ -7,11 +7,25 @@ From Python each of those had been a call with its own arguments checked and its
 results boxed, and the glue between them (the candidate, the matches, the residuals)
 a dozen numpy calls: a hundred microseconds a frame, and several times that when the
 code is cold, as it is for a frame fresh from a camera.
+
+The call itself is made light in the same way.  Numba checks the type of every
+argument and unboxes it, and boxes every value returned: for the 44 arguments of a
+solve (25 arrays, in nested tuples) and its 25 results, about 30 µs when the code is
+cold, against 15 for five arrays.  So what is the same frame after frame of a camera
+(the catalog's and the plan's arrays and the settings, :func:`solve_table`'s arguments
+after the deadline) is packed once per plan (:func:`pack_constants`) into two arrays:
+the addresses and shapes of the arrays, and the numbers; :func:`solve_frame` makes
+its views of those arrays again (``numba.carray``, no copy) and returns one array
+(:mod:`~boresight.solve.outcome`).  The packed arrays must outlive the call:
+:class:`Packed` keeps them.
 """
 
 import numba
 import numpy as np
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
+from boresight.solve import outcome as at
 from boresight.solve.clock import clock
 from boresight.solve.examine import paper_criterion
 from boresight.solve.fitting import parameter_errors
@@ -21,6 +35,105 @@ from boresight.solve.triples import FOUND, RAN_OUT, search_triples
 
 GOOD, NOT_FINITE, BAD_SIGMA = 0, 1, 2
 """What :func:`stars_table` found of its input."""
+
+LAYOUT = ("ffffffffiiifffb(I1F1J1J1I1F1J1J1)F2iifiF1(F2I1I1I1f)ifi(F2I1I1I1I1fF2F1F1)"
+          "(iiiiiiiii)bfibfibbff(I1J2F2fi)f")
+""":func:`solve_table`'s arguments after the deadline, as :func:`pack_constants`
+takes them and :func:`_unpacked` gives them back: f a float, i an integer, b a bool,
+an array by its dtype (F float64, I int64, J int32) and dimensions, a tuple in
+parentheses."""
+
+_ARRAY_CODES = {"F": np.dtype(np.float64), "I": np.dtype(np.int64), "J": np.dtype(np.int32)}
+
+class Packed:
+    """:func:`pack_constants`' outcome: ``table`` (int64: each array's address and
+    shape, three slots an array) and ``values`` (float64: the numbers), with the arrays
+    they point into, kept alive while the packing is."""
+
+    __slots__ = ("table", "values", "arrays")
+
+    def __init__(self, table, values, arrays):
+        self.table, self.values, self.arrays = table, values, arrays
+
+
+def pack_constants(constants: tuple) -> Packed:
+    """Pack :func:`solve_table`'s arguments after the deadline (in its order, tuples
+    and all) into two arrays for :func:`solve_frame`; each array is made C-contiguous
+    (a copy kept with the packing where it was not).  Raises RuntimeError when they do
+    not have the :data:`LAYOUT` that :func:`_unpacked` reads back."""
+    arrays, numbers, layout = [], [], []
+
+    def walk(value):
+        if isinstance(value, tuple):
+            layout.append("(")
+            for item in value:
+                walk(item)
+            layout.append(")")
+        elif isinstance(value, np.ndarray):
+            code = next((c for c, d in _ARRAY_CODES.items() if value.dtype == d), "?")
+            layout.append(f"{code}{value.ndim}")
+            arrays.append(np.ascontiguousarray(value))
+        else:
+            layout.append("b" if isinstance(value, (bool, np.bool_)) else
+                          "i" if isinstance(value, (int, np.integer)) else "f")
+            numbers.append(float(value))
+
+    walk(tuple(constants))
+    found = "".join(layout)[1:-1]
+    if found != LAYOUT:
+        raise RuntimeError(f"solve_table's constants have the layout {found}, "
+                           f"not {LAYOUT}: pack_constants and _unpacked disagree")
+    table = np.zeros(3 * len(arrays), dtype=np.int64)
+    for k, array in enumerate(arrays):
+        table[3 * k] = array.ctypes.data
+        table[3 * k + 1:3 * k + 1 + array.ndim] = array.shape
+    return Packed(table, np.array(numbers, dtype=np.float64), tuple(arrays))
+
+
+@intrinsic
+def _pointer(typingctx, address):
+    """The int64 ``address`` as a pointer, for ``numba.carray``."""
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return types.voidptr(types.int64), codegen
+
+
+@numba.njit(inline="always")
+def _vector(table, k, dtype):
+    """The k-th packed array, one-dimensional."""
+    return numba.carray(_pointer(table[3 * k]), table[3 * k + 1], dtype)
+
+
+@numba.njit(inline="always")
+def _matrix(table, k, dtype):
+    """The k-th packed array, two-dimensional."""
+    return numba.carray(_pointer(table[3 * k]), (table[3 * k + 1], table[3 * k + 2]), dtype)
+
+
+@numba.njit(cache=True, nogil=True)
+def _unpacked(table, c):
+    """:func:`pack_constants`' arguments again (:data:`LAYOUT`): views of the arrays,
+    and the numbers as floats, integers and bools."""
+    f8, i8, i4 = np.float64, np.int64, np.int32
+    tiers = (_vector(table, 0, i8), _vector(table, 1, f8), _vector(table, 2, i4),
+             _vector(table, 3, i4), _vector(table, 4, i8), _vector(table, 5, f8),
+             _vector(table, 6, i4), _vector(table, 7, i4))
+    grid = (_matrix(table, 10, f8), _vector(table, 11, i8), _vector(table, 12, i8),
+            _vector(table, 13, i8), c[19])
+    cone = (_matrix(table, 14, f8), _vector(table, 15, i8), _vector(table, 16, i8),
+            _vector(table, 17, i8), _vector(table, 18, i8), c[23], _matrix(table, 19, f8),
+            _vector(table, 20, f8), _vector(table, 21, f8))
+    cuts = (int(c[24]), int(c[25]), int(c[26]), int(c[27]), int(c[28]), int(c[29]),
+            int(c[30]), int(c[31]), int(c[32]))
+    patterns = (_vector(table, 22, i8), _matrix(table, 23, i4), _matrix(table, 24, f8),
+                c[43], int(c[44]))
+    return (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], int(c[8]), int(c[9]), int(c[10]),
+            c[11], c[12], c[13], c[14] != 0, tiers, _matrix(table, 8, f8), int(c[15]),
+            int(c[16]), c[17], int(c[18]), _vector(table, 9, f8), grid, int(c[20]), c[21],
+            int(c[22]), cone, cuts, c[33] != 0, c[34], int(c[35]), c[36] != 0, c[37],
+            int(c[38]), c[39] != 0, c[40] != 0, c[41], c[42], patterns, c[45])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -42,27 +155,45 @@ def stars_table(x, y, sigma):
 
 
 @numba.njit(cache=True, nogil=True)
-def solve_frame(x, y, sigma, deadline, *constants):
+def solve_frame(x, y, sigma, deadline, table, values):
     """The stars checked and tabled (:func:`stars_table`; ``sigma`` empty for equal
-    weights) and solved (:func:`solve_table`, the ``deadline`` and its ``constants``),
-    in one call from Python: each call from Python costs microseconds, tens of them
-    when the code is cold.  Returns :func:`stars_table`'s code and, where it is GOOD,
-    :func:`solve_table`'s outcome (else an outcome of nothing solved: refuse the
-    input)."""
+    weights) and solved (:func:`solve_table`, the ``deadline`` and the constants
+    :func:`pack_constants` packed into ``table`` and ``values``), in one call from
+    Python: each call from Python costs microseconds, tens of them when the code is
+    cold.  Returns the outcome as one array (:mod:`~boresight.solve.outcome`):
+    :func:`stars_table`'s code and, where it is GOOD, :func:`solve_table`'s outcome
+    (else nothing solved: refuse the input)."""
     code, xy, weights = stars_table(x, y, sigma)
     if code != GOOD:
-        return code, _nothing_solved()
-    return code, solve_table(xy, weights, deadline, *constants)
-
-
-@numba.njit(cache=True, nogil=True)
-def _nothing_solved():
-    """:func:`solve_table`'s outcome of no frame: no triple tried, no candidate, no
-    finish."""
-    search = (RAN_OUT, 0, 0, np.inf, np.eye(3), 1, 0.0, 0.0)
-    finish = (np.eye(3), 0.0, 0.0, 0.0, False, False, 0, np.zeros(0), (0, 0, 0, 0, 0, 0, 0),
-              np.zeros((2, 0), dtype=np.int64), np.zeros((5, 0)), np.nan, 0.0)
-    return search, (1, 1.0, False), finish
+        out = np.zeros(at.HEAD)
+        out[at.CODE], out[at.END], out[at.BEST], out[at.RMSE] = code, RAN_OUT, np.inf, np.nan
+        return out
+    search, candidate, finish = solve_table(xy, weights, deadline, *_unpacked(table, values))
+    end, triangles, candidates, best, best_R, best_parity, joining, examining = search
+    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, stars, positions,
+     rmse, finishing) = finish
+    k, n = errors.shape[0], stars.shape[1]
+    out = np.empty(at.HEAD + k + 7 * n)
+    out[at.CODE], out[at.END], out[at.TRIANGLES] = code, end, triangles
+    out[at.CANDIDATES], out[at.BEST], out[at.BEST_PARITY] = candidates, best, best_parity
+    out[at.JOINING], out[at.EXAMINING] = joining, examining
+    out[at.PARITY], out[at.PROBABILITY], out[at.PAPER] = candidate
+    out[at.FOCAL], out[at.CX], out[at.CY], out[at.FOCAL_FITTED] = focal, cx, cy, focal_fitted
+    out[at.CENTRE_FITTED], out[at.REFITS] = centre_fitted, refits
+    out[at.RMSE], out[at.FINISHING] = rmse, finishing
+    for i in range(3):
+        for j in range(3):
+            out[at.BEST_R + 3 * i + j], out[at.R + 3 * i + j] = best_R[i, j], R[i, j]
+    for i in range(7):
+        out[at.COUNTS + i] = counts[i]
+    out[at.N_ERRORS], out[at.N_MATCHES] = k, n
+    out[at.HEAD:at.HEAD + k] = errors
+    matches = at.HEAD + k
+    for i in range(n):
+        out[matches + i], out[matches + n + i] = stars[0, i], stars[1, i]
+        for j in range(5):
+            out[matches + (2 + j) * n + i] = positions[j, i]
+    return out
 
 
 @numba.njit(cache=True, nogil=True)

@@ -72,6 +72,7 @@ from scipy.special import pdtrc  # pdtrc(k, m) = P(X > k), X ~ Poisson(m)
 
 from boresight.camera import CameraModel
 from boresight.errors import InputError
+from boresight.solve import outcome
 from boresight.solve.refine import ITERATIONS
 from boresight.solve.solution import Solution, solved, stage_times
 from boresight.solve.verify import BRIGHTEST_CUTS
@@ -333,9 +334,9 @@ class _Plan:
     """The longest side a triple looked up in the pattern index may have (0 without one)."""
     tiers: tuple
     """The pair catalog's magnitude tiers (:meth:`~boresight.catalog.pairs.PairTiers.arrays`)."""
-    call: tuple
+    packed: object
     """The compiled solve's arguments after the stars and the deadline
-    (:func:`_constant_arguments`)."""
+    (:func:`_constant_arguments`), packed (:func:`~boresight.solve.frame.pack_constants`)."""
 
 
 _PLANS = weakref.WeakKeyDictionary()
@@ -399,7 +400,9 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
         deep_rows=catalog.count_brighter(mag_limit),
         **_pattern_plan(catalog, camera, settings, tolerance),
         tiers=catalog.pair_tiers(TIER_STEP).arrays())
-    return _Plan(**fields, call=_constant_arguments(catalog, camera, settings, **fields))
+    frame, _ = _compiled()
+    return _Plan(**fields, packed=frame.pack_constants(
+        _constant_arguments(catalog, camera, settings, **fields)))
 
 
 def _constant_arguments(catalog, camera, settings, *, tolerance, radius_px, largest, budget,
@@ -497,21 +500,24 @@ def _solve(x, y, sigma, camera, plan, settings, started) -> Solution:
     """
     frame, triples = _compiled()
     limit = settings.timeout_s
-    checked, (search, candidate, finish) = frame.solve_frame(
-        x, y, sigma, np.inf if limit is None else started + limit, *plan.call)
-    if checked:
-        _refuse_bad(checked)
-    end, triangles, candidates, best, best_R, best_parity, joining, examining = search
-    if end != triples.FOUND:
+    out = frame.solve_frame(x, y, sigma, np.inf if limit is None else started + limit,
+                            plan.packed.table, plan.packed.values)
+    head = out[:outcome.HEAD].tolist()
+    if head[outcome.CODE]:
+        _refuse_bad(head[outcome.CODE])
+    if head[outcome.END] != triples.FOUND:
+        best = head[outcome.BEST]
         best = {} if not math.isfinite(best) else {
-            "false_match_probability": best, "camera_from_icrs": best_R,
-            "parity": best_parity}
-        return Solution("timeout" if end == triples.TIMED_OUT else "no_match", triangles=triangles,
-                        candidates=candidates,
-                        timing_ms=stage_times(joining, examining, 0.0, started),
+            "false_match_probability": best,
+            "camera_from_icrs": out[outcome.BEST_R:outcome.BEST_R + 9].reshape(3, 3),
+            "parity": int(head[outcome.BEST_PARITY])}
+        return Solution("timeout" if head[outcome.END] == triples.TIMED_OUT else "no_match",
+                        triangles=int(head[outcome.TRIANGLES]),
+                        candidates=int(head[outcome.CANDIDATES]),
+                        timing_ms=stage_times(head[outcome.JOINING], head[outcome.EXAMINING],
+                                              0.0, started),
                         best_candidate=best)
-    return solved(camera, candidate, finish, triangles, candidates, joining, examining,
-                  started)
+    return solved(camera, out, head, started)
 
 
 def _compiled():

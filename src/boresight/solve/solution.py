@@ -11,6 +11,7 @@ import numpy as np
 
 from boresight.camera import CameraModel
 from boresight.geometry import pointing_from_camera
+from boresight.solve import outcome as frame
 from boresight.solve.refine import sigma_dict
 from boresight.solve.verify import MatchCounts
 
@@ -144,56 +145,64 @@ for _name in LAZY_FIELDS & set(vars(Solution)):
 
 
 class Fitted:
-    """What the compiled call gave of a solved frame, and the fields of its
-    :class:`Solution` made from it when first read (:meth:`Solution.__getattr__`): a
-    control centre solving frame after frame reads R, and each Python object made
-    costs microseconds when the code is cold (a frame fresh from a camera)."""
+    """What the compiled call gave of a solved frame (its one array, ``out``, laid out
+    as :data:`boresight.solve.frame.HEAD` says, and its head as Python numbers), and
+    the fields of its :class:`Solution` made from it when first read
+    (:meth:`Solution.__getattr__`): a control centre solving frame after frame reads
+    R, and each Python object made costs microseconds when the code is cold (a frame
+    fresh from a camera)."""
 
-    __slots__ = ("_camera", "_parity", "_finish", "_joining", "_examining", "_started",
-                 "_ended")
+    __slots__ = ("_camera", "_out", "_head", "_started", "_ended")
 
-    def __init__(self, camera, parity, finish, joining, examining, started, ended):
-        self._camera, self._parity, self._finish = camera, parity, finish
-        self._joining, self._examining = joining, examining
+    def __init__(self, camera, out, head, started, ended):
+        self._camera, self._out, self._head = camera, out, head
         self._started, self._ended = started, ended
 
     def camera(self) -> CameraModel:
-        _, focal, cx, cy = self._finish[:4]
-        return self._camera.refitted(focal, (cx, cy), self._parity)
+        head = self._head
+        return self._camera.refitted(head[frame.FOCAL], (head[frame.CX], head[frame.CY]),
+                                     int(head[frame.PARITY]))
 
     def stats(self) -> MatchCounts:
-        return MatchCounts.of(self._finish[8])
+        return MatchCounts.of(int(v) for v in self._head[frame.COUNTS:frame.COUNTS + 7])
 
     def matches(self) -> dict:
-        t, rows = self._finish[9]
-        x, y, predicted_x, predicted_y, residual = self._finish[10]
-        return {"star": t, "row": rows, "x": x, "y": y, "predicted_x": predicted_x,
-                "predicted_y": predicted_y, "residual_px": residual}
+        k, n = int(self._head[frame.N_ERRORS]), int(self._head[frame.N_MATCHES])
+        start = frame.HEAD + k
+        t, rows, x, y, predicted_x, predicted_y, residual = (
+            self._out[start + i * n:start + (i + 1) * n] for i in range(7))
+        return {"star": t.astype(np.int64), "row": rows.astype(np.int64), "x": x, "y": y,
+                "predicted_x": predicted_x, "predicted_y": predicted_y,
+                "residual_px": residual}
 
     def sigma(self) -> dict:
-        _, _, _, _, focal_fitted, centre_fitted, refits, errors = self._finish[:8]
-        return sigma_dict(errors, focal_fitted, centre_fitted) if refits else {}
+        head = self._head
+        if not head[frame.REFITS]:
+            return {}
+        errors = self._out[frame.HEAD:frame.HEAD + int(head[frame.N_ERRORS])]
+        return sigma_dict(errors, bool(head[frame.FOCAL_FITTED]),
+                          bool(head[frame.CENTRE_FITTED]))
 
     def timing_ms(self) -> dict:
-        return stage_times(self._joining, self._examining, self._finish[12], self._started,
-                      self._ended)
+        head = self._head
+        return stage_times(head[frame.JOINING], head[frame.EXAMINING], head[frame.FINISHING],
+                           self._started, self._ended)
 
 
-def solved(camera, candidate, finish, triangles, candidates, joining, examining,
-           started) -> Solution:
-    """The Solution of a solved frame from the compiled call's outcome (the given
-    ``camera``, the accepted candidate's (parity, probability, paper rule) and the
-    finish's arrays), made without the frozen ``__init__``'s object.__setattr__, its
-    lazy fields (:data:`LAZY_FIELDS`) left to be made when first read."""
-    parity, probability, paper = candidate
+def solved(camera, out, head, started) -> Solution:
+    """The Solution of a solved frame from the compiled call's array ``out`` and its
+    head (``head``, as Python numbers) and the given ``camera``, made without the frozen
+    ``__init__``'s object.__setattr__, its lazy fields (:data:`LAZY_FIELDS`) left to be
+    made when first read."""
     solution = object.__new__(Solution)
-    rmse = finish[11]
+    rmse = head[frame.RMSE]
     solution.__dict__.update(
-        status="solved", camera_from_icrs=finish[0], rmse_px=rmse,
-        delta_x_px=rmse / math.sqrt(2.0), false_match_probability=probability,
-        triangles=triangles, candidates=candidates, paper_criterion=paper, best_candidate={},
-        _fitted=Fitted(camera, parity, finish, joining, examining, started,
-                       time.perf_counter()))
+        status="solved", camera_from_icrs=out[frame.R:frame.R + 9].reshape(3, 3),
+        rmse_px=rmse, delta_x_px=rmse / math.sqrt(2.0),
+        false_match_probability=head[frame.PROBABILITY],
+        triangles=int(head[frame.TRIANGLES]), candidates=int(head[frame.CANDIDATES]),
+        paper_criterion=bool(head[frame.PAPER]), best_candidate={},
+        _fitted=Fitted(camera, out, head, started, time.perf_counter()))
     return solution
 
 
