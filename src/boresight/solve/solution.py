@@ -11,7 +11,7 @@ import numpy as np
 
 from boresight.camera import CameraModel
 from boresight.geometry import pointing_from_camera
-from boresight.solve import outcome as frame
+from boresight.solve import outcome
 from boresight.solve.refine import sigma_dict
 from boresight.solve.verify import MatchCounts
 
@@ -146,7 +146,7 @@ for _name in LAZY_FIELDS & set(vars(Solution)):
 
 class Fitted:
     """What the compiled call gave of a solved frame (its one array, ``out``, laid out
-    as :data:`boresight.solve.frame.HEAD` says, and its head as Python numbers), and
+    as :data:`boresight.solve.outcome.HEAD` says, and its head as Python numbers), and
     the fields of its :class:`Solution` made from it when first read
     (:meth:`Solution.__getattr__`): a control centre solving frame after frame reads
     R, and each Python object made costs microseconds when the code is cold (a frame
@@ -160,15 +160,15 @@ class Fitted:
 
     def camera(self) -> CameraModel:
         head = self._head
-        return self._camera.refitted(head[frame.FOCAL], (head[frame.CX], head[frame.CY]),
-                                     int(head[frame.PARITY]))
+        return self._camera.refitted(head[outcome.FOCAL], (head[outcome.CX], head[outcome.CY]),
+                                     int(head[outcome.PARITY]))
 
     def stats(self) -> MatchCounts:
-        return MatchCounts.of(int(v) for v in self._head[frame.COUNTS:frame.COUNTS + 7])
+        return MatchCounts.of(int(v) for v in self._head[outcome.COUNTS:outcome.COUNTS + 7])
 
     def matches(self) -> dict:
-        k, n = int(self._head[frame.N_ERRORS]), int(self._head[frame.N_MATCHES])
-        start = frame.HEAD + k
+        k, n = int(self._head[outcome.N_ERRORS]), int(self._head[outcome.N_MATCHES])
+        start = outcome.HEAD + k
         t, rows, x, y, predicted_x, predicted_y, residual = (
             self._out[start + i * n:start + (i + 1) * n] for i in range(7))
         return {"star": t.astype(np.int64), "row": rows.astype(np.int64), "x": x, "y": y,
@@ -177,15 +177,15 @@ class Fitted:
 
     def sigma(self) -> dict:
         head = self._head
-        if not head[frame.REFITS]:
+        if not head[outcome.REFITS]:
             return {}
-        errors = self._out[frame.HEAD:frame.HEAD + int(head[frame.N_ERRORS])]
-        return sigma_dict(errors, bool(head[frame.FOCAL_FITTED]),
-                          bool(head[frame.CENTRE_FITTED]))
+        errors = self._out[outcome.HEAD:outcome.HEAD + int(head[outcome.N_ERRORS])]
+        return sigma_dict(errors, bool(head[outcome.FOCAL_FITTED]),
+                          bool(head[outcome.CENTRE_FITTED]))
 
     def timing_ms(self) -> dict:
         head = self._head
-        return stage_times(head[frame.JOINING], head[frame.EXAMINING], head[frame.FINISHING],
+        return stage_times(head[outcome.JOINING], head[outcome.EXAMINING], head[outcome.FINISHING],
                            self._started, self._ended)
 
 
@@ -195,13 +195,13 @@ def solved(camera, out, head, started) -> Solution:
     ``__init__``'s object.__setattr__, its lazy fields (:data:`LAZY_FIELDS`) left to be
     made when first read."""
     solution = object.__new__(Solution)
-    rmse = head[frame.RMSE]
+    rmse = head[outcome.RMSE]
     solution.__dict__.update(
-        status="solved", camera_from_icrs=out[frame.R:frame.R + 9].reshape(3, 3),
+        status="solved", camera_from_icrs=out[outcome.R:outcome.R + 9].reshape(3, 3),
         rmse_px=rmse, delta_x_px=rmse / math.sqrt(2.0),
-        false_match_probability=head[frame.PROBABILITY],
-        triangles=int(head[frame.TRIANGLES]), candidates=int(head[frame.CANDIDATES]),
-        paper_criterion=bool(head[frame.PAPER]), best_candidate={},
+        false_match_probability=head[outcome.PROBABILITY],
+        triangles=int(head[outcome.TRIANGLES]), candidates=int(head[outcome.CANDIDATES]),
+        paper_criterion=bool(head[outcome.PAPER]), best_candidate={},
         _fitted=Fitted(camera, out, head, started, time.perf_counter()))
     return solution
 
