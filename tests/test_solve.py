@@ -694,6 +694,44 @@ def test_the_packed_constants_come_back_as_they_were_given(catalog):
         frame.pack_constants(given[:-1])
 
 
+_PURE_PYTHON_SOLVE = """
+import json, numpy as np
+from boresight.api import load_catalog
+from boresight.solve.lost_in_space import solve_lost_in_space
+xy = np.array(json.loads(input()))
+s = solve_lost_in_space(xy[0], xy[1], 1024, 768, 4000.0, load_catalog())
+print(json.dumps([s.status, np.asarray(s.camera_from_icrs).tolist(), s.matches["star"].tolist(),
+                  s.camera.focal_length_px]))
+"""
+
+
+def test_the_solve_runs_in_numbas_pure_python_mode(catalog):
+    """With NUMBA_DISABLE_JIT=1 (numba's debugging mode) the solve runs as Python, the
+    packed arrays viewed by numpy and the clock Python's, and finds what the compiled
+    solve finds."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    camera = CameraModel(4000.0, 1024, 768)
+    R = camera_from_pointing(np.radians(150.0), np.radians(40.0), np.radians(-30.0))
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=8).to_frame())
+    x, y = stars.x[:20], stars.y[:20]
+    compiled = solve_lost_in_space(x, y, 1024, 768, 4000.0, catalog)
+    done = subprocess.run([sys.executable, "-c", _PURE_PYTHON_SOLVE],
+                          input=json.dumps([x.tolist(), y.tolist()]), capture_output=True,
+                          text=True, env={**os.environ, "NUMBA_DISABLE_JIT": "1"}, timeout=300,
+                          check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    status, R_python, matched, focal = json.loads(done.stdout.splitlines()[-1])
+    assert status == "solved" and compiled.solved
+    assert matched == compiled.matches["star"].tolist()
+    # The same arithmetic but for LLVM's (e.g. fused multiply-adds): 1e-9 rad is 4e-6 px.
+    np.testing.assert_allclose(R_python, compiled.camera_from_icrs, atol=1e-9)
+    assert focal == pytest.approx(compiled.camera.focal_length_px, abs=1e-6)
+
+
 def test_bad_settings_and_input_are_refused(catalog):
     from boresight.errors import InputError
 

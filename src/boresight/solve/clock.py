@@ -61,5 +61,8 @@ def _python_clock():
     return now
 
 
-clock = _native_clock if NATIVE else _python_clock
+if numba.config.DISABLE_JIT:  # numba's pure-Python mode (debugging), where no intrinsic runs
+    clock = time.perf_counter
+else:
+    clock = _native_clock if NATIVE else _python_clock
 """``time.perf_counter()``, seconds, from compiled code (see the module docstring)."""

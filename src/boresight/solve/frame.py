@@ -20,6 +20,8 @@ its views of those arrays again (``numba.carray``, no copy) and returns one arra
 :class:`Packed` keeps them.
 """
 
+import ctypes
+
 import numba
 import numpy as np
 from numba.core import cgutils, types
@@ -110,6 +112,19 @@ def _vector(table, k, dtype):
 def _matrix(table, k, dtype):
     """The k-th packed array, two-dimensional."""
     return numba.carray(_pointer(table[3 * k]), (table[3 * k + 1], table[3 * k + 2]), dtype)
+
+
+if numba.config.DISABLE_JIT:  # numba's pure-Python mode (debugging): numpy's views
+
+    def _view(table, k, dtype, shape):
+        kind = ctypes.POINTER(np.ctypeslib.as_ctypes_type(np.dtype(dtype)))
+        return np.ctypeslib.as_array(ctypes.cast(int(table[3 * k]), kind), shape)
+
+    def _vector(table, k, dtype):  # noqa: F811 (numpy's view where numba's cannot run)
+        return _view(table, k, dtype, (int(table[3 * k + 1]),))
+
+    def _matrix(table, k, dtype):  # noqa: F811
+        return _view(table, k, dtype, (int(table[3 * k + 1]), int(table[3 * k + 2])))
 
 
 @numba.njit(cache=True, nogil=True)
