@@ -11,13 +11,14 @@ code is cold, as it is for a frame fresh from a camera.
 The call itself is made light in the same way.  Numba checks the type of every
 argument and unboxes it, and boxes every value returned: for the 44 arguments of a
 solve (25 arrays, in nested tuples) and its 25 results, about 30 µs when the code is
-cold, against 15 for five arrays.  So what is the same frame after frame of a camera
+cold, against 17 for five arrays.  So what is the same frame after frame of a camera
 (the catalog's and the plan's arrays and the settings, :func:`solve_table`'s arguments
 after the deadline) is packed once per plan (:func:`pack_constants`) into two arrays:
 the addresses and shapes of the arrays, and the numbers; :func:`solve_frame` makes
 its views of those arrays again (``numba.carray``, no copy) and returns one array
 (:mod:`~boresight.solve.outcome`).  The packed arrays must outlive the call:
-:class:`Packed` keeps them.
+:class:`Packed` keeps them.  Their views are writeable to numba, but some are the
+catalog's read-only memory maps: the compiled solve never writes into them.
 """
 
 import ctypes
@@ -46,6 +47,7 @@ an array by its dtype (F float64, I int64, J int32) and dimensions, a tuple in
 parentheses."""
 
 _ARRAY_CODES = {"F": np.dtype(np.float64), "I": np.dtype(np.int64), "J": np.dtype(np.int32)}
+
 
 class Packed:
     """:func:`pack_constants`' outcome: ``table`` (int64: each array's address and
