@@ -53,6 +53,7 @@ bench: $(BENCH_STAMP)
 	$(BENCH_VENV)/bin/python bench/bench_catalog.py
 	$(BENCH_VENV)/bin/python bench/bench_detect.py
 	$(BENCH_VENV)/bin/python bench/bench_solve.py
+	$(BENCH_VENV)/bin/python bench/bench_solve_cold.py
 	$(BENCH_VENV)/bin/python bench/bench_fields.py
 	$(BENCH_VENV)/bin/python bench/bench_telemetry_faults.py
 	$(BENCH_VENV)/bin/python bench/bench_telemetry_throughput.py
