@@ -187,9 +187,9 @@ def solve_frame(x, y, sigma, deadline, table, values):
         return out
     search, candidate, finish = solve_table(xy, weights, deadline, *_unpacked(table, values))
     end, triangles, candidates, best, best_R, best_parity, joining, examining = search
-    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, stars, positions,
-     rmse, finishing) = finish
-    k, n = errors.shape[0], stars.shape[1]
+    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, matches, rmse,
+     finishing) = finish
+    k, n = errors.shape[0], matches.shape[1]
     out = np.empty(at.HEAD + k + 7 * n)
     out[at.CODE], out[at.END], out[at.TRIANGLES] = code, end, triangles
     out[at.CANDIDATES], out[at.BEST], out[at.BEST_PARITY] = candidates, best, best_parity
@@ -205,11 +205,7 @@ def solve_frame(x, y, sigma, deadline, table, values):
         out[at.COUNTS + i] = counts[i]
     out[at.N_ERRORS], out[at.N_MATCHES] = k, n
     out[at.HEAD:at.HEAD + k] = errors
-    matches = at.HEAD + k
-    for i in range(n):
-        out[matches + i], out[matches + n + i] = stars[0, i], stars[1, i]
-        for j in range(5):
-            out[matches + (2 + j) * n + i] = positions[j, i]
+    out[at.HEAD + k:] = matches.ravel()
     return out
 
 
@@ -230,10 +226,10 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     examination), the accepted candidate's (parity, probability, whether its counts
     meet the paper's rule) and then the finish's: R, Φ, centre, whether Φ and the
     centre were fitted and the refits made, the parameters' errors
-    (:func:`parameter_errors`, empty when no refit), the final counts, the matched
-    stars t (ascending) over their deep-list rows (2, n), their positions x and y
-    over the predicted ones and the radial residuals (5, n), the residuals' RMS, and
-    the seconds it took.
+    (:func:`parameter_errors`, empty when no refit), the final counts, the matches
+    (7, n: the stars t, ascending, their deep-list rows, their x and y, the predicted
+    x and y and the radial residuals, as :mod:`~boresight.solve.outcome` lays them
+    out), the residuals' RMS, and the seconds it took.
     """
     (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity, joining,
      examining) = search_triples(
@@ -264,19 +260,18 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)
     t, g = mutual_pairs(pairs[2], pairs[3])
     n = t.shape[0]
-    # Two arrays rather than seven: each array returned to Python is boxed anew.
-    positions = np.empty((5, n))  # x, y, predicted x, predicted y, residual
-    stars = np.empty((2, n), dtype=np.int64)  # t, deep-list row
+    # The matches in the outcome's order (solve/outcome.py), for solve_frame to copy whole.
+    matches = np.empty((7, n))  # t, deep-list row, x, y, predicted x, predicted y, residual
     squares = 0.0
     for k in range(n):
         x, y = xy[t[k], 0], xy[t[k], 1]
         predicted_x, predicted_y = g_xy[g[k], 0], g_xy[g[k], 1]
         residual = np.hypot(x - predicted_x, y - predicted_y)
-        positions[0, k], positions[1, k], positions[4, k] = x, y, residual
-        positions[2, k], positions[3, k] = predicted_x, predicted_y
+        matches[0, k], matches[1, k] = t[k], deep[inside[g[k]]]
+        matches[2, k], matches[3, k] = x, y
+        matches[4, k], matches[5, k], matches[6, k] = predicted_x, predicted_y, residual
         squares += residual * residual
-        stars[0, k], stars[1, k] = t[k], deep[inside[g[k]]]
     rmse = np.sqrt(squares / n) if n else np.nan
     finish = (R_fit, focal, cx_fit, cy_fit, focal_fitted, centre_fitted, refits, errors,
-              final_counts, stars, positions, rmse, clock() - began)
+              final_counts, matches, rmse, clock() - began)
     return search, candidate, finish

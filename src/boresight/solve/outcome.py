@@ -11,7 +11,15 @@ the matched stars t, their deep-list rows, x, y, predicted x, predicted y and
 residual (n each, one after the other).
 """
 
+from itertools import accumulate
+
+_SIZES = (("CODE", 1), ("END", 1), ("TRIANGLES", 1), ("CANDIDATES", 1), ("BEST", 1),
+          ("BEST_R", 9), ("BEST_PARITY", 1), ("JOINING", 1), ("EXAMINING", 1), ("PARITY", 1),
+          ("PROBABILITY", 1), ("PAPER", 1), ("R", 9), ("FOCAL", 1), ("CX", 1), ("CY", 1),
+          ("FOCAL_FITTED", 1), ("CENTRE_FITTED", 1), ("REFITS", 1), ("RMSE", 1),
+          ("FINISHING", 1), ("COUNTS", 7), ("N_ERRORS", 1), ("N_MATCHES", 1))
+"""The head's places in order, with how many values each takes."""
+
 (CODE, END, TRIANGLES, CANDIDATES, BEST, BEST_R, BEST_PARITY, JOINING, EXAMINING, PARITY,
  PROBABILITY, PAPER, R, FOCAL, CX, CY, FOCAL_FITTED, CENTRE_FITTED, REFITS, RMSE, FINISHING,
- COUNTS, N_ERRORS, N_MATCHES, HEAD) = (0, 1, 2, 3, 4, 5, 14, 15, 16, 17, 18, 19, 20, 29, 30,
-                                       31, 32, 33, 34, 35, 36, 37, 44, 45, 46)
+ COUNTS, N_ERRORS, N_MATCHES, HEAD) = accumulate((size for _, size in _SIZES), initial=0)
