@@ -98,8 +98,10 @@ def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index):
         got = {tuple(row) for row in look_up(d01, d02, d12, TOLERANCE, *index.arrays()).tolist()}
         w1 = pairs.window(d01 - TOLERANCE, d01 + TOLERANCE)
         w2 = pairs.window(d02 - TOLERANCE, d02 + TOLERANCE)
+        w12 = pairs.window(d12 - TOLERANCE - 1e-9, d12 + TOLERANCE + 1e-9)
         d3 = kernels.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
-                                         pairs.second[w2], vectors, np.cos(d12 + TOLERANCE),
+                                         pairs.second[w2], pairs.first[w12], pairs.second[w12],
+                                         vectors, np.cos(d12 + TOLERANCE),
                                          np.cos(d12 - TOLERANCE), 10**7)
         expected = {tuple(row) for row in d3.tolist()
                     if index.pattern[row].all()

@@ -71,11 +71,26 @@ def test_candidate_triangles_are_the_papers_d3(catalog):
     d3 = {(int(n0), int(n1), int(n2)) for n0, n1, n2 in d01 if (n1, n2) in d12_set}
     w1 = pairs.window(sides[0] - tolerance, sides[0] + tolerance)
     w2 = pairs.window(sides[1] - tolerance, sides[1] + tolerance)
+    w12 = pairs.window(sides[2] - tolerance - 1e-9, sides[2] + tolerance + 1e-9)
+    cos_low, cos_high = np.cos(sides[2] + tolerance), np.cos(sides[2] - tolerance)
     got = kernels.candidate_triangles(
-        pairs.first[w1], pairs.second[w1], pairs.first[w2], pairs.second[w2], bright,
-        np.cos(sides[2] + tolerance), np.cos(sides[2] - tolerance), 10**7)
+        pairs.first[w1], pairs.second[w1], pairs.first[w2], pairs.second[w2],
+        pairs.first[w12], pairs.second[w12], bright, cos_low, cos_high, 10**7)
     assert (int(a), int(b), int(c)) in d3
     assert {tuple(int(v) for v in row) for row in got} == d3
+    # D12's pairs only rule stars out: any list holding them gives the same D3, the
+    # whole pair catalog too; one without them gives none of its triangles.
+    wider = pairs.window(sides[2] - 10 * tolerance, sides[2] + 10 * tolerance)
+    again = kernels.candidate_triangles(
+        pairs.first[w1], pairs.second[w1], pairs.first[w2], pairs.second[w2],
+        pairs.first[wider], pairs.second[wider], bright, cos_low, cos_high, 10**7)
+    assert again.tolist() == got.tolist()
+    other = pairs.window(sides[2] + 5 * tolerance, sides[2] + 7 * tolerance)
+    none = kernels.candidate_triangles(
+        pairs.first[w1], pairs.second[w1], pairs.first[w2], pairs.second[w2],
+        pairs.first[other], pairs.second[other], bright, cos_low, cos_high, 10**7)
+    assert len(none) < len(got)
+    assert (int(a), int(b), int(c)) not in {tuple(int(v) for v in row) for row in none}
 
     # The order: by n0, then by the D2 pair (2k + orientation), then by the D1 pair;
     # and with the two lists the other way round.
@@ -93,7 +108,8 @@ def test_candidate_triangles_are_the_papers_d3(catalog):
                           for e2, n2 in by_n0.get(n0, ()) if n1 != n2
                           and cos_low <= bright[n1] @ bright[n2] <= cos_high)
         got = kernels.candidate_triangles(pairs.first[one], pairs.second[one],
-                                          pairs.first[two], pairs.second[two], bright,
+                                          pairs.first[two], pairs.second[two],
+                                          pairs.first[w12], pairs.second[w12], bright,
                                           cos_low, cos_high, 10**7)
         assert got.tolist() == [[n0, n1, n2] for n0, _, _, n1, n2 in expected]
 
@@ -116,8 +132,10 @@ def test_candidate_screening_is_the_numpy_computation(catalog):
     w1 = pairs.window(side[0] - tolerance, side[0] + tolerance)
     w2 = pairs.window(side[1] - tolerance, side[1] + tolerance)
     bright = catalog.bright.vectors
+    w12 = pairs.window(side[2] - tolerance - 1e-9, side[2] + tolerance + 1e-9)
     d3 = kernels.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
-                                     pairs.second[w2], bright, np.cos(side[2] + tolerance),
+                                     pairs.second[w2], pairs.first[w12], pairs.second[w12],
+                                     bright, np.cos(side[2] + tolerance),
                                      np.cos(side[2] - tolerance), 10**6)
     assert 50 < len(d3) < 10**6
     radius_px = 3.0
@@ -253,8 +271,10 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
     pairs, bright = catalog.pairs, catalog.bright.vectors
     w1 = pairs.window(side[0] - tolerance, side[0] + tolerance)
     w2 = pairs.window(side[1] - tolerance, side[1] + tolerance)
+    w12 = pairs.window(side[2] - tolerance - 1e-9, side[2] + tolerance + 1e-9)
     d3 = kernels.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
-                                     pairs.second[w2], bright, np.cos(side[2] + tolerance),
+                                     pairs.second[w2], pairs.first[w12], pairs.second[w12],
+                                     bright, np.cos(side[2] + tolerance),
                                      np.cos(side[2] - tolerance), 10**6)
     radius_px, quick_stars, threshold = 3.0, 20, 1e-6
     grid = catalog.grid(1.5 * radius_px / camera.focal_length_px, 7.0)

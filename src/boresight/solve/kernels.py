@@ -18,39 +18,102 @@ NO_KEYS = np.zeros(0, dtype=np.int64)
 """The ``keys`` of :func:`neighbours_within` for predicted stars already in order."""
 
 
-@numba.njit(cache=True, nogil=True)
-def _by_first_star(first, second, vectors):
-    """A list of pairs in both orders, grouped by their first star (CSR).
+IN_D1, FIRST_IN_D2, IN_D12 = 1, 2, 4
+"""The marks :func:`candidate_triangles` puts on a star: it is in a pair of D1, it is the
+first star of a D2 pair that survives, it is in a pair of D12."""
 
-    Returns ``start`` (one more than there are stars: star n's partners are rows
-    ``start[n]:start[n + 1]``), ``partner`` and ``near`` (the partners' vectors,
-    stored with them so that the join reads them in order).
-    """
-    n_stars, size = vectors.shape[0], first.shape[0]
-    start = np.zeros(n_stars + 1, dtype=np.int32)
+
+@numba.njit(cache=True, nogil=True)
+def _marked(first1, second1, first12, second12, n_stars):
+    """One byte a star: IN_D1 and IN_D12 where it is in a pair of those lists."""
+    marks = np.zeros(n_stars, dtype=np.uint8)
+    for k in range(first1.shape[0]):
+        marks[first1[k]] |= IN_D1
+        marks[second1[k]] |= IN_D1
+    for k in range(first12.shape[0]):
+        marks[first12[k]] |= IN_D12
+        marks[second12[k]] |= IN_D12
+    return marks
+
+
+@numba.njit(cache=True, nogil=True)
+def _surviving_d2(first2, second2, marks):
+    """The D2 pairs, in both orders (n0, n2), that can be in a triangle: n0 in D1 and
+    n2 in D12.  Marks their n0 FIRST_IN_D2.  Returns n0, n2 and the entry 2k +
+    orientation ((n0, n2) = (first, second) of row k for 0, the other way for 1).
+
+    Branch-free: whether an entry survives is a coin toss that a branch would
+    mispredict half the time (it had cost more than the rest of the join)."""
+    size = first2.shape[0]
+    n0 = np.empty(2 * size, dtype=np.int32)
+    n2 = np.empty(2 * size, dtype=np.int32)
+    entry = np.empty(2 * size, dtype=np.int32)
+    m = 0
     for k in range(size):
-        start[first[k] + 1] += 1
-        start[second[k] + 1] += 1
-    for n in range(n_stars):
-        start[n + 1] += start[n]
+        a, b = first2[k], second2[k]
+        mark_a, mark_b = marks[a], marks[b]
+        keep = mark_a & (mark_b >> 2) & 1  # a IN_D1, b IN_D12
+        n0[m], n2[m], entry[m] = a, b, 2 * k
+        marks[a] = mark_a | (keep << 1)
+        m += keep
+        mark_b = marks[b]
+        keep = mark_b & (mark_a >> 2) & 1  # b in D1, a in D12
+        n0[m], n2[m], entry[m] = b, a, 2 * k + 1
+        marks[b] = mark_b | (keep << 1)
+        m += keep
+    return n0[:m], n2[:m], entry[:m]
+
+
+@numba.njit(cache=True, nogil=True)
+def _hashed(n0, n2, entry, vectors):
+    """The surviving D2 entries grouped in buckets by n0's low bits (CSR): at least
+    twice as many buckets as entries, so a bucket holds less than one on average, and
+    a table small enough to stay in the cache, where one slot a catalog star did not.
+    Returns the bucket mask, the starts, and n0, n2, the D2 entry and n2's vector."""
+    m = n0.shape[0]
+    buckets = 256
+    while buckets < 2 * m and buckets < 65536:
+        buckets *= 2
+    hashing = buckets - 1
+    start = np.zeros(buckets + 1, dtype=np.int32)
+    for j in range(m):
+        start[(n0[j] & hashing) + 1] += 1
+    for b in range(buckets):
+        start[b + 1] += start[b]
     fill = start[:-1].copy()
-    partner = np.empty(2 * size, dtype=np.int32)
-    near = np.empty((2 * size, 3))
-    for k in range(size):
-        a, b = first[k], second[k]
-        j = fill[a]
-        fill[a] += 1
-        partner[j] = b
-        near[j, 0], near[j, 1], near[j, 2] = vectors[b, 0], vectors[b, 1], vectors[b, 2]
-        j = fill[b]
-        fill[b] += 1
-        partner[j] = a
-        near[j, 0], near[j, 1], near[j, 2] = vectors[a, 0], vectors[a, 1], vectors[a, 2]
-    return start, partner, near
+    own = np.empty(m, dtype=np.int32)
+    other = np.empty(m, dtype=np.int32)
+    entries = np.empty(m, dtype=np.int32)
+    near = np.empty((m, 3))
+    for j in range(m):
+        i = fill[n0[j] & hashing]
+        fill[n0[j] & hashing] += 1
+        own[i], other[i], entries[i] = n0[j], n2[j], entry[j]
+        c = n2[j]
+        near[i, 0], near[i, 1], near[i, 2] = vectors[c, 0], vectors[c, 1], vectors[c, 2]
+    return hashing, start, own, other, entries, near
 
 
 @numba.njit(cache=True, nogil=True)
-def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_high, limit):
+def _surviving_d1(first1, second1, marks):
+    """The D1 entries 2k + orientation ((n0, n1) = (first, second) for 0, the other
+    way for 1) with n0 the first star of a surviving D2 pair and n1 in D12
+    (branch-free, as :func:`_surviving_d2`)."""
+    size = first1.shape[0]
+    entries = np.empty(2 * size, dtype=np.int32)
+    s = 0
+    for k in range(size):
+        mark_a, mark_b = marks[first1[k]], marks[second1[k]]
+        entries[s] = 2 * k
+        s += (mark_a >> 1) & (mark_b >> 2) & 1
+        entries[s] = 2 * k + 1
+        s += (mark_b >> 1) & (mark_a >> 2) & 1
+    return entries[:s]
+
+
+@numba.njit(cache=True, nogil=True)
+def candidate_triangles(first1, second1, first2, second2, first12, second12, vectors,
+                        cos_low, cos_high, limit):
     """The paper's D3: catalog triangles (n0, n1, n2) whose three sides match.
 
     ``first1, second1`` are the catalog pairs whose separation matches d01
@@ -62,34 +125,40 @@ def candidate_triangles(first1, second1, first2, second2, vectors, cos_low, cos_
     catalog holds every pair closer than its maximum, so looking the
     separation up and computing it are the same test).
 
-    D2 is grouped by first star (with its partners' vectors stored in order); each
-    pair of D1, in both orders, then looks up its first star's D2 partners, so the
-    larger list is read once in order and never regrouped.  At most ``limit``
-    triangles are returned, as an ``(n, 3)`` int32 array, in order of n0, then of
-    n2 and n1 as D2 and D1 list them.
+    ``first12, second12`` are the pairs of D12's window, or of any list holding them
+    (a window widened by a hair, say): a star in none of them cannot be n1 or n2, and
+    a star in no D1 pair cannot be n0, so only the pairs that pass both are joined
+    (a sixth of each list on the openstartracker frames), by a small hash of n0; the
+    side n1–n2 is then tested by the dot product above.  The marks are one byte a
+    star, which stays in the cache.
+
+    At most ``limit`` triangles are returned, as an ``(n, 3)`` int32 array, in order of
+    n0, then of the D2 entry (2k + orientation), then of the D1 entry.
     """
-    start2, partner2, near2 = _by_first_star(first2, second2, vectors)
+    marks = _marked(first1, second1, first12, second12, vectors.shape[0])
+    hashing, start, own, other, entries, near = _hashed(*_surviving_d2(first2, second2, marks),
+                                                        vectors)
     out = np.empty((1024, 3), dtype=np.int32)
     key = np.empty((1024, 3), dtype=np.int64)
     count = 0
-    for k in range(first1.shape[0]):
-        for orientation in range(2):
-            n0 = first1[k] if orientation == 0 else second1[k]
-            n1 = second1[k] if orientation == 0 else first1[k]
-            lo2, hi2 = start2[n0], start2[n0 + 1]
-            if lo2 == hi2:
+    for entry in _surviving_d1(first1, second1, marks):
+        k, orientation = entry >> 1, entry & 1
+        n0 = first1[k] if orientation == 0 else second1[k]
+        n1 = second1[k] if orientation == 0 else first1[k]
+        x, y, z = vectors[n1, 0], vectors[n1, 1], vectors[n1, 2]
+        bucket = n0 & hashing
+        for i in range(start[bucket], start[bucket + 1]):
+            if own[i] != n0:
                 continue
-            x, y, z = vectors[n1, 0], vectors[n1, 1], vectors[n1, 2]
-            for i in range(lo2, hi2):
-                dot = near2[i, 0] * x + near2[i, 1] * y + near2[i, 2] * z
-                if dot < cos_low or dot > cos_high or n1 == partner2[i]:
-                    continue
-                if count == out.shape[0]:
-                    out = grown(out, count, 2 * count)
-                    key = grown(key, count, 2 * count)
-                out[count, 0], out[count, 1], out[count, 2] = n0, n1, partner2[i]
-                key[count, 0], key[count, 1], key[count, 2] = n0, i, 2 * k + orientation
-                count += 1
+            dot = near[i, 0] * x + near[i, 1] * y + near[i, 2] * z
+            if dot < cos_low or dot > cos_high or n1 == other[i]:
+                continue
+            if count == out.shape[0]:
+                out = grown(out, count, 2 * count)
+                key = grown(key, count, 2 * count)
+            out[count, 0], out[count, 1], out[count, 2] = n0, n1, other[i]
+            key[count, 0], key[count, 1], key[count, 2] = n0, entries[i], entry
+            count += 1
     # Ordered by n0, then by the D2 entry, then by the D1 entry (lexicographic keys).
     order = np.argsort(key[:count, 2], kind="mergesort")
     order = order[np.argsort(key[order, 1], kind="mergesort")]

@@ -30,7 +30,10 @@ FOUND, RAN_OUT, TIMED_OUT = 0, 1, 2
 """How :func:`search_triples` ended: a candidate accepted, the triples or the budget
 run out, or past the deadline."""
 
-
+HAIR = 1e-9
+"""Radians the window of d12 is widened by where it only rules stars out of the join
+(:func:`~boresight.solve.kernels.candidate_triangles` tests the side itself by the dot
+product, whose rounding differs from the pair catalog's separations by far less)."""
 
 
 @numba.njit(cache=True, nogil=True)
@@ -233,9 +236,11 @@ def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, f
         hi1 = np.searchsorted(sep, d01 + tolerance, side="right")
         lo2 = np.searchsorted(sep, d02 - tolerance, side="left")
         hi2 = np.searchsorted(sep, d02 + tolerance, side="right")
+        lo3 = np.searchsorted(sep, d12 - tolerance - HAIR, side="left")
+        hi3 = np.searchsorted(sep, d12 + tolerance + HAIR, side="right")
         d3 = candidate_triangles(first[lo1:hi1], second[lo1:hi1], first[lo2:hi2],
-                                 second[lo2:hi2], bright[:counts[tier]], cos_low, cos_high,
-                                 max_candidates)
+                                 second[lo2:hi2], first[lo3:hi3], second[lo3:hi3],
+                                 bright[:counts[tier]], cos_low, cos_high, max_candidates)
         if examined:
             d3 = _newer(d3, examined)
         joined = clock()
