@@ -141,9 +141,12 @@ def test_candidate_screening_is_the_numpy_computation(catalog):
     radius_px = 3.0
     grid = catalog.grid(1.5 * radius_px / camera.focal_length_px)
     handed_f = np.dot(f[0], np.cross(f[1], f[2]))
-    hits, parity, focal, R = kernels.screen_candidates(
-        d3, bright, xy[:, 0] - 511.5, xy[:, 1] - 383.5, camera.focal_length_px, sum(side),
-        handed_f, 0, radius_px, 3, *grid.arrays())
+    screening = (d3, bright, xy[:, 0] - 511.5, xy[:, 1] - 383.5, camera.focal_length_px,
+                 sum(side), handed_f, 0, radius_px, 3, *grid.arrays())
+    hits, parity, focal, R = kernels.screen_candidates(*screening, 10**9)
+    # Told to stop at 5 hits, it counts up to 5: the same look-ups, in order.
+    capped = kernels.screen_candidates(*screening, 5)[0]
+    assert np.array_equal(capped, np.minimum(hits, 5)) and hits.max() > 5
     e = bright[d3]
     expected_parity = np.where(np.sign(np.einsum("ij,ij->i", e[:, 0], np.cross(e[:, 1], e[:, 2])))
                                == np.sign(handed_f), 1, -1)
@@ -259,7 +262,7 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
     the deep list and the verification (18)-(20) with its false-match probability;
     the first candidate whose probability is below the threshold is the one accepted,
     and every candidate verified before it was refused."""
-    from boresight.solve.examine import examine_candidates, quick_needed
+    from boresight.solve.examine import QUICK_MARGIN, examine_candidates, quick_needed
     from boresight.solve.lost_in_space import BRIGHTEST_CUTS, ITERATIONS
 
     camera = CameraModel(5117.0, 1024, 768)
@@ -287,11 +290,11 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
         *catalog.cone_grid().footprint_arrays(), len(d3), BRIGHTEST_CUTS, True, threshold,
         np.inf, ITERATIONS, SLACK)
     # The steps, one by one.
+    needed = quick_needed(tails, len(d3), quick_stars - 3)
     hits, parities, focals, Rs = kernels.screen_candidates(
         d3, bright, xy[:quick_stars, 0] - 511.5, xy[:quick_stars, 1] - 383.5,
         camera.focal_length_px, sum(side), np.dot(f[0], np.cross(f[1], f[2])), 0, radius_px, 3,
-        *grid.arrays())
-    needed = quick_needed(tails, len(d3), quick_stars - 3)
+        *grid.arrays(), needed + QUICK_MARGIN)
     order = [k for k in np.lexsort((np.arange(len(d3)), -hits)) if hits[k] >= needed]
     assert order and index == order[0]  # the right one is first here, and is accepted
     assert np.array_equal(d3[index], truth[:3]) and parity == 1 and best_found

@@ -25,6 +25,11 @@ from boresight.solve.kernels import (
 )
 from boresight.solve.rounds import mutual_pairs
 
+QUICK_MARGIN = 4
+"""The quick test stops looking once a candidate has this many hits more than it needs
+(:func:`quick_needed`): chance gives a wrong candidate so many far less than half the
+time, and the right one would take every other star's look-up."""
+
 
 @numba.njit(cache=True, nogil=True)
 def quick_needed(quick_tails, candidates, others):
@@ -106,12 +111,12 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     handed_f = (f[0, 0] * (f[1, 1] * f[2, 2] - f[1, 2] * f[2, 1])
                 - f[0, 1] * (f[1, 0] * f[2, 2] - f[1, 2] * f[2, 0])
                 + f[0, 2] * (f[1, 0] * f[2, 1] - f[1, 1] * f[2, 0]))
+    needed = quick_needed(quick_tails, d3.shape[0], quick_stars - 3)
     hits, parity, focal, R = screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum,
                                                handed_f, parity_only, radius_px, quick_first,
                                                grid_vectors, grid_start, grid_offset,
-                                               grid_n_ra, grid_band)
+                                               grid_n_ra, grid_band, needed + QUICK_MARGIN)
     order = np.argsort(-hits, kind="mergesort")  # most hits first, ties in D3's order
-    needed = quick_needed(quick_tails, d3.shape[0], quick_stars - 3)
     n_t = min(verify_stars, n_stars)
     t_xy = np.ascontiguousarray(xy[:n_t])
     bins = frame_bins(t_xy, radius_px)  # for every candidate verified

@@ -346,7 +346,8 @@ def camera_vectors(dx, dy, phi, parity, start, stop, out):
 
 @numba.njit(cache=True, nogil=True)
 def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, parity_only,
-                      radius_px, first, vectors, cell_start, band_offset, n_ra, band_height):
+                      radius_px, first, vectors, cell_start, band_offset, n_ra, band_height,
+                      enough):
     """Each D3 candidate's parity, focal length, two-star attitude and quick-test hits.
 
     For candidate (n0, n1, n2) with catalog vectors E0, E1, E2:
@@ -361,7 +362,8 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
     - R from the pairs (E0, F0), (E1, F1) (the paper's R, ``f = R·e``);
     - the quick test: the other stars turned to the sky (``e = Rᵀ·f``) and looked
       up in the sky grid within ΔR = ``radius_px``/Φ; when none of the first
-      ``first`` hits, the rest are not looked up.
+      ``first`` hits, the rest are not looked up, nor any once ``enough`` have hit
+      (the right candidate hits most of them, each look-up a cache miss when cold).
 
     Returns hits (int64), parity (int64), Φ (float64) and R ``(n, 3, 3)``.
     """
@@ -394,6 +396,8 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
         cos_radius = np.cos(min(radius_px / phi, band_height))  # the grid serves up to h
         count = 0
         for s in range(3, k):
+            if count >= enough:
+                break
             if s == 3 + first:
                 if count == 0:
                     break
