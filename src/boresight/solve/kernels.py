@@ -240,26 +240,22 @@ def neighbours_within(t_xy, g_xy, radius, keys):
 def frame_bins(t_xy, radius):
     """The frame stars binned for :func:`neighbours_in` within ``radius``: the grid of
     :func:`marked_cells` (origin, 1 / cell side, columns, rows, the marks) and the
-    stars of each cell (``members[start[c]:start[c + 1]]``, ascending), by a counting
-    sort.  The same frame stars are matched with one predicted list after another
-    (each candidate verified, each round of the finish): binned once, they serve all."""
+    stars of each cell as a list, ascending (``head[c]`` its first star, −1 for none,
+    ``following[t]`` the star after t, −1 after the last).  The same frame stars are
+    matched with one predicted list after another (each candidate verified, each round
+    of the finish): binned once, they serve all.  (A counting sort over the cells, 64
+    a star, had cost twice as long: its running sum over them all.)"""
     n_t = t_xy.shape[0]
     if n_t == 0 or not radius > 0:
-        return (0.0, 0.0, 1.0, 0, 0, np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64),
+        return (0.0, 0.0, 1.0, 0, 0, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
                 np.zeros(0, dtype=np.uint8))
     x0, y0, inverse, nx, ny, cell, marked = marked_cells(t_xy, radius)
-    cells = nx * ny
-    start = np.zeros(cells + 1, dtype=np.int64)
-    for t in range(n_t):
-        start[cell[t] + 1] += 1
-    for c in range(cells):
-        start[c + 1] += start[c]
-    members = np.empty(n_t, dtype=np.int64)
-    filled = start[:-1].copy()
-    for t in range(n_t):  # ascending within each cell
-        members[filled[cell[t]]] = t
-        filled[cell[t]] += 1
-    return x0, y0, inverse, nx, ny, start, members, marked
+    head = np.full(nx * ny, -1, dtype=np.int64)
+    following = np.empty(n_t, dtype=np.int64)
+    for t in range(n_t - 1, -1, -1):  # from the last, so that each list ascends
+        following[t] = head[cell[t]]
+        head[cell[t]] = t
+    return x0, y0, inverse, nx, ny, head, following, marked
 
 
 @numba.njit(cache=True, nogil=True)
@@ -276,7 +272,7 @@ def neighbours_in(bins, t_xy, g_xy, radius, keys):
     if n_t == 0 or n_g == 0 or not radius > 0:
         return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
     keyed = keys.shape[0] > 0
-    x0, y0, inverse, nx, ny, start, members, marked = bins
+    x0, y0, inverse, nx, ny, head, following, marked = bins
     for g in range(n_g):
         gx, gy = g_xy[g, 0], g_xy[g, 1]
         u, v = (gx - x0) * inverse, (gy - y0) * inverse
@@ -288,9 +284,8 @@ def neighbours_in(bins, t_xy, g_xy, radius, keys):
         best_d = np.inf
         for j in range(max(cy - 1, 0), min(cy + 2, ny)):
             for i in range(max(cx - 1, 0), min(cx + 2, nx)):
-                c = j * nx + i
-                for s in range(start[c], start[c + 1]):
-                    t = members[s]
+                t = head[j * nx + i]
+                while t >= 0:
                     dx, dy = gx - t_xy[t, 0], gy - t_xy[t, 1]
                     d = np.sqrt(dx * dx + dy * dy)
                     if d < radius:
@@ -307,6 +302,7 @@ def neighbours_in(bins, t_xy, g_xy, radius, keys):
                         if brightest_g[t] < 0 or key < (keys[brightest_g[t]] if keyed
                                                         else brightest_g[t]):
                             brightest_g[t] = g
+                    t = following[t]
     return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
 
 
