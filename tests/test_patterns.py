@@ -111,3 +111,53 @@ def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index):
         assert got == expected
         if k < 60:  # a listed triangle is found from its own sides
             assert (a, b, c) in got
+
+
+def test_a_pattern_index_is_kept_with_its_catalog_and_read_back(catalog, caplog):
+    """A catalog from load_catalog stores each pattern index in its cache folder; a fresh
+    catalog of the same cache reads it back (memory-mapped, not made again) with the
+    same arrays; a corrupted file is found by its checksum and the index made again."""
+    import logging
+    import os
+    from pathlib import Path
+
+    from boresight.api import load_catalog
+    from boresight.catalog.patterns import build_pattern_index
+
+    # A tetra3-sized field (11.4° × 8.6°): a small index, made in a tenth of a second.
+    parameters = (np.radians(3.4), 4, np.radians(8.5), np.radians(0.01))
+    made = catalog.pattern_index(*parameters)
+    folders = sorted(Path(catalog.info.cache_path).glob("patterns-*"))
+    assert folders, "no pattern index stored beside the catalog"
+    fresh = build_pattern_index(catalog.pairs, catalog.info.bright_stars, *parameters)
+
+    def same(index):
+        for name in ("keys", "stars", "sides", "pattern"):
+            np.testing.assert_array_equal(getattr(index, name), getattr(fresh, name))
+        assert (index.radius_rad, index.per_radius, index.max_side_rad, index.bin_rad) == (
+            fresh.radius_rad, fresh.per_radius, fresh.max_side_rad, fresh.bin_rad)
+
+    same(made)
+    again = load_catalog()  # the same cache: the catalog is read, not built
+    assert again.info.status == "loaded"
+    with caplog.at_level(logging.INFO, logger="boresight.catalog.starcatalog"):
+        read = again.pattern_index(*parameters)
+    assert "pattern index read from" in caplog.text  # not made anew
+    same(read)
+    caplog.clear()
+    # One file spoilt (replaced, as an editor would: the mapping above stays valid).
+    (folder,) = [f for f in folders if (f / "keys.npy").exists()
+                 and np.array_equal(np.load(f / "keys.npy"), fresh.keys)]
+    spoilt = np.load(folder / "keys.npy").copy()
+    spoilt[0] += 1
+    np.save(folder / "spoilt.npy", spoilt)
+    os.replace(folder / "spoilt.npy", folder / "keys.npy")
+    with caplog.at_level(logging.INFO, logger="boresight.catalog.starcatalog"):
+        remade = load_catalog().pattern_index(*parameters)
+    assert "made again: corrupt: checksum of keys.npy differs" in caplog.text
+    assert "read from" not in caplog.text
+    same(remade)
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="boresight.catalog.starcatalog"):
+        same(load_catalog().pattern_index(*parameters))  # and stored again
+    assert "pattern index read from" in caplog.text

@@ -8,6 +8,8 @@ list is the first ``bright_count`` rows of the deep list and a row number is the
 same star in both, as the paper's numbering n is in G7.5 and G13.
 """
 
+import hashlib
+import json
 import logging
 import time
 from dataclasses import dataclass, fields
@@ -81,6 +83,12 @@ class CatalogInfo:
 PATTERN_INDICES_KEPT = 4
 """How many pattern indices (:meth:`StarCatalog.pattern_index`) a catalog keeps at once."""
 
+PATTERN_CACHE_FORMAT = 1
+"""Version of a pattern index's cache folder; one of another version is made anew."""
+
+_PATTERN_ARRAYS = ("keys", "stars", "sides", "pattern")
+"""The arrays of a :class:`~boresight.catalog.patterns.PatternIndex` a cache folder holds."""
+
 
 class StarCatalog:
     """The deep list, the bright list and the pair catalog, ready to query.
@@ -98,7 +106,8 @@ class StarCatalog:
     info : CatalogInfo
     """
 
-    def __init__(self, stars: StarTable, pairs: PairCatalog, info: CatalogInfo):
+    def __init__(self, stars: StarTable, pairs: PairCatalog, info: CatalogInfo,
+                 pairs_sha256: dict | None = None):
         self.stars = stars
         self.bright = stars.take(slice(0, info.bright_stars))
         self.pairs = pairs
@@ -106,6 +115,9 @@ class StarCatalog:
         self._pair_tiers = {}
         self._grids = {}
         self._patterns = {}
+        self._pairs_sha256 = pairs_sha256
+        """The checksums of the cached pair arrays (:func:`load_catalog`): what a cached
+        pattern index was made from.  None: pattern indices are made in memory only."""
 
     def pair_tiers(self, step: float) -> PairTiers:
         """The pairs of the brightest stars in tiers ``step`` times apart, from the whole
@@ -170,15 +182,48 @@ class StarCatalog:
                       bin_rad: float):
         """The :class:`~boresight.catalog.patterns.PatternIndex` of the bright list's
         triangles for these parameters (kept once made, PATTERN_INDICES_KEPT at a time:
-        0.1–1 s to make and 10–50 MB each)."""
-        from boresight.catalog.patterns import build_pattern_index  # numba, when needed
+        0.1–1 s to make and 10–50 MB each).
 
+        A catalog from :func:`load_catalog` also keeps each index in its cache folder
+        (``patterns-<digest>``, checksummed and written atomically like the catalog, and
+        gone with it when the catalog is rebuilt), so that a fresh process reads it in
+        tens of milliseconds instead of making it: a cache that is stale or corrupt is
+        made again, and one that cannot be written is only logged.  A stored index is
+        read into memory (not mapped), so that no solve waits on its pages."""
         key = (float(radius_rad), int(per_radius), float(max_side_rad), float(bin_rad))
         if key not in self._patterns:
             if len(self._patterns) >= PATTERN_INDICES_KEPT:
                 self._patterns.clear()
-            self._patterns[key] = build_pattern_index(self.pairs, self.info.bright_stars, *key)
+            self._patterns[key] = self._stored_pattern_index(key)
         return self._patterns[key]
+
+    def _stored_pattern_index(self, key: tuple):
+        """:meth:`pattern_index` of ``key`` from the cache folder, or made (and stored)."""
+        from boresight.catalog.patterns import PatternIndex, build_pattern_index  # numba
+
+        if self._pairs_sha256 is None:
+            return build_pattern_index(self.pairs, self.info.bright_stars, *key)
+        parameters = dict(zip(("radius_rad", "per_radius", "max_side_rad", "bin_rad"), key,
+                              strict=True))
+        expected = {"format": PATTERN_CACHE_FORMAT, "parameters": parameters,
+                    "bright_stars": self.info.bright_stars, "pairs_sha256": self._pairs_sha256}
+        digest = hashlib.sha256(json.dumps(parameters, sort_keys=True).encode()).hexdigest()
+        folder = Path(self.info.cache_path) / f"patterns-{digest[:16]}"
+        found = read_cached(folder, expected)
+        if found.problem is None and set(found.arrays) == set(_PATTERN_ARRAYS):
+            log.info("pattern index read from %s", folder)
+            # In memory (a copy, 10-20 ms), not mapped: no page is first read in a solve.
+            arrays = {name: np.array(found.arrays[name]) for name in _PATTERN_ARRAYS}
+            return PatternIndex(**arrays, **parameters)
+        if found.problem != "not built":
+            log.warning("pattern index cache %s made again: %s", folder, found.problem)
+        index = build_pattern_index(self.pairs, self.info.bright_stars, *key)
+        try:
+            write_cached(folder, {name: getattr(index, name) for name in _PATTERN_ARRAYS},
+                         expected)
+        except OSError as error:
+            log.warning("pattern index not stored in %s: %s", folder, error)
+        return index
 
     def nearest(self, directions, radius_rad: float, mag_limit: float | None = None):
         """Return the deep-list row nearest each direction within ``radius_rad``, or −1.
@@ -260,7 +305,10 @@ def load_catalog(
         build_seconds=manifest["build_seconds"],
         status=status,
     )
-    return StarCatalog(stars, pairs, info)
+    files = manifest["files"]
+    return StarCatalog(stars, pairs, info, pairs_sha256={
+        name: files[name]["sha256"]
+        for name in ("pair_separation_rad", "pair_first", "pair_second")})
 
 
 _STAR = "star_"
