@@ -20,7 +20,8 @@ NO_KEYS = np.zeros(0, dtype=np.int64)
 
 IN_D1, FIRST_IN_D2, IN_D12 = 1, 2, 4
 """The marks :func:`candidate_triangles` puts on a star: it is in a pair of D1, it is the
-first star of a D2 pair that survives, it is in a pair of D12."""
+first star of a D2 pair that survives, it is in a pair of D12 (bits 0, 1 and 2, which
+the branch-free passes shift down to)."""
 
 
 @numba.njit(cache=True, nogil=True)
@@ -57,7 +58,7 @@ def _surviving_d2(first2, second2, marks):
         marks[a] = mark_a | (keep << 1)
         m += keep
         mark_b = marks[b]
-        keep = mark_b & (mark_a >> 2) & 1  # b in D1, a in D12
+        keep = mark_b & (mark_a >> 2) & 1  # b IN_D1, a IN_D12
         n0[m], n2[m], entry[m] = b, a, 2 * k + 1
         marks[b] = mark_b | (keep << 1)
         m += keep
