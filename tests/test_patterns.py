@@ -1,6 +1,8 @@
 """The pattern index (catalog/patterns.py): its stars, its triangles and its look-up,
 each against the same thing made by brute force on the real catalog."""
 
+import shutil
+import time
 from itertools import combinations
 
 import numpy as np
@@ -161,3 +163,32 @@ def test_a_pattern_index_is_kept_with_its_catalog_and_read_back(catalog, caplog)
     with caplog.at_level(logging.INFO, logger="boresight.catalog.starcatalog"):
         same(load_catalog().pattern_index(*parameters))  # and stored again
     assert "pattern index read from" in caplog.text
+
+
+def test_the_stored_pattern_indices_are_few_the_least_recently_used_removed(catalog,
+                                                                           monkeypatch):
+    """At most PATTERN_INDICES_STORED are kept in the catalog's folder: storing one more
+    removes the one read or made longest ago, never one just read."""
+    from pathlib import Path
+
+    from boresight.api import load_catalog
+    from boresight.catalog import starcatalog
+
+    monkeypatch.setattr(starcatalog, "PATTERN_INDICES_STORED", 2)
+    stored = Path(catalog.info.cache_path)
+    for folder in stored.glob("patterns-*"):  # what other tests stored
+        shutil.rmtree(folder)
+
+    def folders():
+        return {f.name for f in stored.glob("patterns-*")}
+
+    sizes = [(np.radians(3.4), 4, np.radians(8.5), np.radians(b)) for b in (0.011, 0.012, 0.013)]
+    load_catalog().pattern_index(*sizes[0])
+    first = folders()
+    load_catalog().pattern_index(*sizes[1])
+    second = folders() - first
+    assert len(first) == 1 and len(second) == 1
+    time.sleep(0.05)
+    load_catalog().pattern_index(*sizes[0])  # read again: now the last used
+    load_catalog().pattern_index(*sizes[2])
+    assert len(folders()) == 2 and first <= folders() and not second & folders()

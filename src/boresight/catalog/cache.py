@@ -127,8 +127,9 @@ def write_cached(folder: Path, arrays: dict[str, np.ndarray], manifest: dict) ->
 
 
 def folder_bytes(folder: Path) -> int:
-    """Return the total size in bytes of the files in a cache folder."""
-    return sum(p.stat().st_size for p in folder.iterdir() if p.is_file()) if folder.exists() else 0
+    """Return the total size in bytes of the files in a cache folder, those of the
+    folders in it included (a catalog's stored pattern indices)."""
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file()) if folder.exists() else 0
 
 
 def _swap_into_place(staging: Path, folder: Path) -> None:

@@ -11,6 +11,8 @@ same star in both, as the paper's numbering n is in G7.5 and G13.
 import hashlib
 import json
 import logging
+import os
+import shutil
 import time
 from dataclasses import dataclass, fields
 from datetime import UTC, datetime
@@ -23,6 +25,7 @@ import numpy as np
 from boresight import __version__
 from boresight.catalog.cache import (
     CACHE_FORMAT,
+    MANIFEST,
     default_cache_dir,
     folder_bytes,
     read_cached,
@@ -85,6 +88,10 @@ PATTERN_INDICES_KEPT = 4
 
 PATTERN_CACHE_FORMAT = 1
 """Version of a pattern index's cache folder; one of another version is made anew."""
+
+PATTERN_INDICES_STORED = 8
+"""How many pattern indices a catalog's cache folder keeps (10–50 MB each); storing one
+more removes the one read or made longest ago."""
 
 _PATTERN_ARRAYS = ("keys", "stars", "sides", "pattern")
 """The arrays of a :class:`~boresight.catalog.patterns.PatternIndex` a cache folder holds."""
@@ -188,8 +195,9 @@ class StarCatalog:
         (``patterns-<digest>``, checksummed and written atomically like the catalog, and
         gone with it when the catalog is rebuilt), so that a fresh process reads it in
         tens of milliseconds instead of making it: a cache that is stale or corrupt is
-        made again, and one that cannot be written is only logged.  A stored index is
-        read into memory (not mapped), so that no solve waits on its pages."""
+        made again, and one that cannot be written is only logged; at most
+        PATTERN_INDICES_STORED are kept, the least recently used removed first.  A stored
+        index is read into memory (not mapped), so that no solve waits on its pages."""
         key = (float(radius_rad), int(per_radius), float(max_side_rad), float(bin_rad))
         if key not in self._patterns:
             if len(self._patterns) >= PATTERN_INDICES_KEPT:
@@ -212,6 +220,7 @@ class StarCatalog:
         found = read_cached(folder, expected)
         if found.problem is None and set(found.arrays) == set(_PATTERN_ARRAYS):
             log.info("pattern index read from %s", folder)
+            _touch(folder / MANIFEST)  # used now: the last to be removed
             # In memory (a copy, 10-20 ms), not mapped: no page is first read in a solve.
             arrays = {name: np.array(found.arrays[name]) for name in _PATTERN_ARRAYS}
             return PatternIndex(**arrays, **parameters)
@@ -219,11 +228,36 @@ class StarCatalog:
             log.warning("pattern index cache %s made again: %s", folder, found.problem)
         index = build_pattern_index(self.pairs, self.info.bright_stars, *key)
         try:
+            _remove_oldest(folder.parent, PATTERN_INDICES_STORED - 1, keep=folder)
             write_cached(folder, {name: getattr(index, name) for name in _PATTERN_ARRAYS},
                          expected)
         except OSError as error:
             log.warning("pattern index not stored in %s: %s", folder, error)
         return index
+
+
+def _touch(path: Path) -> None:
+    """Set a file's modification time to now, if it can be."""
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
+def _remove_oldest(parent: Path, kept: int, keep: Path) -> None:
+    """Remove the stored pattern indices of ``parent`` but the ``kept`` last used (by
+    their manifest's time) and ``keep``."""
+    stored = []
+    for folder in parent.glob("patterns-*"):
+        try:
+            stored.append(((folder / MANIFEST).stat().st_mtime, folder))
+        except OSError:
+            continue  # being written by another process, or half gone
+    stored = sorted((entry for entry in stored if entry[1] != keep), reverse=True)
+    for _, folder in stored[max(kept, 0):]:
+        log.info("pattern index %s removed (more than %d stored)", folder,
+                 PATTERN_INDICES_STORED)
+        shutil.rmtree(folder, ignore_errors=True)
 
     def nearest(self, directions, radius_rad: float, mag_limit: float | None = None):
         """Return the deep-list row nearest each direction within ``radius_rad``, or −1.
