@@ -51,9 +51,12 @@ def normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_cent
         w = scale[n] * scale[n]
         for i in range(k):
             b[i] += w * (jx[i] * rx + jy[i] * ry)
-            for j in range(k):
+            for j in range(i, k):  # the upper half; JᵀJ is symmetric
                 A[i, j] += w * (jx[i] * jx[j] + jy[i] * jy[j])
         rr += w * (rx * rx + ry * ry)
+    for i in range(k):  # the lower half the same sums, as the products commute exactly
+        for j in range(i):
+            A[i, j] = A[j, i]
     return A, b, rr
 
 
