@@ -31,6 +31,13 @@ FAR_FROM_AXIS = 1.4
 always read: its projection is too stretched to bound simply."""
 COS_FAR = float(np.cos(FAR_FROM_AXIS))
 
+TESTED_CELLS_FROM = float(np.radians(10.0))
+"""Cells are tested (:func:`cell_reaches_frame`) only in a cone of this radius or more:
+in a smaller one (a frame under 17° across) most of the cone's cells reach the frame,
+and the tests cost more than the stars they skip (measured, frame_view on the
+openstartracker frames 2.9 → 2.5 µs and on a tetra3 one 8.6 → 7.5 µs without them,
+and 7–10 % slower without them at 20° and 40°)."""
+
 
 @numba.njit(cache=True, nogil=True)
 def centre_cone(R, parity, focal, cx, cy, width, height, margin):
@@ -92,7 +99,8 @@ def frame_view(x, y, z, radius, R, parity, focal, cx, cy, width, height, slack, 
     which the camera (R, Φ = ``focal``, centre (cx, cy), ``parity``) projects (18)
     within ``slack`` pixels of the frame, read from the cone grid's arrays
     (:meth:`~boresight.catalog.skygrid.SkyGrid.footprint_arrays`) in the grid's
-    order, the cells that cannot reach the frame skipped (:func:`cell_reaches_frame`).
+    order, the cells that cannot reach the frame skipped (:func:`cell_reaches_frame`) in
+    a cone of TESTED_CELLS_FROM or more.
 
     The cone test is :func:`~boresight.catalog.skygrid.cone_rows`' (v·d ≥ cos r),
     the rectangle −slack ≤ x ≤ width + slack (the same in y), and a star is inside
@@ -109,10 +117,11 @@ def frame_view(x, y, z, radius, R, parity, focal, cx, cy, width, height, slack, 
     # The cells first (hundreds), so that the stars' loop writes without a check.
     kept = np.empty(64, dtype=np.int64)
     n_cells = total = 0
+    untested = radius < TESTED_CELLS_FROM
     for b in range(first_band, last_band + 1):
         cells = n_ra[b]
         first, last = band_cells(b, dec, ra, reach, sin_radius, cells, band_height)
-        whole = first == 0 and last == cells - 1
+        whole = untested or (first == 0 and last == cells - 1)
         for c in range(first, last + 1):
             cell = band_offset[b] + (c % cells)
             if not whole and not cell_reaches_frame(centres[cell], sin_rho[b], cos_rho[b], R,
