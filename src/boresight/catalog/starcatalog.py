@@ -235,6 +235,13 @@ class StarCatalog:
             log.warning("pattern index not stored in %s: %s", folder, error)
         return index
 
+    def nearest(self, directions, radius_rad: float, mag_limit: float | None = None):
+        """Return the deep-list row nearest each direction within ``radius_rad``, or −1.
+
+        See :meth:`~boresight.catalog.cone.ConeIndex.nearest`.
+        """
+        return self._cone_index.nearest(directions, radius_rad, mag_limit)
+
 
 def _touch(path: Path) -> None:
     """Set a file's modification time to now, if it can be."""
@@ -258,13 +265,6 @@ def _remove_oldest(parent: Path, kept: int, keep: Path) -> None:
         log.info("pattern index %s removed (more than %d stored)", folder,
                  PATTERN_INDICES_STORED)
         shutil.rmtree(folder, ignore_errors=True)
-
-    def nearest(self, directions, radius_rad: float, mag_limit: float | None = None):
-        """Return the deep-list row nearest each direction within ``radius_rad``, or −1.
-
-        See :meth:`~boresight.catalog.cone.ConeIndex.nearest`.
-        """
-        return self._cone_index.nearest(directions, radius_rad, mag_limit)
 
 
 def load_catalog(
