@@ -248,11 +248,11 @@ def frame_bins(t_xy, radius):
     a star, had cost twice as long: its running sum over them all.)"""
     n_t = t_xy.shape[0]
     if n_t == 0 or not radius > 0:
-        return (0.0, 0.0, 1.0, 0, 0, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
+        return (0.0, 0.0, 1.0, 0, 0, np.zeros(0, dtype=np.int32), np.zeros(0, dtype=np.int32),
                 np.zeros(0, dtype=np.uint8))
     x0, y0, inverse, nx, ny, cell, marked = marked_cells(t_xy, radius)
-    head = np.full(nx * ny, -1, dtype=np.int64)
-    following = np.empty(n_t, dtype=np.int64)
+    head = np.full(nx * ny, -1, dtype=np.int32)  # (half the memory a cold solve writes)
+    following = np.empty(n_t, dtype=np.int32)
     for t in range(n_t - 1, -1, -1):  # from the last, so that each list ascends
         following[t] = head[cell[t]]
         head[cell[t]] = t
