@@ -288,7 +288,7 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
         d3, bright, xy, 0, 1, 2, quick_stars, camera.focal_length_px, 511.5, 383.5, sum(side),
         0, radius_px, 3, tails, *grid.arrays(), 100, 1024.0, 768.0, 1.05, limit,
         *catalog.cone_grid().footprint_arrays(), len(d3), BRIGHTEST_CUTS, True, threshold,
-        np.inf, ITERATIONS, SLACK)
+        np.inf, ITERATIONS, SLACK, kernels.frame_bins(xy, radius_px))
     # The steps, one by one.
     needed = quick_needed(tails, len(d3), quick_stars - 3)
     hits, parities, focals, Rs = kernels.screen_candidates(
@@ -334,7 +334,7 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
         d3, bright, xy, 0, 1, 2, quick_stars, camera.focal_length_px, 511.5, 383.5, sum(side),
         0, radius_px, 3, tails, *grid.arrays(), 100, 1024.0, 768.0, 1.05, limit,
         *catalog.cone_grid().footprint_arrays(), len(d3), BRIGHTEST_CUTS, True, 1e-300,
-        np.inf, ITERATIONS, SLACK)
+        np.inf, ITERATIONS, SLACK, kernels.frame_bins(xy, radius_px))
     assert refused[0] == -1 and refused[11] and refused[8] <= probability
     assert angle_between(refused[9][2], R_true[2]) * 5117 < 0.5
 
@@ -962,13 +962,15 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
                              0.0)[0] if slack == 28.0 else np.zeros((0, 2)))  # or made there
     got = finish_rounds(start, start_focal, 511.5, 383.5, float(parity), e_deep,
                         kernels.NO_KEYS, stars, sigma, 9.0, *map(float, size), 4, True,
-                        fit_centre, max_centre_sigma, 10, slack, given)
+                        fit_centre, max_centre_sigma, 10, slack, given,
+                        kernels.frame_bins(stars, 9.0))
     # The same list in another order, with its rows as keys: the same rounds.
     shuffled = rng.permutation(len(e_deep))
     again = finish_rounds(start, start_focal, 511.5, 383.5, float(parity),
                           np.ascontiguousarray(e_deep[shuffled]), shuffled, stars, sigma, 9.0,
                           *map(float, size), 4, True, fit_centre, max_centre_sigma, 10, slack,
-                          np.ascontiguousarray(given[shuffled]) if len(given) else given)
+                          np.ascontiguousarray(given[shuffled]) if len(given) else given,
+                          kernels.frame_bins(stars, 9.0))
     for a, b in zip(got[:10], again[:10], strict=True):
         np.testing.assert_array_equal(a, b)
     assert got[13] == again[13]

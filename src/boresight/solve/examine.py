@@ -18,7 +18,6 @@ from boresight.solve.fitting import gauss_newton
 from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import (
     camera_vectors,
-    frame_bins,
     is_proper_rotation,
     screen_candidates,
     verify_view,
@@ -70,7 +69,8 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
                        verify_stars, width, height, margin, row_limit, cone_vectors,
                        cone_rows_, cone_start, cone_offset, cone_n_ra, cone_band,
                        cone_centres, cone_sin_rho, cone_cos_rho, trials,
-                       cuts, by_probability, threshold, best_probability, iterations, slack):
+                       cuts, by_probability, threshold, best_probability, iterations, slack,
+                       bins):
     """Screen a triple's D3 candidates and verify them in order until one is accepted
     (steps 3-4 of :mod:`boresight.solve.lost_in_space`).
 
@@ -85,6 +85,9 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     triple is at most ``threshold`` (``by_probability``), or else by the paper's
     rule.  One that falls short with at least four mutual matches is refitted on
     them (Gauss–Newton on R, and Φ from six matches) and verified once more.
+    ``bins`` are the list T binned for the matching
+    (:func:`~boresight.solve.kernels.frame_bins` of the first ``verify_stars`` of ``xy``
+    within ``radius_px``), made once a solve.
 
     Returns the index of the accepted candidate in ``d3`` (−1 when none), its R,
     parity, Φ, probability and counts and the deep list's rows and vectors (those
@@ -119,7 +122,6 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     order = np.argsort(-hits, kind="mergesort")  # most hits first, ties in D3's order
     n_t = min(verify_stars, n_stars)
     t_xy = np.ascontiguousarray(xy[:n_t])
-    bins = frame_bins(t_xy, radius_px)  # for every candidate verified
     others = np.empty(n_t, dtype=np.int64)
     n_others = 0
     for k in range(n_t):

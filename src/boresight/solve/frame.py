@@ -33,6 +33,7 @@ from boresight.solve.clock import clock
 from boresight.solve.examine import paper_criterion
 from boresight.solve.fitting import parameter_errors
 from boresight.solve.footprint import centre_cone, frame_view
+from boresight.solve.kernels import frame_bins
 from boresight.solve.rounds import finish_rounds, mutual_pairs
 from boresight.solve.triples import FOUND, RAN_OUT, search_triples
 
@@ -231,13 +232,17 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     x and y and the radial residuals, as :mod:`~boresight.solve.outcome` lays them
     out), the residuals' RMS, and the seconds it took.
     """
+    # The list T binned once for every matching of the verification, and of the finish
+    # when T is every star.
+    n_t = min(verify_stars, xy.shape[0])
+    bins = frame_bins(np.ascontiguousarray(xy[:n_t]), radius_px)
     (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity, joining,
      examining) = search_triples(
         xy, focal_px, cx, cy, width, height, tolerance, largest, min_side_px, triangle_stars,
         budget, max_candidates, tier_stars, frames_on_sky, step, use_tiers, tiers, bright,
         quick_stars, parity_only, radius_px, quick_first, quick_tails, grid, verify_stars,
         margin, row_limit, cone, cuts, by_probability, threshold, iterations, deadline,
-        cheapest_first, small_perimeter, slack, patterns, pattern_side)
+        cheapest_first, small_perimeter, slack, patterns, pattern_side, bins)
     search = (end, triangles, candidates, best, best_R, best_parity, joining, examining)
     _, R, parity, phi, probability, counts, deep, deep_e = found[:8]
     candidate = (parity, probability, paper_criterion(counts))
@@ -256,7 +261,8 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
      g_xy, inside, pairs, final_counts) = finish_rounds(
         np.ascontiguousarray(R), start_focal, cx, cy, float(parity), deep_e, deep, xy, sigma,
         radius_px, width, height, rounds, refine_focal, fit_centre, max_centre_sigma,
-        iterations, slack, projected)
+        iterations, slack, projected,
+        bins if n_t == xy.shape[0] else frame_bins(xy, radius_px))
     errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)
     t, g = mutual_pairs(pairs[2], pairs[3])
     n = t.shape[0]

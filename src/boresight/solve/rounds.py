@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from boresight.solve.fitting import gauss_newton, parameter_errors, polar_rotation
-from boresight.solve.kernels import frame_bins, marked_cells, neighbours_in, paper_counts, pinhole
+from boresight.solve.kernels import marked_cells, neighbours_in, paper_counts, pinhole
 
 RAYLEIGH_MEDIAN = float(np.sqrt(np.log(4.0)))
 """The median of a Rayleigh distribution of unit σ: a 2-D error's median over its σ."""
@@ -124,7 +124,7 @@ def largest_shift(R0, focal0, cx0, cy0, R, focal, cx, cy, parity, width, height)
 @numba.njit(cache=True, nogil=True)
 def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, width, height,
                   rounds, fit_focal, fit_centre, max_centre_sigma, iterations, slack,
-                  projected):
+                  projected, bins):
     """Up to ``rounds`` rounds of matching and refitting (see the module docstring).
 
     ``e_deep`` are the deep list's unit vectors, ``keys`` their catalog rows (empty
@@ -149,7 +149,8 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
 
     ``projected`` are the positions of ``e_deep`` with the camera given
     (:func:`~boresight.solve.kernels.pinhole`: the verification made them already), or
-    an empty (0, 2) array to have them made here.
+    an empty (0, 2) array to have them made here; ``bins`` are ``xy`` binned for every
+    round's matching (:func:`~boresight.solve.kernels.frame_bins` within ``radius``).
 
     Returns R, Φ, the centre, JᵀJ and rᵀr of the last fit with its star count
     and whether it fitted Φ and the centre (``refits`` 0 when none was made),
@@ -176,7 +177,6 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     # frame by less than half of slack − ΔR: the rounds project those alone while
     # theirs do (each fit's move is checked), and the whole list once it does not.
     close = within_reach(xy, np.ascontiguousarray(projected[near]), slack)
-    bins = frame_bins(xy, radius)  # the frame's stars, for every round's matching
     e_close = e_deep[close]
     allowed_shift = 0.5 * (slack - radius)
     reach = allowed_shift > 0

@@ -143,15 +143,16 @@ def ordered_triples(angle, stars, cheap_first, tier_stars, frames_on_sky, counts
 def _examined(d3, i0, i1, i2, measured_sum, bright, xy, quick_stars, focal_px, cx, cy,
               parity_only, radius_px, quick_first, quick_tails, grid, verify_stars, width,
               height, margin, row_limit, cone, cuts, by_probability, threshold, iterations,
-              slack, candidates, best, best_R, best_parity):
+              slack, candidates, best, best_R, best_parity, bins):
     """A triple's candidates ``d3`` examined (:func:`examine_candidates`, the candidates
-    so far and these its trials): the candidates, the outcome, and the best verified
-    probability with its R and parity."""
+    so far and these its trials; ``bins`` the brightest ``verify_stars`` binned): the
+    candidates, the outcome, and the best verified probability with its R and parity."""
     candidates += d3.shape[0]
     found = examine_candidates(
         d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy, measured_sum, parity_only,
         radius_px, quick_first, quick_tails, *grid, verify_stars, width, height, margin,
-        row_limit, *cone, candidates, cuts, by_probability, threshold, best, iterations, slack)
+        row_limit, *cone, candidates, cuts, by_probability, threshold, best, iterations, slack,
+        bins)
     if found[11]:  # a candidate here was the best verified so far
         best, best_R, best_parity = found[8], found[9], found[10]
     return candidates, found, best, best_R, best_parity
@@ -162,7 +163,7 @@ def _in_patterns(f, angle, px, brightest, pattern_side, min_side_px, tolerance, 
                  bright, xy, quick_stars, focal_px, cx, cy, parity_only, radius_px,
                  quick_first, quick_tails, grid, verify_stars, width, height, margin,
                  row_limit, cone, cuts, by_probability, threshold, iterations, slack,
-                 deadline, candidates, best, best_R, best_parity, found):
+                 deadline, candidates, best, best_R, best_parity, found, bins):
     """The triples of the ``brightest`` stars (``f`` their unit vectors, ``angle`` and
     ``px`` the tables of their sides, :func:`unknown_sides`) in the paper's order, each
     with no side beyond ``pattern_side`` nor below ``min_side_px`` looked up in the
@@ -199,7 +200,7 @@ def _in_patterns(f, angle, px, brightest, pattern_side, min_side_px, tolerance, 
                     d3, i0, i1, i2, d01 + d02 + d12, bright, xy, quick_stars, focal_px, cx, cy,
                     parity_only, radius_px, quick_first, quick_tails, grid, verify_stars, width,
                     height, margin, row_limit, cone, cuts, by_probability, threshold,
-                    iterations, slack, candidates, best, best_R, best_parity)
+                    iterations, slack, candidates, best, best_R, best_parity, bins)
                 examining += clock() - joined
                 if found[0] >= 0:
                     return (FOUND, looked, candidates, i0, i1, i2, found, best, best_R,
@@ -213,7 +214,7 @@ def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, f
              step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
              radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
              row_limit, cone, cuts, by_probability, threshold, iterations, slack, candidates,
-             best, best_R, best_parity, found):
+             best, best_R, best_parity, found, bins):
     """One triple looked for in its tiers, smallest first, its candidates examined
     (steps 2-4): whether one was accepted, the candidates examined so far, the last
     examination's outcome, the best verified probability with its R and parity, and
@@ -250,7 +251,7 @@ def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, f
                 d3, i0, i1, i2, d01 + d02 + d12, bright, xy, quick_stars, focal_px, cx, cy,
                 parity_only, radius_px, quick_first, quick_tails, grid, verify_stars, width,
                 height, margin, row_limit, cone, cuts, by_probability, threshold, iterations,
-                slack, candidates, best, best_R, best_parity)
+                slack, candidates, best, best_R, best_parity, bins)
         began = clock()
         examining += began - joined
         if d3.shape[0] and found[0] >= 0:
@@ -265,7 +266,7 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
                    use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
                    quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,
                    by_probability, threshold, iterations, deadline, cheapest_first,
-                   small_perimeter, slack, patterns, pattern_side):
+                   small_perimeter, slack, patterns, pattern_side, bins):
     """Try triples until a candidate is accepted, the stars or the ``budget`` of
     triangles run out, or :func:`clock` passes ``deadline`` (see the module docstring
     and :func:`boresight.solve.lost_in_space._solve` for the arguments).
@@ -281,7 +282,9 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     ``tiers`` is :meth:`~boresight.catalog.pairs.PairTiers.arrays`, ``grid`` the quick
     test's :meth:`~boresight.catalog.skygrid.SkyGrid.arrays` and ``cone`` the deep
     list's :meth:`~boresight.catalog.skygrid.SkyGrid.footprint_arrays`; the deep list of
-    a candidate is kept within ``slack`` pixels of its frame (what the finish uses).
+    a candidate is kept within ``slack`` pixels of its frame (what the finish uses);
+    ``bins`` are the brightest ``verify_stars`` binned for their matching
+    (:func:`~boresight.solve.kernels.frame_bins` within ``radius_px``), made once.
 
     Returns how it ended (FOUND, RAN_OUT, TIMED_OUT), the triangles tried and the
     candidates examined, the accepted triple and :func:`examine_candidates`' outcome
@@ -303,7 +306,7 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
             quick_stars, focal_px, cx, cy, parity_only, radius_px, quick_first, quick_tails,
             grid, verify_stars, width, height, margin, row_limit, cone, cuts, by_probability,
             threshold, iterations, slack, deadline, candidates, best, best_R, best_parity,
-            found)
+            found, bins)
         if end != RAN_OUT:
             return (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity,
                     joining, examining)
@@ -350,7 +353,7 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
             step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
             radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
             row_limit, cone, cuts, by_probability, threshold, iterations, slack, candidates,
-            best, best_R, best_parity, found)
+            best, best_R, best_parity, found, bins)
         joining += joined
         examining += examined
         if accepted:
