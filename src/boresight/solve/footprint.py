@@ -33,7 +33,7 @@ COS_FAR = float(np.cos(FAR_FROM_AXIS))
 
 TESTED_CELLS_FROM = float(np.radians(10.0))
 """Cells are tested (:func:`cell_reaches_frame`) only in a cone of this radius or more:
-in a smaller one (a frame under 17° across) most of the cone's cells reach the frame,
+in a smaller one (a frame whose diagonal is under 19°) most of the cone's cells reach the frame,
 and the tests cost more than the stars they skip (measured, frame_view on the
 openstartracker frames 2.9 → 2.5 µs and on a tetra3 one 8.6 → 7.5 µs without them,
 and 7–10 % slower without them at 20° and 40°)."""
