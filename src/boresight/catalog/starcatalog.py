@@ -93,8 +93,6 @@ PATTERN_INDICES_STORED = 8
 """How many pattern indices a catalog's cache folder keeps (10–50 MB each); storing one
 more removes the one read or made longest ago."""
 
-_PATTERN_ARRAYS = ("keys", "stars", "sides", "pattern")
-"""The arrays of a :class:`~boresight.catalog.patterns.PatternIndex` a cache folder holds."""
 
 
 class StarCatalog:
@@ -211,25 +209,29 @@ class StarCatalog:
 
         if self._pairs_sha256 is None:
             return build_pattern_index(self.pairs, self.info.bright_stars, *key)
-        parameters = dict(zip(("radius_rad", "per_radius", "max_side_rad", "bin_rad"), key,
+        # The index's arrays are what the folder holds; its other fields, in the key's
+        # order, are what it was made with.
+        names = [(f.name, f.type is np.ndarray) for f in fields(PatternIndex)]
+        arrays_named = [name for name, is_array in names if is_array]
+        parameters = dict(zip([name for name, is_array in names if not is_array], key,
                               strict=True))
         expected = {"format": PATTERN_CACHE_FORMAT, "parameters": parameters,
                     "bright_stars": self.info.bright_stars, "pairs_sha256": self._pairs_sha256}
         digest = hashlib.sha256(json.dumps(parameters, sort_keys=True).encode()).hexdigest()
         folder = Path(self.info.cache_path) / f"patterns-{digest[:16]}"
         found = read_cached(folder, expected)
-        if found.problem is None and set(found.arrays) == set(_PATTERN_ARRAYS):
+        if found.problem is None and set(found.arrays) == set(arrays_named):
             log.info("pattern index read from %s", folder)
             _touch(folder / MANIFEST)  # used now: the last to be removed
             # In memory (a copy, 10-20 ms), not mapped: no page is first read in a solve.
-            arrays = {name: np.array(found.arrays[name]) for name in _PATTERN_ARRAYS}
+            arrays = {name: np.array(found.arrays[name]) for name in arrays_named}
             return PatternIndex(**arrays, **parameters)
         if found.problem != "not built":
             log.warning("pattern index cache %s made again: %s", folder, found.problem)
         index = build_pattern_index(self.pairs, self.info.bright_stars, *key)
         try:
             _remove_oldest(folder.parent, PATTERN_INDICES_STORED - 1, keep=folder)
-            write_cached(folder, {name: getattr(index, name) for name in _PATTERN_ARRAYS},
+            write_cached(folder, {name: getattr(index, name) for name in arrays_named},
                          expected)
         except OSError as error:
             log.warning("pattern index not stored in %s: %s", folder, error)
