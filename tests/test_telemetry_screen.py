@@ -413,6 +413,33 @@ def test_quaternion_continuity_sees_flipped_components_that_the_norm_cannot():
     assert np.median(error) < 20 * NOISE
 
 
+def test_continuity_blames_a_lost_component_alone_and_the_norm_gives_it_back():
+    """A component lost as NaN is put on that component alone by the continuity check
+    too (it had invalidated the whole sample), also across a whole-quaternion sign
+    change, and is restored from the norm with the sign of its prediction: within the
+    noise.  Two components lost at once are left unattributed."""
+    n = 20_000
+    t, q, _ = _slew(n, seed=10)
+    rng = np.random.default_rng(11)
+    rows = np.sort(rng.choice(np.arange(5, n - 5), 120, replace=False))
+    single, double = rows[:100], rows[100:]
+    component = rng.integers(0, 4, len(single))
+    corrupted = q.copy()
+    corrupted[n // 2:] *= -1.0  # the other hemisphere from here on: not a fault
+    corrupted[single, component] = np.nan
+    corrupted[double, :2] = np.nan
+    check = Check("c", "quaternion_continuity", tuple(QUATERNION), restore=True)
+    result = screen_columns(_columns(q=corrupted), [check], time=t).results[0]
+    assert result.flags[rows].all()
+    assert np.array_equal(result.culprit[single], component)
+    assert (result.culprit[double] == -1).all()
+    sign = np.where(single >= n // 2, -1.0, 1.0)
+    restored = np.array([result.after[QUATERNION[k]][row]
+                         for row, k in zip(single, component, strict=True)])
+    error = np.abs(restored - sign * q[single, component]) / NOISE
+    assert np.median(error) <= 1.5 and np.percentile(error, 95) <= 4.0
+
+
 def test_a_zeroed_position_and_gravity_record_is_flagged_by_the_meridian_check():
     """Formula (3) is r_x·g_y − r_y·g_x = 0, which a zeroed record (r = g = 0, or either
     alone) satisfies exactly: such a record is flagged as one the invariant cannot see,

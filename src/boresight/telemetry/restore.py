@@ -436,8 +436,10 @@ def continuity_attribution(residual, flags, tolerance, q=None) -> np.ndarray:
     the window): a flipped large component takes the sample into the other
     hemisphere, where the nearer sign is the wrong one.  A swap of two components
     moves two by the same amount and is left unattributed (every component
-    invalidated), as is a sample with a non-finite component, where nothing can be
-    compared.
+    invalidated).  A component lost (non-finite) alone is the culprit by itself when
+    the other three are within the window on one of the two signs; a sample with
+    more than one lost, or whose other components are off too, is left
+    unattributed.
     """
     residual = np.asarray(residual, dtype=np.float64)
     culprit = np.full(len(residual), -1, dtype=np.int16)
@@ -469,7 +471,28 @@ def continuity_attribution(residual, flags, tolerance, q=None) -> np.ndarray:
             alone &= others.max(axis=1) <= 1.0
         culprit[rows[alone]] = largest[alone]
         best = np.where(alone, ratio, best)
+    if q is not None:
+        _lost_alone(culprit, rows, np.asarray(q, dtype=np.float64)[rows], tries, scale)
     return culprit
+
+
+def _lost_alone(culprit, rows, q, tries, scale) -> None:
+    """Put on its lost component each flagged sample (``rows``, its quaternion ``q``)
+    with exactly one component non-finite and the other three within the window
+    (``scale``) on either sign of the prediction (``tries``): the residuals' other
+    components are finite there, the lost one's is not."""
+    lost = ~np.isfinite(q)
+    single = np.flatnonzero(lost.sum(axis=1) == 1)
+    if not len(single):
+        return
+    component = np.argmax(lost[single], axis=1)
+    within = np.zeros(len(single), dtype=bool)
+    for attempt in tries:
+        units = np.abs(attempt[single]) / scale[single]
+        units[np.arange(len(single)), component] = 0.0
+        with np.errstate(invalid="ignore"):
+            within |= np.all(units <= 1.0, axis=1)  # a NaN among the others fails
+    culprit[rows[single[within]]] = component[within]
 
 
 def _samples(q):
