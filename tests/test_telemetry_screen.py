@@ -179,6 +179,37 @@ def test_a_lost_component_comes_back_from_the_norm():
     assert large.sum() >= 30 and np.percentile(error[large], 95) <= 3.0
 
 
+def test_a_component_lost_where_the_attitude_jumps_is_still_named_and_restored():
+    """Where the attitude estimate jumps between samples (an update: 3 mrad, thousands
+    of σ), the prediction from the neighbours misses the lost sample's other three
+    components by far more than its scatter; a component lost alone is still the
+    culprit (the other three keep the norm), and its value comes from the norm, the
+    prediction, trusted as much less there, giving its sign: within the noise where
+    the component is large."""
+    n = 5000
+    t = np.arange(n, dtype=np.float64)
+    rng = np.random.default_rng(22)
+    rows = np.sort(rng.choice(np.arange(10, n - 10, 10), 50, replace=False))
+    component = rng.integers(0, 4, len(rows))
+    jumps = np.zeros((n, 3))
+    jumps[rows] = rng.normal(0, 3e-3 / np.sqrt(3), (len(rows), 3))
+    rotvec = np.cumsum(jumps, axis=0) + np.column_stack(
+        [0.3 * np.sin(t / 500), 0.2 * np.cos(t / 700), 1e-3 * t])
+    q = Rotation.from_rotvec(rotvec).as_quat() + rng.normal(scale=NOISE, size=(n, 4))
+    corrupted = q.copy()
+    corrupted[rows, component] = np.nan
+    check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
+    result = screen_columns(_columns(q=corrupted), [check], time=t).results[0]
+    assert np.array_equal(np.flatnonzero(result.flags), rows)
+    assert np.array_equal(result.culprit[rows], component)
+    restored = np.array([result.after[QUATERNION[k]][row]
+                         for row, k in zip(rows, component, strict=True)])
+    error = np.abs(restored - q[rows, component]) / NOISE
+    large = np.abs(q[rows, component]) > 0.3
+    assert large.sum() >= 15
+    assert np.median(error[large]) <= 2.0 and np.percentile(error[large], 95) <= 4.0
+
+
 def test_a_flagged_sample_without_attribution_invalidates_every_argument():
     n = 1000
     t, q, _ = _slew(n, seed=5)

@@ -154,7 +154,8 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray | None, flagged: np.n
     better than any other's by at least 16 (a likelihood 3000 times higher) is the
     culprit; otherwise (−1) none is: a swap, two bad components, a zeroed record.
     A non-finite component, or the one component exactly 0 (a zero-filled dropout),
-    can only be the culprit.
+    can only be the culprit, and is whenever the other three keep the norm: the
+    prediction then gives only its sign.
     ``noise`` is one component's noise σ (:func:`component_noise` when not given):
     the value from the norm carries the others' noise divided by |q_k|.
     ``covers_non_finite``: as for :func:`predict_flagged`.
@@ -202,7 +203,20 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray | None, flagged: np.n
         # component, which then keeps the bad one): a swap or two bad components fit none.
         limit = float(chdtri(4, 2.0 * ndtr(-n_sigma)))
         clear = (order[:, 0] <= limit) & (order[:, 1] - order[:, 0] >= _PREFERENCE)
+        # A value lost alone (non-finite, or the zero of a dropout) is the culprit
+        # whenever the other three keep the norm (their squares' sum within the
+        # window of ‖q‖², 2·n_sigma·noise, of 1): its size comes from the norm and
+        # only its sign from the prediction, which at a slow sampling misses the
+        # other three by more than their χ² (OPS-SAT at 10 s: a quarter of its lost
+        # components, restored from the norm to a median 0.45 σ).
+        lost = ~np.isfinite(sample)
+        lost = np.where((lost.sum(axis=1) == 1)[:, None], lost, zero & alone[:, None])
+        lone = np.flatnonzero(lost.sum(axis=1) == 1)
+        k = np.argmax(lost[lone], axis=1)
+        others = np.sum(np.where(lost[lone], 0.0, sample[lone]) ** 2, axis=1)
+        clear[lone] = others <= 1.0 + 2.0 * n_sigma * noise
     component[rows] = np.where(clear, np.argmin(misfit, axis=1), -1)
+    component[rows[lone]] = np.where(clear[lone], k, -1)
     return component, guess, spread
 
 
@@ -234,6 +248,10 @@ def predict_flagged(q: np.ndarray, time: np.ndarray | None, flagged: np.ndarray,
 
 _PREFERENCE = 16.0
 """χ² by which the culprit's replacement must fit better than any other component's."""
+
+_MISSED_BY = float(chdtri(3, 2.0 * ndtr(-5.0)))
+"""The χ² of three components at the 5σ probability (31.8): a prediction
+that misses a sample's other three by more is off there, not unlucky."""
 
 _SCALE_WINDOW = 16
 """Samples on either side whose leave-one-out residuals set a prediction's scatter."""
@@ -351,7 +369,10 @@ def quaternion_component(q: np.ndarray, component: np.ndarray, predicted: np.nda
     From the norm, q_k = ±√(1 − Σ_{j≠k} q_j²) carries the others' noise divided by
     |q_k|: variance ``noise²·(1 − q_k²)/q_k²``, fine for a large component and
     useless for one near 0.  The prediction's variance is ``scatter² − noise²`` (the
-    scatter includes the sample's own noise), at least ``noise²/2``.  The two are
+    scatter includes the sample's own noise), at least ``noise²/2``, times the other
+    three components' mean squared misfit to their prediction in their scatters
+    where their χ² is beyond the 5σ probability (the prediction of a sample the
+    attitude jumped at is trusted as much less).  The two are
     averaged with inverse-variance weights; without ``scatter`` the norm alone
     decides (the prediction only where the others exceed 1).
     """
@@ -368,12 +389,20 @@ def quaternion_component(q: np.ndarray, component: np.ndarray, predicted: np.nda
     if scatter is None:
         out[rows] = np.where(others <= 1.0, from_norm, guess)
         return out
-    spread = np.asarray(scatter, dtype=np.float64)[rows, k]
+    scatter = np.asarray(scatter, dtype=np.float64)[rows]
+    spread = scatter[np.arange(len(rows)), k]
     floor = max(float(noise), 1e-15) ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
         norm_variance = floor * (1.0 - magnitude**2) / np.maximum(magnitude**2, 1e-300)
         norm_variance = np.where(others <= 1.0, norm_variance, np.inf)
-        prediction_variance = np.maximum(spread**2 - floor, 0.5 * floor)
+        # Where the prediction misses the other three beyond chance (their χ² past
+        # the 5σ probability: the attitude jumped between samples), it is trusted as
+        # much less (its variance times their mean squared misfit in scatters).
+        units = ((rows_of(_samples(q), rows) - predicted[rows]) / scatter) ** 2
+        units[np.arange(len(rows)), k] = 0.0
+        misfit = np.sum(np.where(np.isfinite(units), units, 0.0), axis=1)
+        trust = np.where(misfit > _MISSED_BY, misfit / 3.0, 1.0)
+        prediction_variance = np.maximum(spread**2 - floor, 0.5 * floor) * trust
         prediction_variance = np.where(np.isfinite(guess), prediction_variance, np.inf)
         weight = prediction_variance / (prediction_variance + norm_variance)
         weight = np.where(np.isinf(prediction_variance), 1.0, np.nan_to_num(weight, nan=0.0))
