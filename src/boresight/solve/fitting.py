@@ -22,11 +22,22 @@ def normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_cent
     ``(2N, k)`` Jacobian is built; ``scale`` is each star's 1/σ.
     """
     k = 3 + (1 if fit_focal else 0) + (2 if fit_centre else 0)
-    A = np.zeros((k, k))
-    b = np.zeros(k)
+    A = np.empty((k, k))
+    b = np.empty(k)
+    rr = _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A, b,
+                     np.empty(k), np.empty(k))
+    return A, b, rr
+
+
+@numba.njit(cache=True, nogil=True)
+def _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A, b, jx, jy):
+    """:func:`normal_equations` into ``A`` (k×k) and ``b`` (k), with ``jx`` and ``jy``
+    (k) for one star's Jacobian rows: no array made (Gauss–Newton's steps reuse
+    them).  Returns rᵀr."""
+    k = A.shape[0]
+    A[:, :] = 0.0
+    b[:] = 0.0
     rr = 0.0
-    jx = np.zeros(k)
-    jy = np.zeros(k)
     for n in range(e.shape[0]):
         fx = R[0, 0] * e[n, 0] + R[0, 1] * e[n, 1] + R[0, 2] * e[n, 2]
         fy = R[1, 0] * e[n, 0] + R[1, 1] * e[n, 1] + R[1, 2] * e[n, 2]
@@ -57,17 +68,26 @@ def normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_cent
     for i in range(k):  # the lower half the same sums, as the products commute exactly
         for j in range(i):
             A[i, j] = A[j, i]
-    return A, b, rr
+    return rr
 
 
 @numba.njit(cache=True, nogil=True)
 def small_rotation(dx, dy, dz):
     """exp([δ]×): the rotation by |δ| about δ (Rodrigues), written out (numba's 3×3
     matrix products call BLAS, which costs more than the arithmetic)."""
+    out = np.empty((3, 3))
+    _small_rotation_into(dx, dy, dz, out)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _small_rotation_into(dx, dy, dz, out):
+    """:func:`small_rotation` written into the 3×3 ``out``."""
+    out[:, :] = 0.0
+    out[0, 0] = out[1, 1] = out[2, 2] = 1.0
     angle = np.sqrt(dx * dx + dy * dy + dz * dz)
-    out = np.eye(3)
     if angle < 1e-15:
-        return out
+        return
     kx, ky, kz = dx / angle, dy / angle, dz / angle
     s, c = np.sin(angle), 1.0 - np.cos(angle)
     # I + sin·K + (1 − cos)·K², K = [k]×, K² = k kᵀ − I
@@ -80,17 +100,22 @@ def small_rotation(dx, dy, dz):
     out[2, 0] = -s * ky + c * kx * kz
     out[1, 2] = -s * kx + c * ky * kz
     out[2, 1] = s * kx + c * ky * kz
-    return out
 
 
 @numba.njit(cache=True, nogil=True)
 def _times(A, B):
     """A·B of two 3×3 matrices, written out."""
     out = np.empty((3, 3))
+    _times_into(A, B, out)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _times_into(A, B, out):
+    """:func:`_times` written into ``out`` (not ``A`` or ``B``)."""
     for i in range(3):
         for j in range(3):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-    return out
 
 
 @numba.njit(cache=True, nogil=True)
@@ -98,21 +123,28 @@ def cholesky(A):
     """L (lower triangular) with A = L·Lᵀ of the symmetric k×k ``A`` of a fit (k ≤ 6:
     written out, a tenth of the time of numba's LAPACK call for such a matrix), and
     whether A is numerically positive definite (False: singular, L unfinished)."""
+    L = np.zeros(A.shape)
+    return L, _cholesky_into(A, L)
+
+
+@numba.njit(cache=True, nogil=True)
+def _cholesky_into(A, L):
+    """:func:`cholesky` into the k×k ``L``, zero above its diagonal (only the lower
+    triangle is written); returns whether A is positive definite."""
     k = A.shape[0]
-    L = np.zeros((k, k))
     for j in range(k):
         d = A[j, j]
         for m in range(j):
             d -= L[j, m] * L[j, m]
         if not d > 1e-300 * max(abs(A[j, j]), 1.0):
-            return L, False
+            return False
         L[j, j] = np.sqrt(d)
         for i in range(j + 1, k):
             v = A[i, j]
             for m in range(j):
                 v -= L[i, m] * L[j, m]
             L[i, j] = v / L[j, j]
-    return L, True
+    return True
 
 
 @numba.njit(cache=True, nogil=True)
@@ -121,22 +153,31 @@ def solve_normal(A, b):
     where A is not numerically positive definite (singular), the least-squares
     minimum-norm step."""
     k = b.shape[0]
-    L, definite = cholesky(A)
-    if not definite:
+    x = np.empty(k)
+    if not _solve_into(A, b, np.zeros((k, k)), np.empty(k), x):
         return np.linalg.lstsq(A, b)[0]
-    y = np.empty(k)
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
+def _solve_into(A, b, L, y, x):
+    """:func:`solve_normal` by Cholesky into ``x``, with ``L`` (k×k, zero above its
+    diagonal) and ``y`` (k) for the factor and the forward pass; False (``x``
+    unfinished) where A is not numerically positive definite."""
+    k = b.shape[0]
+    if not _cholesky_into(A, L):
+        return False
     for i in range(k):
         v = b[i]
         for m in range(i):
             v -= L[i, m] * y[m]
         y[i] = v / L[i, i]
-    x = np.empty(k)
     for i in range(k - 1, -1, -1):
         v = y[i]
         for m in range(i + 1, k):
             v -= L[m, i] * x[m]
         x[i] = v / L[i, i]
-    return x
+    return True
 
 
 @numba.njit(cache=True, nogil=True)
@@ -149,11 +190,18 @@ def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, 
     JᵀJ is singular the step is the least-squares (minimum-norm) one
     (:func:`solve_normal`)."""
     R = R.copy()
+    # The steps' arrays, made once (a numba array costs an allocation; 44 a call before).
+    k = 3 + (1 if fit_focal else 0) + (2 if fit_centre else 0)
+    A, b, jx, jy = np.empty((k, k)), np.empty(k), np.empty(k), np.empty(k)
+    L, y, x = np.zeros((k, k)), np.empty(k), np.empty(k)
+    turn, turned = np.empty((3, 3)), np.empty((3, 3))
     for _ in range(iterations):
-        A, b, _ = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal,
-                                   fit_centre)
-        step = solve_normal(A, b)
-        R = _times(small_rotation(step[0], step[1], step[2]), R)
+        _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A, b, jx,
+                    jy)
+        step = x if _solve_into(A, b, L, y, x) else np.linalg.lstsq(A, b)[0]
+        _small_rotation_into(step[0], step[1], step[2], turn)
+        _times_into(turn, R, turned)
+        R[:, :] = turned
         k = 3
         if fit_focal:
             focal += step[k]
@@ -166,7 +214,8 @@ def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, 
             big = max(big, abs(step[i]))
         if max(abs(step[0]), abs(step[1]), abs(step[2])) * focal < 1e-7 and big < 1e-7:
             break
-    A, _, rr = normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre)
+    rr = _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A, b, jx,
+                     jy)
     return _orthonormal(R), focal, cx, cy, A, rr
 
 
@@ -175,13 +224,18 @@ def _orthonormal(R):
     """The orthonormal matrix nearest a product of rotations, R·(3I − RᵀR)/2 twice:
     the polar iteration, quadratic from the rounding of the products (1e-15) to the
     last bit, as the SVD's U·Vᵀ would be, at a tenth of its cost."""
+    gram, product = np.empty((3, 3)), np.empty((3, 3))
+    out = R.copy()
     for _ in range(2):
-        gram = _times(R.T.copy(), R)
+        _times_into(out.T, out, gram)
         for i in range(3):
             for j in range(3):
                 gram[i, j] = (3.0 if i == j else 0.0) - gram[i, j]
-        R = 0.5 * _times(R, gram)
-    return R
+        _times_into(out, gram, product)
+        for i in range(3):
+            for j in range(3):
+                out[i, j] = 0.5 * product[i, j]
+    return out
 
 
 @numba.njit(cache=True, nogil=True)
