@@ -247,20 +247,20 @@ def polar_rotation(B):
     (False where det B ≤ 0, B is nearly singular or the steps did not settle: take
     the SVD then)."""
     X = B.copy()
-    norm = np.sqrt(np.sum(X * X))
+    norm = np.sqrt(_squares(X))
     det = determinant(X)
     if not (norm > 0 and det > 1e-9 * (norm / np.sqrt(3.0)) ** 3):
         return X, False
+    C = np.empty((3, 3))
     for _ in range(30):
         det = determinant(X)
         # X⁻ᵀ = cof(X) / det (the cofactor matrix)
-        C = np.empty((3, 3))
         for i in range(3):
             for j in range(3):
                 a, b = (i + 1) % 3, (i + 2) % 3
                 c, d = (j + 1) % 3, (j + 2) % 3
                 C[i, j] = (X[a, c] * X[b, d] - X[a, d] * X[b, c]) / det
-        zeta = np.sqrt(np.sqrt(np.sum(C * C)) / np.sqrt(np.sum(X * X)))
+        zeta = np.sqrt(np.sqrt(_squares(C)) / np.sqrt(_squares(X)))
         step = 0.0
         for i in range(3):
             for j in range(3):
@@ -270,6 +270,17 @@ def polar_rotation(B):
         if step < 1e-14:
             return _orthonormal(X), True
     return X, False
+
+
+@numba.njit(cache=True, nogil=True)
+def _squares(X):
+    """np.sum(X * X) of a 3×3 ``X``, in the same order (rows, then columns), without
+    the array X * X."""
+    total = 0.0
+    for i in range(3):
+        for j in range(3):
+            total += X[i, j] * X[i, j]
+    return total
 
 
 @numba.njit(cache=True, nogil=True)

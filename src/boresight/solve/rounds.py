@@ -28,6 +28,18 @@ def _median(values):
 
 
 @numba.njit(cache=True, nogil=True)
+def _same(a, b):
+    """Whether two 1-D integer arrays hold the same values (np.all(a == b) of equal
+    shapes), without the array a == b."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for k in range(a.shape[0]):
+        if a[k] != b[k]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
 def mutual_pairs(nearest_g, nearest_t):
     """Frame stars t and predicted stars g that are each other's nearest neighbour
     (:meth:`~boresight.solve.verify.Neighbours.mutual`): two index arrays."""
@@ -199,8 +211,8 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
                               keys[close[inside]] if reach else keys[inside])
         t, g = mutual_pairs(found[2], found[3])
         rows = close[inside[g]] if reach else inside[g]
-        if t.shape[0] < 4 or (round_ > 0 and t.shape[0] == previous_t.shape[0]
-                              and np.all(t == previous_t) and np.all(rows == previous_rows)):
+        if t.shape[0] < 4 or (round_ > 0 and _same(t, previous_t)
+                              and _same(rows, previous_rows)):
             break  # the final projection below, of the whole list, with this camera
         previous_t, previous_rows = t, rows
         e = e_deep[rows]
@@ -208,7 +220,10 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
         sigma_t = sigma[t]
         if round_ == 0:
             R = _wahba(e, matched_xy, 1.0 / sigma_t**2, focal, cx, cy, parity)
-        keep = np.ones(t.shape[0], dtype=np.bool_)
+        m = t.shape[0]
+        keep = np.ones(m, dtype=np.bool_)
+        error = np.empty(m)  # each match's error in its σ, and which are kept, a pass
+        clipped = np.empty(m, dtype=np.bool_)
         passes = 0
         while True:  # fit; drop the matches beyond 3 sigma and fit again, if any
             n_keep = int(keep.sum())
@@ -220,13 +235,19 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
             fit_stars = n_keep
             passes += 1
             predicted = pinhole(fit[0], fit[1], fit[2], fit[3], parity, e, 0.0, 0.0)[0]
-            error = np.sqrt((predicted[:, 0] - matched_xy[:, 0]) ** 2
-                            + (predicted[:, 1] - matched_xy[:, 1]) ** 2) / sigma_t
+            for i in range(m):
+                dx = predicted[i, 0] - matched_xy[i, 0]
+                dy = predicted[i, 1] - matched_xy[i, 1]
+                error[i] = np.sqrt(dx ** 2 + dy ** 2) / sigma_t[i]
             scale = 1.4826 * _median(error[keep]) / RAYLEIGH_MEDIAN
-            clipped = error * sigma_t <= np.maximum(3.0 * scale * sigma_t, 0.1 * radius)
-            if passes == 2 or np.all(clipped == keep):
+            unchanged = True
+            for i in range(m):
+                clipped[i] = error[i] * sigma_t[i] <= np.maximum(3.0 * scale * sigma_t[i],
+                                                                 0.1 * radius)
+                unchanged = unchanged and clipped[i] == keep[i]
+            if passes == 2 or unchanged:
                 break
-            keep = clipped
+            keep[:] = clipped
         R, focal, cx, cy, A, rr = fit
         focal_fitted, centre_fitted = with_focal, with_centre
         refits += 1
