@@ -61,3 +61,20 @@ def test_the_radix_order_is_a_stable_argsort(row_limit):
     expected = found[np.argsort(rows[found], kind="stable")]
     assert np.array_equal(by_row(found, rows, row_limit), expected)
     assert len(by_row(found[:0], rows, row_limit)) == 0
+
+
+@pytest.mark.parametrize("count, cell_deg", [(130_000, 0.67), (2_000, 5.0), (7, 20.0)])
+def test_the_grid_bins_the_stars_as_a_stable_sort_of_their_cells(catalog, count, cell_deg):
+    """The counting sort that bins the stars gives what np.argsort(kind="stable") of
+    their cells and np.searchsorted of the sorted cells gave: the same rows in the same
+    order, the same cell starts and the vectors in that order."""
+    from boresight.catalog.skygrid import _cells
+
+    vectors = np.ascontiguousarray(catalog.stars.vectors[:count])
+    grid = SkyGrid(vectors, np.radians(cell_deg))
+    cells = _cells(vectors, grid.band_height, grid.n_ra, grid.band_offset)
+    order = np.argsort(cells, kind="stable")
+    assert np.array_equal(grid.rows, order)
+    assert np.array_equal(grid.vectors, vectors[order])
+    assert np.array_equal(grid.cell_start,
+                          np.searchsorted(cells[order], np.arange(grid.band_offset[-1] + 1)))

@@ -69,11 +69,10 @@ class SkyGrid:
         self.n_ra = n_ra
         self.band_offset = np.concatenate([[0], np.cumsum(n_ra)]).astype(np.int64)
         cells = _cells(vectors, self.band_height, self.n_ra, self.band_offset)
-        order = np.argsort(cells, kind="stable")
-        self.rows = order.astype(np.int64)
-        self.vectors = np.ascontiguousarray(vectors[order])
-        self.cell_start = np.searchsorted(cells[order], np.arange(self.band_offset[-1] + 1)
-                                          ).astype(np.int64)
+        # np.argsort(cells, kind="stable") and the cells' starts in it, by a counting sort
+        # (a solve's plan makes a grid for each camera: 16 ms for 130,000 stars, 4 now).
+        self.rows, self.cell_start, self.vectors = _binned(cells, int(self.band_offset[-1]),
+                                                           vectors)
         self._geometry = None
 
     def nearest(self, directions, radius_rad: float) -> np.ndarray:
@@ -131,6 +130,29 @@ def cell_geometry(n_ra, band_offset, band_height) -> tuple:
     middle = -np.pi / 2 + (np.arange(len(n_ra)) + 0.5) * band_height
     rho = 0.5 * (2 * np.pi / n_ra) * np.cos(middle) + 0.5 * band_height
     return np.ascontiguousarray(centres), np.sin(rho), np.cos(rho)
+
+
+@numba.njit(cache=True, nogil=True)
+def _binned(cells, n_cells, vectors):
+    """The stable order of ``cells`` (np.argsort(cells, kind="stable"), by a counting
+    sort), where each of the ``n_cells`` cells starts in it (``n_cells + 1`` entries, the
+    last the count), and ``vectors`` in that order."""
+    n = cells.shape[0]
+    start = np.zeros(n_cells + 1, dtype=np.int64)
+    for k in range(n):
+        start[cells[k] + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    sorted_vectors = np.empty((n, 3))
+    for k in range(n):
+        j = fill[cells[k]]
+        fill[cells[k]] = j + 1
+        order[j] = k
+        sorted_vectors[j, 0], sorted_vectors[j, 1] = vectors[k, 0], vectors[k, 1]
+        sorted_vectors[j, 2] = vectors[k, 2]
+    return order, start, sorted_vectors
 
 
 def _cells(vectors, height, n_ra, band_offset):
