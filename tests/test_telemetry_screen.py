@@ -182,10 +182,12 @@ def test_a_lost_component_comes_back_from_the_norm():
 def test_a_component_lost_where_the_attitude_jumps_is_still_named_and_restored():
     """Where the attitude estimate jumps between samples (an update: 3 mrad, thousands
     of σ), the prediction from the neighbours misses the lost sample's other three
-    components by far more than its scatter; a component lost alone is still the
-    culprit (the other three keep the norm), and its value comes from the norm, the
-    prediction, trusted as much less there, giving its sign: within the noise where
-    the component is large."""
+    components by far more than its scatter, and a rule that needs the prediction to
+    fit them names none.  A component lost alone is the culprit while the other three
+    keep the norm and no one of them carries the miss as a second fault would (nine
+    tenths of it): most samples here (86 %), none blamed wrongly.  Its value comes from
+    the norm, the prediction, trusted as much less there, giving its sign: within the
+    noise where the component is large."""
     n = 5000
     t = np.arange(n, dtype=np.float64)
     rng = np.random.default_rng(22)
@@ -201,14 +203,37 @@ def test_a_component_lost_where_the_attitude_jumps_is_still_named_and_restored()
     check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
     result = screen_columns(_columns(q=corrupted), [check], time=t).results[0]
     assert np.array_equal(np.flatnonzero(result.flags), rows)
-    assert np.array_equal(result.culprit[rows], component)
+    named = result.culprit[rows] == component
+    assert np.all(named | (result.culprit[rows] == -1))  # never another component
+    assert named.mean() >= 0.8
     restored = np.array([result.after[QUATERNION[k]][row]
                          for row, k in zip(rows, component, strict=True)])
     error = np.abs(restored - q[rows, component]) / NOISE
-    large = np.abs(q[rows, component]) > 0.3
+    large = named & (np.abs(q[rows, component]) > 0.3)
     assert large.sum() >= 15
     assert np.median(error[large]) <= 2.0 and np.percentile(error[large], 95) <= 4.0
 
+
+def test_a_lost_component_beside_a_second_fault_is_not_blamed_alone():
+    """A component lost (NaN) in a sample whose other components keep the norm, but one
+    of which is off by 300 σ (a second fault that lowers the norm): the lost one alone
+    must not be blamed, which would restore it from a corrupted norm and keep the bad
+    component; the whole sample is invalidated instead."""
+    n = 20_000
+    t, q, _ = _slew(n, seed=30)
+    rng = np.random.default_rng(31)
+    rows = np.sort(rng.choice(np.arange(5, n - 5), 100, replace=False))
+    lost = rng.integers(0, 4, len(rows))
+    other = (lost + rng.integers(1, 4, len(rows))) % 4
+    corrupted = q.copy()
+    corrupted[rows, lost] = np.nan
+    corrupted[rows, other] -= np.sign(q[rows, other]) * np.minimum(300 * NOISE,
+                                                                   np.abs(q[rows, other]))
+    check = Check("attitude", "quaternion_norm", tuple(QUATERNION), restore=True)
+    result = screen_columns(_columns(q=corrupted), [check], time=t).results[0]
+    assert result.flags[rows].all()
+    assert (result.culprit[rows] == -1).all()
+    assert all(result.invalidated[name][rows].all() for name in QUATERNION)
 
 def test_a_flagged_sample_without_attribution_invalidates_every_argument():
     n = 1000

@@ -205,16 +205,21 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray | None, flagged: np.n
         clear = (order[:, 0] <= limit) & (order[:, 1] - order[:, 0] >= _PREFERENCE)
         # A value lost alone (non-finite, or the zero of a dropout) is the culprit
         # whenever the other three keep the norm (their squares' sum within the
-        # window of ‖q‖², 2·n_sigma·noise, of 1): its size comes from the norm and
-        # only its sign from the prediction, which at a slow sampling misses the
-        # other three by more than their χ² (OPS-SAT at 10 s: a quarter of its lost
-        # components, restored from the norm to a median 0.45 σ).
+        # window of ‖q‖², 2·n_sigma·noise, of 1) and do not miss the prediction as a
+        # second fault would: beyond their χ² with one of them carrying nine tenths
+        # of it.  Its size comes from the norm and only its sign from the
+        # prediction, which at a slow sampling misses all three beyond their χ²
+        # (OPS-SAT at 10 s: a quarter of its lost components, restored from the norm
+        # to a median 0.45 σ).
         lost = ~np.isfinite(sample)
         lost = np.where((lost.sum(axis=1) == 1)[:, None], lost, zero & alone[:, None])
         lone = np.flatnonzero(lost.sum(axis=1) == 1)
         k = np.argmax(lost[lone], axis=1)
         others = np.sum(np.where(lost[lone], 0.0, sample[lone]) ** 2, axis=1)
-        clear[lone] = others <= 1.0 + 2.0 * n_sigma * noise
+        misses = np.where(lost[lone], 0.0, np.nan_to_num(units[lone], nan=np.inf))
+        missed = np.sum(misses, axis=1)
+        second_fault = (missed > limit) & (np.max(misses, axis=1) > _SECOND_FAULT * missed)
+        clear[lone] = (others <= 1.0 + 2.0 * n_sigma * noise) & ~second_fault
     component[rows] = np.where(clear, np.argmin(misfit, axis=1), -1)
     component[rows[lone]] = np.where(clear[lone], k, -1)
     return component, guess, spread
@@ -248,6 +253,12 @@ def predict_flagged(q: np.ndarray, time: np.ndarray | None, flagged: np.ndarray,
 
 _PREFERENCE = 16.0
 """χ² by which the culprit's replacement must fit better than any other component's."""
+
+_SECOND_FAULT = 0.9
+"""The share of a lost component's other three's misfit (beyond their χ²) that one of
+them must carry to be taken for a second fault (the lost one is then not blamed
+alone): on PX4's attitude every such double fault of 3e-3, on OPS-SAT's 8 %, and 1.6
+and 1.9 % of the single lost components."""
 
 _MISSED_BY = float(chdtri(3, 2.0 * ndtr(-5.0)))
 """The χ² of three components at the 5σ probability (31.8): a prediction
