@@ -78,3 +78,19 @@ def test_the_grid_bins_the_stars_as_a_stable_sort_of_their_cells(catalog, count,
     assert np.array_equal(grid.vectors, vectors[order])
     assert np.array_equal(grid.cell_start,
                           np.searchsorted(cells[order], np.arange(grid.band_offset[-1] + 1)))
+
+
+def test_a_catalog_keeps_its_most_recently_used_grids(catalog, monkeypatch):
+    """With room for two, a third grid drops the one used longest ago, not both (a
+    stream of more cameras than are kept had every grid made again)."""
+    from boresight.catalog import starcatalog
+
+    monkeypatch.setattr(starcatalog, "GRIDS_KEPT", 2)
+    monkeypatch.setattr(catalog, "_grids", {})
+    radius = np.radians(0.01)
+    first, second = catalog.grid(radius, 5.0), catalog.grid(radius, 5.5)
+    assert catalog.grid(radius, 5.0) is first  # read: now the most recently used
+    third = catalog.grid(radius, 6.0)
+    assert catalog.grid(radius, 5.0) is first and catalog.grid(radius, 6.0) is third
+    assert catalog.grid(radius, 5.5) is not second  # the one dropped, made again
+    assert len(catalog._grids) == 2

@@ -84,7 +84,12 @@ class CatalogInfo:
 
 
 PATTERN_INDICES_KEPT = 4
-"""How many pattern indices (:meth:`StarCatalog.pattern_index`) a catalog keeps at once."""
+"""How many pattern indices (:meth:`StarCatalog.pattern_index`) a catalog keeps at once,
+the least recently used dropped first."""
+
+GRIDS_KEPT = 9
+"""How many sky grids (:meth:`StarCatalog.grid`, one per camera's quick test) a catalog
+keeps at once, the least recently used dropped first."""
 
 PATTERN_CACHE_FORMAT = 1
 """Version of a pattern index's cache folder; one of another version is made anew."""
@@ -177,11 +182,8 @@ class StarCatalog:
 
         count = len(self.stars.g_mag) if mag_limit is None else self.count_brighter(mag_limit)
         key = (count, cell_size(count, radius_rad))
-        if key not in self._grids:
-            if len(self._grids) > 8:
-                self._grids.clear()
-            self._grids[key] = SkyGrid(self.stars.vectors[:count], key[1])
-        return self._grids[key]
+        return _recently_used(self._grids, key,
+                              lambda: SkyGrid(self.stars.vectors[:count], key[1]), GRIDS_KEPT)
 
     def pattern_index(self, radius_rad: float, per_radius: int, max_side_rad: float,
                       bin_rad: float):
@@ -197,11 +199,8 @@ class StarCatalog:
         PATTERN_INDICES_STORED are kept, the least recently used removed first.  A stored
         index is read into memory (not mapped), so that no solve waits on its pages."""
         key = (float(radius_rad), int(per_radius), float(max_side_rad), float(bin_rad))
-        if key not in self._patterns:
-            if len(self._patterns) >= PATTERN_INDICES_KEPT:
-                self._patterns.clear()
-            self._patterns[key] = self._stored_pattern_index(key)
-        return self._patterns[key]
+        return _recently_used(self._patterns, key, lambda: self._stored_pattern_index(key),
+                              PATTERN_INDICES_KEPT)
 
     def _stored_pattern_index(self, key: tuple):
         """:meth:`pattern_index` of ``key`` from the cache folder, or made (and stored)."""
@@ -243,6 +242,21 @@ class StarCatalog:
         See :meth:`~boresight.catalog.cone.ConeIndex.nearest`.
         """
         return self._cone_index.nearest(directions, radius_rad, mag_limit)
+
+
+def _recently_used(cache: dict, key, make, limit: int):
+    """``cache[key]``, made by ``make()`` where it is missing; when ``limit`` entries are
+    kept already, the least recently used goes first (a dict keeps its order, and a key
+    read is put last).  Frames of more cameras than are kept then make or read again
+    only what they last used longest ago, where clearing everything had made a stream
+    of five fields read their indices from disk over and over."""
+    value = cache.pop(key, None)
+    if value is None:
+        if len(cache) >= limit:
+            del cache[next(iter(cache))]
+        value = make()
+    cache[key] = value
+    return value
 
 
 def _touch(path: Path) -> None:
