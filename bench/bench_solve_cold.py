@@ -8,6 +8,8 @@ Each frame solved by both methods (the star lists, conversions and settings of
 `bench_solve.py`: the brightest 30 stars, tetra3rs given the FOV hint) is timed in four
 states, `--repeat` times each, round-robin over the states and the methods:
 
+- swept: right after a sum over 64 MB (SWEEP_BYTES, more than the last-level cache), which
+  leaves nothing of the method's code or data in any cache: a frame after other work;
 - cold: right after a cedar-solve call (on the first tetra3 frame's stars, with its FOV
   hint), which is what `bench_solve.py`'s rotation does to a method's caches;
 - other frame: after the cedar-solve call, the method solves another frame of the same
@@ -15,7 +17,8 @@ states, `--repeat` times each, round-robin over the states and the methods:
 - same frame: after the cedar-solve call, the method solves this frame, then again;
 - warm: the method solves this frame twice in a row, nothing between (the second timed).
 
-So cold − other frame is what cold code costs (instructions, branch predictors, the
+So swept − cold is what the last-level cache still held after the cedar-solve call,
+cold − other frame is what cold code costs (instructions, branch predictors, the
 interpreter, the dispatcher, the plan's small shared arrays), other frame − same frame
 what the frame's own catalog data costs, and same frame − warm what the cedar-solve
 call evicted anyway. Reported per frame as median µs, and per state the median over
@@ -37,16 +40,19 @@ import numpy as np
 from bench_solve import TOP_N, boresight_methods, load_items, tetra3rs_method
 from benchcommon import data_dir, version
 
-STATES = ("cold", "other frame", "same frame", "warm")
+STATES = ("swept", "cold", "other frame", "same frame", "warm")
+SWEEP_BYTES = 64 * 1024 * 1024
 
 
-def timed_states(run, other, evict, repeat: int, rounds: dict) -> None:
+def timed_states(run, other, evict, repeat: int, rounds: dict, sweep) -> None:
     """Append to ``rounds[state]`` one timing (s) of ``run`` per state, ``repeat`` times,
     the states in a rotating order."""
     for r in range(repeat):
         for k in range(len(STATES)):
             state = STATES[(r + k) % len(STATES)]
-            if state == "cold":
+            if state == "swept":
+                sweep()
+            elif state == "cold":
                 evict()
             elif state == "other frame":
                 evict()
@@ -93,6 +99,11 @@ def main() -> None:
                                    fov_estimate=first.fov_deg,
                                    fov_max_error=0.05 * first.fov_deg)
 
+    swept = np.ones(SWEEP_BYTES // 8)
+
+    def sweep():
+        swept.sum()
+
     results = {}
     for set_name, set_items in items.items():
         solved = [item for item in set_items
@@ -111,7 +122,7 @@ def main() -> None:
                     rounds = {s: [] for s in STATES}
                     timed_states(lambda m=method, it=item: m.run(it),
                                  lambda m=method, it=other: m.run(it), evict, args.repeat,
-                                 rounds)
+                                 rounds, sweep)
                     row[method.name] = {s: 1e6 * statistics.median(v) for s, v in rounds.items()}
             finally:
                 gc.enable()
