@@ -154,8 +154,9 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray | None, flagged: np.n
     better than any other's by at least 16 (a likelihood 3000 times higher) is the
     culprit; otherwise (−1) none is: a swap, two bad components, a zeroed record.
     A non-finite component, or the one component exactly 0 (a zero-filled dropout),
-    can only be the culprit, and is whenever the other three keep the norm: the
-    prediction then gives only its sign.
+    can only be the culprit, and is whenever the other three keep the norm and do not
+    miss the prediction as a second fault would (one of them carrying nine tenths of
+    a miss beyond their χ²): the prediction then gives only its sign.
     ``noise`` is one component's noise σ (:func:`component_noise` when not given):
     the value from the norm carries the others' noise divided by |q_k|.
     ``covers_non_finite``: as for :func:`predict_flagged`.
@@ -256,9 +257,10 @@ _PREFERENCE = 16.0
 
 _SECOND_FAULT = 0.9
 """The share of a lost component's other three's misfit (beyond their χ²) that one of
-them must carry to be taken for a second fault (the lost one is then not blamed
-alone): on PX4's attitude every such double fault of 3e-3, on OPS-SAT's 8 %, and 1.6
-and 1.9 % of the single lost components."""
+them must carry to be taken for a second fault, the lost one then not blamed alone.
+With a NaN beside a 3e-3 fault, this takes every such sample of PX4's attitude for a
+double fault and 8 % of OPS-SAT's (10 s apart, where the prediction misses anyway);
+it refuses 1.6 % (PX4) and 1.9 % (OPS-SAT) of single lost components."""
 
 _MISSED_BY = float(chdtri(3, 2.0 * ndtr(-5.0)))
 """The χ² of three components at the 5σ probability (31.8): a prediction
