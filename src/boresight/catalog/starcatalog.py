@@ -99,7 +99,6 @@ PATTERN_INDICES_STORED = 8
 more removes the one read or made longest ago."""
 
 
-
 class StarCatalog:
     """The deep list, the bright list and the pair catalog, ready to query.
 
@@ -278,8 +277,7 @@ def _remove_oldest(parent: Path, kept: int, keep: Path) -> None:
             continue  # being written by another process, or half gone
     stored = sorted((entry for entry in stored if entry[1] != keep), reverse=True)
     for _, folder in stored[max(kept, 0):]:
-        log.info("pattern index %s removed (more than %d stored)", folder,
-                 PATTERN_INDICES_STORED)
+        log.info("pattern index %s removed (%d kept besides the one in use)", folder, kept)
         shutil.rmtree(folder, ignore_errors=True)
 
 
