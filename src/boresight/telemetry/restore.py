@@ -214,12 +214,11 @@ def quaternion_attribution(q: np.ndarray, time: np.ndarray | None, flagged: np.n
         # to a median 0.45 σ).
         lost = ~np.isfinite(sample)
         lost = np.where((lost.sum(axis=1) == 1)[:, None], lost, zero & alone[:, None])
-        lone = np.flatnonzero(lost.sum(axis=1) == 1)
-        k = np.argmax(lost[lone], axis=1)
+        lone, k = _lost_alone_in(lost)
         others = np.sum(np.where(lost[lone], 0.0, sample[lone]) ** 2, axis=1)
-        misses = np.where(lost[lone], 0.0, np.nan_to_num(units[lone], nan=np.inf))
-        missed = np.sum(misses, axis=1)
-        second_fault = (missed > limit) & (np.max(misses, axis=1) > _SECOND_FAULT * missed)
+        misses, missed = _misses_of_others(sample[lone], guess[lone], spread[lone], k)
+        second_fault = ((missed > _missed_by(n_sigma))
+                        & (np.max(misses, axis=1) > _SECOND_FAULT * missed))
         clear[lone] = (others <= 1.0 + 2.0 * n_sigma * noise) & ~second_fault
     component[rows] = np.where(clear, np.argmin(misfit, axis=1), -1)
     component[rows[lone]] = np.where(clear[lone], k, -1)
@@ -262,9 +261,29 @@ With a NaN beside a 3e-3 fault, this takes every such sample of PX4's attitude f
 double fault and 8 % of OPS-SAT's (10 s apart, where the prediction misses anyway);
 it refuses 1.6 % (PX4) and 1.9 % (OPS-SAT) of single lost components."""
 
-_MISSED_BY = float(chdtri(3, 2.0 * ndtr(-5.0)))
-"""The χ² of three components at the 5σ probability (31.8): a prediction
-that misses a sample's other three by more is off there, not unlucky."""
+
+
+def _missed_by(n_sigma: float) -> float:
+    """The χ² of three components at the probability of ``n_sigma`` (31.8 at 5σ): a
+    prediction that misses a sample's other three by more is off there, not unlucky."""
+    return float(chdtri(3, 2.0 * ndtr(-n_sigma)))
+
+
+def _misses_of_others(sample, guess, spread, component):
+    """Each component's squared miss of its prediction, in its scatter, with the one
+    ``component`` of each row (the lost or blamed one) and any whose scatter is unknown
+    counted 0, and their sum per row: how far the prediction misses the other three."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        misses = ((sample - guess) / spread) ** 2
+    misses = np.where(np.isfinite(misses), misses, 0.0)
+    misses[np.arange(len(misses)), component] = 0.0
+    return misses, np.sum(misses, axis=1)
+
+
+def _lost_alone_in(lost):
+    """The rows of an ``(M, 4)`` mask of lost components with exactly one, and which."""
+    lone = np.flatnonzero(lost.sum(axis=1) == 1)
+    return lone, np.argmax(lost[lone], axis=1)
 
 _SCALE_WINDOW = 16
 """Samples on either side whose leave-one-out residuals set a prediction's scatter."""
@@ -411,10 +430,8 @@ def quaternion_component(q: np.ndarray, component: np.ndarray, predicted: np.nda
         # Where the prediction misses the other three beyond chance (their χ² past
         # the 5σ probability: the attitude jumped between samples), it is trusted as
         # much less (its variance times their mean squared misfit in scatters).
-        units = ((rows_of(_samples(q), rows) - predicted[rows]) / scatter) ** 2
-        units[np.arange(len(rows)), k] = 0.0
-        misfit = np.sum(np.where(np.isfinite(units), units, 0.0), axis=1)
-        trust = np.where(misfit > _MISSED_BY, misfit / 3.0, 1.0)
+        _, misfit = _misses_of_others(rows_of(_samples(q), rows), predicted[rows], scatter, k)
+        trust = np.where(misfit > _missed_by(5.0), misfit / 3.0, 1.0)
         prediction_variance = np.maximum(spread**2 - floor, 0.5 * floor) * trust
         prediction_variance = np.where(np.isfinite(guess), prediction_variance, np.inf)
         weight = prediction_variance / (prediction_variance + norm_variance)
@@ -523,11 +540,9 @@ def _lost_alone(culprit, rows, q, tries, scale) -> None:
     with exactly one component non-finite and the other three within the window
     (``scale``) on either sign of the prediction (``tries``): the residuals' other
     components are finite there, the lost one's is not."""
-    lost = ~np.isfinite(q)
-    single = np.flatnonzero(lost.sum(axis=1) == 1)
+    single, component = _lost_alone_in(~np.isfinite(q))
     if not len(single):
         return
-    component = np.argmax(lost[single], axis=1)
     within = np.zeros(len(single), dtype=bool)
     for attempt in tries:
         units = np.abs(attempt[single]) / scale[single]
