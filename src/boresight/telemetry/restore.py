@@ -258,7 +258,7 @@ _SECOND_FAULT = 0.9
 """The share of a lost component's other three's misfit (beyond their χ²) that one of
 them must carry to be taken for a second fault, the lost one then not blamed alone.
 With a NaN beside a 3e-3 fault, this takes every such sample of PX4's attitude for a
-double fault and 8 % of OPS-SAT's (10 s apart, where the prediction misses anyway);
+double fault and 10 % of OPS-SAT's (10 s apart, where the prediction misses anyway);
 it refuses 1.6 % (PX4) and 1.9 % (OPS-SAT) of single lost components."""
 
 
