@@ -29,7 +29,7 @@ def normal_equations(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_cent
     return A, b, rr
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A, b, jx, jy):
     """:func:`normal_equations` into ``A`` (k×k) and ``b`` (k), with ``jx`` and ``jy``
     (k) for one star's Jacobian rows: no array made (Gauss–Newton's steps reuse
@@ -80,7 +80,7 @@ def small_rotation(dx, dy, dz):
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _small_rotation_into(dx, dy, dz, out):
     """:func:`small_rotation` written into the 3×3 ``out``."""
     out[:, :] = 0.0
@@ -110,7 +110,7 @@ def _times(A, B):
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _times_into(A, B, out):
     """:func:`_times` written into ``out`` (not ``A`` or ``B``)."""
     for i in range(3):
@@ -127,7 +127,7 @@ def cholesky(A):
     return L, _cholesky_into(A, L)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _cholesky_into(A, L):
     """:func:`cholesky` into the k×k ``L``, zero above its diagonal (only the lower
     triangle is written); returns whether A is positive definite."""
@@ -159,7 +159,7 @@ def solve_normal(A, b):
     return x
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _solve_into(A, b, L, y, x):
     """:func:`solve_normal` by Cholesky into ``x``, with ``L`` (k×k, zero above its
     diagonal) and ``y`` (k) for the factor and the forward pass; False (``x``
@@ -272,7 +272,7 @@ def polar_rotation(B):
     return X, False
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _squares(X):
     """np.sum(X * X) of a 3×3 ``X``, in the same order (rows, then columns), without
     the array X * X."""
@@ -283,7 +283,7 @@ def _squares(X):
     return total
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def determinant(X):
     """det X of a 3×3 X, written out."""
     return (X[0, 0] * (X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1])
