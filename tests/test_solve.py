@@ -635,8 +635,12 @@ def test_a_solution_made_without_its_init_has_every_field(catalog):
     solution = solve_lost_in_space(stars.x, stars.y, 1024, 768, 4000.0, catalog)
     assert solution.solved
     names = {f.name for f in dataclasses.fields(Solution)}
-    lazy = {"camera", "stats", "matches", "sigma", "timing_ms"}  # made when first read
-    assert names - set(vars(solution)) == lazy
+    assert set(vars(solution)) & names == {"status"}  # the rest made when first read
+    assert type(solution.triangles) is int and type(solution.candidates) is int
+    assert type(solution.paper_criterion) is bool and solution.best_candidate == {}
+    assert type(solution.rmse_px) is float and type(solution.false_match_probability) is float
+    assert solution.delta_x_px == solution.rmse_px / np.sqrt(2.0)
+    assert solution.camera_from_icrs.shape == (3, 3)
     made = solution.camera
     assert solution.camera is made and "camera" in vars(solution)  # made once, kept
     again = dataclasses.replace(solution)  # through __init__, every field given

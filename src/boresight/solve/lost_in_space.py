@@ -502,10 +502,10 @@ def _solve(x, y, sigma, camera, plan, settings, started) -> Solution:
     limit = settings.timeout_s
     out = frame.solve_frame(x, y, sigma, np.inf if limit is None else started + limit,
                             plan.packed.table, plan.packed.values)
-    head = out[:outcome.HEAD].tolist()
-    if head[outcome.CODE]:
-        _refuse_bad(head[outcome.CODE])
-    if head[outcome.END] != triples.FOUND:
+    if out[outcome.CODE]:
+        _refuse_bad(int(out[outcome.CODE]))
+    if out[outcome.END] != triples.FOUND:
+        head = out[:outcome.HEAD].tolist()
         best = head[outcome.BEST]
         best = {} if not math.isfinite(best) else {
             "false_match_probability": best,
@@ -517,7 +517,7 @@ def _solve(x, y, sigma, camera, plan, settings, started) -> Solution:
                         timing_ms=stage_times(head[outcome.JOINING], head[outcome.EXAMINING],
                                               0.0, started),
                         best_candidate=best)
-    return solved(camera, out, head, started)
+    return solved(camera, out, started)
 
 
 def _compiled():
@@ -538,12 +538,17 @@ _NO_PATTERNS = (np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int32), n
 """An empty pattern index's arrays (its look-ups are never made)."""
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _vector(values, name: str) -> np.ndarray:
     """``values`` as a 1-D, contiguous, writeable float64 array (itself when it is one
     already): the one kind of array the compiled solve is made for (a strided or
     read-only one would have it compiled anew, for seconds)."""
-    if (type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1
-            and values.flags.c_contiguous and values.flags.writeable):
+    # (flags.carray: C-contiguous, aligned and writeable, in one look-up; a float64
+    # dtype of the machine's byte order is numpy's one instance of it.)
+    if (type(values) is np.ndarray and values.dtype is _FLOAT64 and values.ndim == 1
+            and values.flags.carray):
         return values
     try:
         vector = np.asarray(values, dtype=np.float64).ravel()

@@ -15,8 +15,11 @@ from boresight.solve import outcome
 from boresight.solve.refine import sigma_dict
 from boresight.solve.verify import MatchCounts
 
-LAZY_FIELDS = frozenset(("camera", "stats", "matches", "sigma", "timing_ms"))
-"""The fields of a solved frame's :class:`Solution` made when first read."""
+LAZY_FIELDS = frozenset(("camera", "camera_from_icrs", "stats", "matches", "rmse_px",
+                         "delta_x_px", "false_match_probability", "sigma", "triangles",
+                         "candidates", "timing_ms", "paper_criterion", "best_candidate"))
+"""The fields of a solved frame's :class:`Solution` made when first read: all but
+``status``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,9 +60,9 @@ class Solution:
         no candidate reached the verification; what a frame that fails "looked
         like" and how far it was from being accepted.
 
-    A solved frame's ``camera``, ``stats``, ``matches``, ``sigma`` and ``timing_ms``
-    are made from the compiled solve's arrays when first read (the same values; a
-    frame's attitude is then ready microseconds sooner).
+    A solved frame's fields but ``status`` are made from the compiled solve's array
+    when first read (the same values; a frame's outcome is then ready microseconds
+    sooner).
     """
 
     status: str
@@ -82,8 +85,8 @@ class Solution:
         return self.status == "solved"
 
     def __getattr__(self, name):
-        """A field a solve leaves to be made when first read (:class:`Fitted`: the
-        camera, the counts, the matches, the σ and the times), made and kept."""
+        """A field a solve leaves to be made when first read (:class:`Fitted`, every
+        field of a solved frame but its status), made and kept."""
         fitted = self.__dict__.get("_fitted")
         if fitted is None or name not in LAZY_FIELDS:
             raise AttributeError(f"'Solution' object has no attribute {name!r}")
@@ -146,22 +149,31 @@ for _name in LAZY_FIELDS & set(vars(Solution)):
 
 class Fitted:
     """What the compiled call gave of a solved frame (its one array, ``out``, laid out
-    as :data:`boresight.solve.outcome.HEAD` says, and its head as Python numbers), and
-    the fields of its :class:`Solution` made from it when first read
-    (:meth:`Solution.__getattr__`): a control centre solving frame after frame reads
-    R, and each Python object made costs microseconds when the code is cold (a frame
-    fresh from a camera)."""
+    as :data:`boresight.solve.outcome.HEAD` says), and the fields of its
+    :class:`Solution` made from it when first read (:meth:`Solution.__getattr__`): a
+    control centre solving frame after frame reads R, and each Python object made
+    costs microseconds when the code is cold (a frame fresh from a camera)."""
 
-    __slots__ = ("_camera", "_out", "_head", "_started", "_ended")
+    __slots__ = ("_camera", "_out", "_numbers", "_started", "_ended")
 
-    def __init__(self, camera, out, head, started, ended):
-        self._camera, self._out, self._head = camera, out, head
+    def __init__(self, camera, out, started, ended):
+        self._camera, self._out, self._numbers = camera, out, None
         self._started, self._ended = started, ended
+
+    @property
+    def _head(self) -> list:
+        """The head of ``out`` as Python numbers (made once)."""
+        if self._numbers is None:
+            self._numbers = self._out[:outcome.HEAD].tolist()
+        return self._numbers
 
     def camera(self) -> CameraModel:
         head = self._head
         return self._camera.refitted(head[outcome.FOCAL], (head[outcome.CX], head[outcome.CY]),
                                      int(head[outcome.PARITY]))
+
+    def camera_from_icrs(self) -> np.ndarray:
+        return self._out[outcome.R:outcome.R + 9].reshape(3, 3)
 
     def stats(self) -> MatchCounts:
         return MatchCounts.of(int(v) for v in self._head[outcome.COUNTS:outcome.COUNTS + 7])
@@ -175,6 +187,15 @@ class Fitted:
                 "predicted_x": predicted_x, "predicted_y": predicted_y,
                 "residual_px": residual}
 
+    def rmse_px(self) -> float:
+        return self._head[outcome.RMSE]
+
+    def delta_x_px(self) -> float:
+        return self._head[outcome.RMSE] / math.sqrt(2.0)
+
+    def false_match_probability(self) -> float:
+        return self._head[outcome.PROBABILITY]
+
     def sigma(self) -> dict:
         head = self._head
         if not head[outcome.REFITS]:
@@ -183,26 +204,32 @@ class Fitted:
         return sigma_dict(errors, bool(head[outcome.FOCAL_FITTED]),
                           bool(head[outcome.CENTRE_FITTED]))
 
+    def triangles(self) -> int:
+        return int(self._head[outcome.TRIANGLES])
+
+    def candidates(self) -> int:
+        return int(self._head[outcome.CANDIDATES])
+
     def timing_ms(self) -> dict:
         head = self._head
         return stage_times(head[outcome.JOINING], head[outcome.EXAMINING], head[outcome.FINISHING],
                            self._started, self._ended)
 
+    def paper_criterion(self) -> bool:
+        return bool(self._head[outcome.PAPER])
 
-def solved(camera, out, head, started) -> Solution:
-    """The Solution of a solved frame from the compiled call's array ``out`` and its
-    head (``head``, as Python numbers) and the given ``camera``, made without the frozen
-    ``__init__``'s object.__setattr__, its lazy fields (:data:`LAZY_FIELDS`) left to be
-    made when first read."""
+    def best_candidate(self) -> dict:
+        return {}
+
+
+def solved(camera, out, started) -> Solution:
+    """The Solution of a solved frame from the compiled call's array ``out`` and the
+    given ``camera``, made without the frozen ``__init__``'s object.__setattr__, every
+    field but its status (:data:`LAZY_FIELDS`) left to be made when first read."""
     solution = object.__new__(Solution)
-    rmse = head[outcome.RMSE]
-    solution.__dict__.update(
-        status="solved", camera_from_icrs=out[outcome.R:outcome.R + 9].reshape(3, 3),
-        rmse_px=rmse, delta_x_px=rmse / math.sqrt(2.0),
-        false_match_probability=head[outcome.PROBABILITY],
-        triangles=int(head[outcome.TRIANGLES]), candidates=int(head[outcome.CANDIDATES]),
-        paper_criterion=bool(head[outcome.PAPER]), best_candidate={},
-        _fitted=Fitted(camera, out, head, started, time.perf_counter()))
+    fields = solution.__dict__
+    fields["status"] = "solved"
+    fields["_fitted"] = Fitted(camera, out, started, time.perf_counter())
     return solution
 
 
