@@ -173,25 +173,31 @@ def stars_table(x, y, sigma):
 
 
 @numba.njit(cache=True, nogil=True)
-def solve_frame(x, y, sigma, deadline, table, values):
+def solve_frame(x, y, sigma, deadline, table, values, out):
     """The stars checked and tabled (:func:`stars_table`; ``sigma`` empty for equal
     weights) and solved (:func:`solve_table`, the ``deadline`` and the constants
     :func:`pack_constants` packed into ``table`` and ``values``), in one call from
     Python: each call from Python costs microseconds, tens of them when the code is
-    cold.  Returns the outcome as one array (:mod:`~boresight.solve.outcome`):
-    :func:`stars_table`'s code and, where it is GOOD, :func:`solve_table`'s outcome
-    (else nothing solved: refuse the input)."""
+    cold.  The outcome is written into ``out`` (:mod:`~boresight.solve.outcome`; room
+    for :func:`~boresight.solve.outcome.size` of the stars: a returned array would
+    cost its boxing, two microseconds when cold): :func:`stars_table`'s code and,
+    where it is GOOD, :func:`solve_table`'s outcome (else nothing solved: refuse the
+    input).  Returns how many values were written, or −1 (nothing written) when
+    ``out`` is too short."""
+    if out.shape[0] < at.HEAD:
+        return -1
     code, xy, weights = stars_table(x, y, sigma)
     if code != GOOD:
-        out = np.zeros(at.HEAD)
+        out[:at.HEAD] = 0.0
         out[at.CODE], out[at.END], out[at.BEST], out[at.RMSE] = code, RAN_OUT, np.inf, np.nan
-        return out
+        return at.HEAD
     search, candidate, finish = solve_table(xy, weights, deadline, *_unpacked(table, values))
     end, triangles, candidates, best, best_R, best_parity, joining, examining = search
     (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, matches, rmse,
      finishing) = finish
     k, n = errors.shape[0], matches.shape[1]
-    out = np.empty(at.HEAD + k + 7 * n)
+    if out.shape[0] < at.HEAD + k + 7 * n:
+        return -1
     out[at.CODE], out[at.END], out[at.TRIANGLES] = code, end, triangles
     out[at.CANDIDATES], out[at.BEST], out[at.BEST_PARITY] = candidates, best, best_parity
     out[at.JOINING], out[at.EXAMINING] = joining, examining
@@ -206,8 +212,10 @@ def solve_frame(x, y, sigma, deadline, table, values):
         out[at.COUNTS + i] = counts[i]
     out[at.N_ERRORS], out[at.N_MATCHES] = k, n
     out[at.HEAD:at.HEAD + k] = errors
-    out[at.HEAD + k:] = matches.ravel()
-    return out
+    for i in range(7):
+        for j in range(n):
+            out[at.HEAD + k + i * n + j] = matches[i, j]
+    return at.HEAD + k + 7 * n
 
 
 @numba.njit(cache=True, nogil=True)

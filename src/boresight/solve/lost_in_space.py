@@ -500,8 +500,10 @@ def _solve(x, y, sigma, camera, plan, settings, started) -> Solution:
     """
     frame, triples = _compiled()
     limit = settings.timeout_s
-    out = frame.solve_frame(x, y, sigma, np.inf if limit is None else started + limit,
-                            plan.packed.table, plan.packed.values)
+    out = np.empty(outcome.size(len(x)))
+    if frame.solve_frame(x, y, sigma, np.inf if limit is None else started + limit,
+                         plan.packed.table, plan.packed.values, out) < 0:
+        raise RuntimeError("the compiled solve's outcome did not fit outcome.size()")
     if out[outcome.CODE]:
         _refuse_bad(int(out[outcome.CODE]))
     if out[outcome.END] != triples.FOUND:

@@ -23,3 +23,12 @@ _SIZES = (("CODE", 1), ("END", 1), ("TRIANGLES", 1), ("CANDIDATES", 1), ("BEST",
 (CODE, END, TRIANGLES, CANDIDATES, BEST, BEST_R, BEST_PARITY, JOINING, EXAMINING, PARITY,
  PROBABILITY, PAPER, R, FOCAL, CX, CY, FOCAL_FITTED, CENTRE_FITTED, REFITS, RMSE, FINISHING,
  COUNTS, N_ERRORS, N_MATCHES, HEAD) = accumulate((size for _, size in _SIZES), initial=0)
+
+MOST_ERRORS = 6
+"""The parameter errors at most: the attitude's three, Φ and the principal point's two."""
+
+
+def size(stars: int) -> int:
+    """The room an outcome of ``stars`` stars may take: the head, the errors at most and
+    seven values a match, each star matched at most once."""
+    return HEAD + MOST_ERRORS + 7 * stars
