@@ -163,7 +163,7 @@ def _cells(vectors, height, n_ra, band_offset):
     return band_offset[band] + cell
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def grid_nearest(x, y, z, cos_radius, vectors, cell_start, band_offset, n_ra, band_height):
     """Index (into the grid's sorted ``vectors``) of the vector nearest (x, y, z) with
     ``v·d >= cos_radius``, or −1.  (x, y, z) is normalised here."""

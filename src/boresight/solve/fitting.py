@@ -198,21 +198,22 @@ def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, 
     for _ in range(iterations):
         _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A, b, jx,
                     jy)
-        step = x if _solve_into(A, b, L, y, x) else np.linalg.lstsq(A, b)[0]
-        _small_rotation_into(step[0], step[1], step[2], turn)
+        if not _solve_into(A, b, L, y, x):
+            x[:] = np.linalg.lstsq(A, b)[0]  # (into x: the step stays one array)
+        _small_rotation_into(x[0], x[1], x[2], turn)
         _times_into(turn, R, turned)
         R[:, :] = turned
         k = 3
         if fit_focal:
-            focal += step[k]
+            focal += x[k]
             k += 1
         if fit_centre:
-            cx += step[k]
-            cy += step[k + 1]
+            cx += x[k]
+            cy += x[k + 1]
         big = 0.0
-        for i in range(3, step.shape[0]):
-            big = max(big, abs(step[i]))
-        if max(abs(step[0]), abs(step[1]), abs(step[2])) * focal < 1e-7 and big < 1e-7:
+        for i in range(3, x.shape[0]):
+            big = max(big, abs(x[i]))
+        if max(abs(x[0]), abs(x[1]), abs(x[2])) * focal < 1e-7 and big < 1e-7:
             break
     rr = _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A, b, jx,
                      jy)

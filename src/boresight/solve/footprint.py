@@ -23,7 +23,6 @@ probability and the matches are those of the sorted list.
 import numba
 import numpy as np
 
-from boresight.catalog.buffers import grown
 from boresight.catalog.skygrid import band_cells, cone_bands
 
 FAR_FROM_AXIS = 1.4
@@ -114,8 +113,14 @@ def frame_view(x, y, z, radius, R, parity, focal, cx, cy, width, height, slack, 
     sin_radius = np.sin(radius)
     ra, dec, reach, first_band, last_band = cone_bands(x, y, z, radius, n_ra.shape[0],
                                                        band_height)
-    # The cells first (hundreds), so that the stars' loop writes without a check.
-    kept = np.empty(64, dtype=np.int64)
+    # The cells first (hundreds), so that the stars' loop writes without a check; their
+    # number bounded before (an array grown in the loop is reference-counted at every
+    # cell).
+    room = 0
+    for b in range(first_band, last_band + 1):
+        first, last = band_cells(b, dec, ra, reach, sin_radius, n_ra[b], band_height)
+        room += last - first + 1
+    kept = np.empty(room, dtype=np.int64)
     n_cells = total = 0
     untested = radius < TESTED_CELLS_FROM
     for b in range(first_band, last_band + 1):
@@ -128,8 +133,6 @@ def frame_view(x, y, z, radius, R, parity, focal, cx, cy, width, height, slack, 
                                                     parity, focal, cx, cy, width, height,
                                                     slack):
                 continue
-            if n_cells == kept.shape[0]:
-                kept = grown(kept, n_cells, 2 * n_cells)
             kept[n_cells] = cell
             n_cells += 1
             total += cell_start[cell + 1] - cell_start[cell]
