@@ -13,7 +13,7 @@ from boresight.solve import fitting, kernels
 from boresight.solve.attitude import is_rotation, rotation_from_two_pairs, wahba_rotation
 from boresight.solve.lost_in_space import SolveSettings, _plan, solve_lost_in_space
 from boresight.solve.refine import project, refine_camera
-from boresight.solve.verify import match_counts
+from boresight.solve.verify import Neighbours, match_counts
 
 
 def _random_rotation(rng):
@@ -284,7 +284,7 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
     tails = 10.0 ** -np.arange(1, quick_stars + 1)  # Poisson tails of chance hits, made up
     limit = catalog.count_brighter(10.0)
     (index, R, parity, focal, probability, counts, rows, vectors, best, best_R, best_parity,
-     best_found, positions) = examine_candidates(
+     best_found, positions, matched_t, matched_g) = examine_candidates(
         d3, bright, xy, 0, 1, 2, quick_stars, camera.focal_length_px, 511.5, 383.5, sum(side),
         0, radius_px, 3, tails, *grid.arrays(), 100, 1024.0, 768.0, 1.05, limit,
         *catalog.cone_grid().footprint_arrays(), len(d3), BRIGHTEST_CUTS, True, threshold,
@@ -323,6 +323,13 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
     assert np.array_equal(vectors[order], expected_vectors[near])
     np.testing.assert_array_equal(positions[order], expected_positions[near])
     assert counts == expected_counts and probability == expected_probability == best
+    # The verification's mutual pairs, which the finish's first round takes: the same
+    # stars, paired with the same catalog stars.
+    neighbours = Neighbours(*pairs)
+    t_expected, g_expected, _ = neighbours.mutual()
+    assert len(t_expected) >= 10
+    np.testing.assert_array_equal(matched_t, t_expected)
+    np.testing.assert_array_equal(rows[matched_g], expected_rows[inside][g_expected])
     assert probability <= threshold and np.array_equal(best_R, R) and best_parity == 1
     predicted = project(R, focal, (511.5, 383.5), 1, expected_vectors)
     assert counts == tuple(match_counts(xy, predicted[
@@ -943,7 +950,6 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
     from boresight.solve import rounds
     from boresight.solve.refine import fit_sigma
     from boresight.solve.rounds import finish_rounds
-    from boresight.solve.verify import Neighbours
 
     rng = np.random.default_rng(int(fov_deg) + parity)
     size = (1024, 768)
@@ -967,14 +973,14 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
     got = finish_rounds(start, start_focal, 511.5, 383.5, float(parity), e_deep,
                         kernels.NO_KEYS, stars, sigma, 9.0, *map(float, size), 4, True,
                         fit_centre, max_centre_sigma, 10, slack, given,
-                        kernels.frame_bins(stars, 9.0))
+                        kernels.frame_bins(stars, 9.0), rounds.no_first())
     # The same list in another order, with its rows as keys: the same rounds.
     shuffled = rng.permutation(len(e_deep))
     again = finish_rounds(start, start_focal, 511.5, 383.5, float(parity),
                           np.ascontiguousarray(e_deep[shuffled]), shuffled, stars, sigma, 9.0,
                           *map(float, size), 4, True, fit_centre, max_centre_sigma, 10, slack,
                           np.ascontiguousarray(given[shuffled]) if len(given) else given,
-                          kernels.frame_bins(stars, 9.0))
+                          kernels.frame_bins(stars, 9.0), rounds.no_first())
     for a, b in zip(got[:10], again[:10], strict=True):
         np.testing.assert_array_equal(a, b)
     assert got[13] == again[13]

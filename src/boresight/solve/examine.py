@@ -59,7 +59,7 @@ def nothing_accepted(best_probability, best_R, best_parity, best_found):
     """:func:`examine_candidates`' outcome when no candidate is accepted (index −1)."""
     return (-1, best_R, 1, 0.0, 1.0, (0, 0, 0, 0, 0, 0, 0), np.zeros(0, dtype=np.int64),
             np.zeros((0, 3)), best_probability, best_R, best_parity, best_found,
-            np.zeros((0, 2)))
+            np.zeros((0, 2)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -94,7 +94,9 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     within ``slack`` of the frame, in the grid's order); then the smallest
     probability seen, ``best_probability`` included, with its R and parity
     (``best_found`` says whether a candidate here set it); last the deep list's
-    positions at the accepted R and Φ (where the finish starts).
+    positions at the accepted R and Φ (where the finish starts) and the mutual pairs of
+    its verification: the stars t of ``xy[:verify_stars]`` and their partners' indices
+    into the deep list (empty when none was accepted).
     """
     n_stars = xy.shape[0]
     stars = np.empty(quick_stars, dtype=np.int64)
@@ -169,10 +171,10 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
                 accepted = paper_criterion(counts)
             if probability < best_probability:
                 best_probability, best_R, best_parity, best_found = probability, Rc.copy(), p, True
+            t, g = mutual_pairs(found[2], found[3])
             if accepted:
                 return (c, Rc, p, phi, probability, counts, deep, deep_e, best_probability,
-                        best_R, best_parity, best_found, projected)
-            t, g = mutual_pairs(found[2], found[3])
+                        best_R, best_parity, best_found, projected, t, inside[g])
             if attempt == 1 or t.shape[0] < 4:
                 break
             e = np.ascontiguousarray(deep_e[inside[g]])

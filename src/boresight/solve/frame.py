@@ -270,7 +270,9 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
         np.ascontiguousarray(R), start_focal, cx, cy, float(parity), deep_e, deep, xy, sigma,
         radius_px, width, height, rounds, refine_focal, fit_centre, max_centre_sigma,
         iterations, slack, projected,
-        bins if n_t == xy.shape[0] else frame_bins(xy, radius_px))
+        bins if n_t == xy.shape[0] else frame_bins(xy, radius_px),
+        # The verification matched every star at this camera: the first round's matching.
+        (end == FOUND and refine_focal and n_t == xy.shape[0], found[13], found[14]))
     errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)
     t, g = mutual_pairs(pairs[2], pairs[3])
     n = t.shape[0]

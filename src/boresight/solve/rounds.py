@@ -133,10 +133,15 @@ def largest_shift(R0, focal0, cx0, cy0, R, focal, cx, cy, parity, width, height)
     return shift
 
 
+def no_first() -> tuple:
+    """:func:`finish_rounds`' ``first`` when no matching was made with its camera."""
+    return False, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+
+
 @numba.njit(cache=True, nogil=True)
 def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, width, height,
                   rounds, fit_focal, fit_centre, max_centre_sigma, iterations, slack,
-                  projected, bins):
+                  projected, bins, first):
     """Up to ``rounds`` rounds of matching and refitting (see the module docstring).
 
     ``e_deep`` are the deep list's unit vectors, ``keys`` their catalog rows (empty
@@ -163,6 +168,11 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     (:func:`~boresight.solve.kernels.pinhole`: the verification made them already), or
     an empty (0, 2) array to have them made here; ``bins`` are ``xy`` binned for every
     round's matching (:func:`~boresight.solve.kernels.frame_bins` within ``radius``).
+    ``first`` is (given, t, rows): when given, the first round's matching already made
+    with the camera given (the verification's, of every frame star with the deep list
+    inside the frame, ``projected`` its positions), the mutual pairs' stars t and their
+    indices into ``e_deep``, which the first round takes instead of matching again
+    (:func:`no_first` where there is none).
 
     Returns R, Φ, the centre, JᵀJ and rᵀr of the last fit with its star count
     and whether it fitted Φ and the centre (``refits`` 0 when none was made),
@@ -202,15 +212,18 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     previous_t = np.zeros(0, dtype=np.int64)
     previous_rows = np.zeros(0, dtype=np.int64)
     for round_ in range(rounds):
-        if reach:
-            projected, inside = pinhole(R, focal, cx, cy, parity, e_close, width, height)
+        if round_ == 0 and first[0]:  # made with this camera (by the verification)
+            t, rows = first[1], first[2]
         else:
-            projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
-        g_xy = projected[inside]
-        found = neighbours_in(bins, xy, g_xy, radius,
-                              keys[close[inside]] if reach else keys[inside])
-        t, g = mutual_pairs(found[2], found[3])
-        rows = close[inside[g]] if reach else inside[g]
+            if reach:
+                projected, inside = pinhole(R, focal, cx, cy, parity, e_close, width, height)
+            else:
+                projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
+            g_xy = projected[inside]
+            found = neighbours_in(bins, xy, g_xy, radius,
+                                  keys[close[inside]] if reach else keys[inside])
+            t, g = mutual_pairs(found[2], found[3])
+            rows = close[inside[g]] if reach else inside[g]
         if t.shape[0] < 4 or (round_ > 0 and _same(t, previous_t)
                               and _same(rows, previous_rows)):
             break  # the final projection below, of the whole list, with this camera
