@@ -973,17 +973,28 @@ def test_the_compiled_rounds_are_the_python_rounds(fov_deg, parity, fit_centre,
     got = finish_rounds(start, start_focal, 511.5, 383.5, float(parity), e_deep,
                         kernels.NO_KEYS, stars, sigma, 9.0, *map(float, size), 4, True,
                         fit_centre, max_centre_sigma, 10, slack, given,
-                        kernels.frame_bins(stars, 9.0), rounds.no_first())
+                        kernels.frame_bins(stars, 9.0), rounds.no_first(), 0)
     # The same list in another order, with its rows as keys: the same rounds.
     shuffled = rng.permutation(len(e_deep))
     again = finish_rounds(start, start_focal, 511.5, 383.5, float(parity),
                           np.ascontiguousarray(e_deep[shuffled]), shuffled, stars, sigma, 9.0,
                           *map(float, size), 4, True, fit_centre, max_centre_sigma, 10, slack,
                           np.ascontiguousarray(given[shuffled]) if len(given) else given,
-                          kernels.frame_bins(stars, 9.0), rounds.no_first())
+                          kernels.frame_bins(stars, 9.0), rounds.no_first(), 0)
     for a, b in zip(got[:10], again[:10], strict=True):
         np.testing.assert_array_equal(a, b)
     assert got[13] == again[13]
+    # Every star projected in every round (no reach): the same rounds.
+    whole = finish_rounds(start, start_focal, 511.5, 383.5, float(parity), e_deep,
+                          kernels.NO_KEYS, stars, sigma, 9.0, *map(float, size), 4, True,
+                          fit_centre, max_centre_sigma, 10, slack, given,
+                          kernels.frame_bins(stars, 9.0), rounds.no_first(), 10**9)
+    for a, b in zip(got, whole, strict=True):
+        if isinstance(a, tuple):
+            for u, v in zip(a, b, strict=True):
+                np.testing.assert_array_equal(u, v)
+        else:
+            np.testing.assert_array_equal(a, b)
     t_again, g_again = rounds.mutual_pairs(again[12][2], again[12][3])
     t_got, g_got = rounds.mutual_pairs(got[12][2], got[12][3])
     np.testing.assert_array_equal(t_again, t_got)

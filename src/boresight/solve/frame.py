@@ -34,7 +34,7 @@ from boresight.solve.examine import paper_criterion
 from boresight.solve.fitting import parameter_errors
 from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import frame_bins
-from boresight.solve.rounds import finish_rounds, mutual_pairs
+from boresight.solve.rounds import REACH_FROM, finish_rounds, mutual_pairs
 from boresight.solve.triples import FOUND, RAN_OUT, search_triples
 
 GOOD, NOT_FINITE, BAD_SIGMA = 0, 1, 2
@@ -272,7 +272,8 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
         iterations, slack, projected,
         bins if n_t == xy.shape[0] else frame_bins(xy, radius_px),
         # The verification matched every star at this camera: the first round's matching.
-        (end == FOUND and refine_focal and n_t == xy.shape[0], found[13], found[14]))
+        (end == FOUND and refine_focal and n_t == xy.shape[0], found[13], found[14]),
+        REACH_FROM)
     errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)
     t, g = mutual_pairs(pairs[2], pairs[3])
     n = t.shape[0]

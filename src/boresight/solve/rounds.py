@@ -16,6 +16,12 @@ import numpy as np
 from boresight.solve.fitting import gauss_newton, parameter_errors, polar_rotation
 from boresight.solve.kernels import marked_cells, neighbours_in, paper_counts, pinhole
 
+REACH_FROM = 400
+"""The solve's rounds project only the deep-list stars within reach of a frame star
+(:func:`within_reach`) when the list holds at least this many (:func:`finish_rounds`'
+``reach_from``): a shorter one is projected whole, in less time than finding those
+stars (the openstartracker frames' 100–180 stars: 3–4 % of a cold solve)."""
+
 RAYLEIGH_MEDIAN = float(np.sqrt(np.log(4.0)))
 """The median of a Rayleigh distribution of unit σ: a 2-D error's median over its σ."""
 
@@ -141,7 +147,7 @@ def no_first() -> tuple:
 @numba.njit(cache=True, nogil=True)
 def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, width, height,
                   rounds, fit_focal, fit_centre, max_centre_sigma, iterations, slack,
-                  projected, bins, first):
+                  projected, bins, first, reach_from):
     """Up to ``rounds`` rounds of matching and refitting (see the module docstring).
 
     ``e_deep`` are the deep list's unit vectors, ``keys`` their catalog rows (empty
@@ -172,7 +178,8 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     with the camera given (the verification's, of every frame star with the deep list
     inside the frame, ``projected`` its positions), the mutual pairs' stars t and their
     indices into ``e_deep``, which the first round takes instead of matching again
-    (:func:`no_first` where there is none).
+    (:func:`no_first` where there is none).  The rounds look only at the stars within
+    reach when at least ``reach_from`` of the list lie within ``slack`` of the frame.
 
     Returns R, Φ, the centre, JᵀJ and rᵀr of the last fit with its star count
     and whether it fitted Φ and the centre (``refits`` 0 when none was made),
@@ -198,10 +205,14 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     # Only the stars within ``slack`` of a frame star can match in a round that moves the
     # frame by less than half of slack − ΔR: the rounds project those alone while
     # theirs do (each fit's move is checked), and the whole list once it does not.
-    close = within_reach(xy, np.ascontiguousarray(projected[near]), slack)
-    e_close = e_deep[close]
+    # (Not for a short list, whose projection costs less than finding those stars.)
     allowed_shift = 0.5 * (slack - radius)
-    reach = allowed_shift > 0
+    reach = allowed_shift > 0 and n_near >= reach_from
+    if reach:
+        close = within_reach(xy, np.ascontiguousarray(projected[near]), slack)
+        e_close = e_deep[close]
+    else:
+        close, e_close = np.empty(0, dtype=np.int64), np.empty((0, 3))
     R0, focal0, cx0, cy0 = R.copy(), focal, cx, cy
     R = R.copy()
     A = np.zeros((3, 3))
