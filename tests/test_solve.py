@@ -1127,6 +1127,23 @@ def test_parameter_errors_by_cholesky_are_the_inverses():
     assert np.all(np.isinf(fitting.parameter_errors(singular, 1.0, 10)))
 
 
+def test_the_small_sorts_are_numpys():
+    """kernels.sorted_copy and order_by_most, by insertion up to SMALL_SORT values,
+    give numpy's sort (NaN last) and stable argsort of the negated counts, at every
+    length around the cut and with many ties."""
+    rng = np.random.default_rng(31)
+    for n in list(range(0, 40)) + [100]:
+        counts = rng.integers(-1, 4, n).astype(np.int64)
+        np.testing.assert_array_equal(kernels.order_by_most(counts),
+                                      np.argsort(-counts, kind="mergesort"))
+        ties = rng.integers(0, 5, n).astype(np.float64)
+        ties[rng.random(n) < 0.1] = np.nan
+        np.testing.assert_array_equal(kernels.sorted_copy(ties), np.sort(ties))
+        rows = rng.integers(0, 10, n).astype(np.int64)
+        np.testing.assert_array_equal(kernels.sorted_copy(rows), np.sort(rows))
+        assert n == 0 or not np.shares_memory(kernels.sorted_copy(rows), rows)
+
+
 def test_ranks_by_key_are_the_ranks_in_the_sorted_list():
     """:func:`kernels.ranks_by_key`: how many keys are lower than each chosen one's, as
     its index in the list sorted by key would say; −1 stays −1."""

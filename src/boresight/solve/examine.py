@@ -19,6 +19,7 @@ from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import (
     camera_vectors,
     is_proper_rotation,
+    order_by_most,
     screen_candidates,
     verify_view,
 )
@@ -121,7 +122,7 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
                                                handed_f, parity_only, radius_px, quick_first,
                                                grid_vectors, grid_start, grid_offset,
                                                grid_n_ra, grid_band, needed + QUICK_MARGIN)
-    order = np.argsort(-hits, kind="mergesort")  # most hits first, ties in D3's order
+    order = order_by_most(hits)  # most hits first, ties in D3's order
     n_t = min(verify_stars, n_stars)
     t_xy = np.ascontiguousarray(xy[:n_t])
     others = np.empty(n_t, dtype=np.int64)

@@ -532,6 +532,51 @@ def is_proper_rotation(R, tolerance):
     return abs(determinant(R) - 1.0) < tolerance
 
 
+SMALL_SORT = 32
+"""Up to this many values, :func:`sorted_copy` and :func:`order_by_most` sort by
+insertion: the tens of values of a solve's ranks, medians and candidates, in less code
+run (and less of it cold) than numpy's sorts, with the same outcome."""
+
+
+@numba.njit(cache=True, nogil=True)
+def _after(a, b):
+    """Whether ``a`` sorts after ``b`` as numpy sorts (NaN after every number)."""
+    return a > b or (a != a and b == b)
+
+
+@numba.njit(cache=True, nogil=True)
+def sorted_copy(values):
+    """``np.sort(values)`` of a 1-D array: by insertion up to SMALL_SORT values."""
+    if values.shape[0] > SMALL_SORT:
+        return np.sort(values)
+    out = values.copy()
+    for i in range(1, out.shape[0]):
+        v = out[i]
+        j = i - 1
+        while j >= 0 and _after(out[j], v):
+            out[j + 1] = out[j]
+            j -= 1
+        out[j + 1] = v
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def order_by_most(counts):
+    """``np.argsort(-counts, kind="mergesort")`` of integer counts: the indices, the
+    largest count first and equal counts in their order; by insertion up to SMALL_SORT."""
+    n = counts.shape[0]
+    if n > SMALL_SORT:
+        return np.argsort(-counts, kind="mergesort")
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        j = i - 1
+        while j >= 0 and counts[order[j]] < counts[i]:
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = i
+    return order
+
+
 @numba.njit(cache=True, nogil=True)
 def ranks_by_key(chosen, keys):
     """Each ``chosen`` index's rank by ``keys`` (how many keys are lower; −1 stays −1):
@@ -548,7 +593,7 @@ def ranks_by_key(chosen, keys):
             n += 1
     if n == 0:
         return ranks
-    wanted = np.sort(wanted[:n])
+    wanted = sorted_copy(wanted[:n])
     # How many keys have exactly j of the wanted keys at or under them, then (summed)
     # at most j.
     below = np.zeros(n + 1, dtype=np.int64)

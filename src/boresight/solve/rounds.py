@@ -14,7 +14,13 @@ import numba
 import numpy as np
 
 from boresight.solve.fitting import gauss_newton, parameter_errors, polar_rotation
-from boresight.solve.kernels import marked_cells, neighbours_in, paper_counts, pinhole
+from boresight.solve.kernels import (
+    marked_cells,
+    neighbours_in,
+    paper_counts,
+    pinhole,
+    sorted_copy,
+)
 
 REACH_FROM = 400
 """The solve's rounds project only the deep-list stars within reach of a frame star
@@ -28,7 +34,7 @@ RAYLEIGH_MEDIAN = float(np.sqrt(np.log(4.0)))
 
 @numba.njit(cache=True, nogil=True)
 def _median(values):
-    ordered = np.sort(values)
+    ordered = sorted_copy(values)
     n = ordered.shape[0]
     return 0.5 * (ordered[(n - 1) // 2] + ordered[n // 2]) if n else np.nan
 
