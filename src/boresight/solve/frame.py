@@ -31,7 +31,6 @@ from numba.extending import intrinsic
 from boresight.solve import outcome as at
 from boresight.solve.clock import clock
 from boresight.solve.examine import paper_criterion
-from boresight.solve.fitting import parameter_errors
 from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import frame_bins
 from boresight.solve.rounds import REACH_FROM, finish_rounds, mutual_pairs
@@ -193,10 +192,11 @@ def solve_frame(x, y, sigma, deadline, table, values, out):
         return at.HEAD
     search, candidate, finish = solve_table(xy, weights, deadline, *_unpacked(table, values))
     end, triangles, candidates, best, best_R, best_parity, joining, examining = search
-    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, errors, counts, matches, rmse,
-     finishing) = finish
-    k, n = errors.shape[0], matches.shape[1]
-    if out.shape[0] < at.HEAD + k + 7 * n:
+    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, A, rr, fit_stars, counts, matches,
+     rmse, finishing) = finish
+    k, n = (A.shape[0] if refits else 0), matches.shape[1]
+    fit = k * k + 2 if k else 0  # outcome.fit_size
+    if out.shape[0] < at.HEAD + fit + 7 * n:
         return -1
     out[at.CODE], out[at.END], out[at.TRIANGLES] = code, end, triangles
     out[at.CANDIDATES], out[at.BEST], out[at.BEST_PARITY] = candidates, best, best_parity
@@ -210,12 +210,16 @@ def solve_frame(x, y, sigma, deadline, table, values, out):
             out[at.BEST_R + 3 * i + j], out[at.R + 3 * i + j] = best_R[i, j], R[i, j]
     for i in range(7):
         out[at.COUNTS + i] = counts[i]
-    out[at.N_ERRORS], out[at.N_MATCHES] = k, n
-    out[at.HEAD:at.HEAD + k] = errors
+    out[at.N_PARAMETERS], out[at.N_MATCHES] = k, n
+    if k:
+        for i in range(k):
+            for j in range(k):
+                out[at.HEAD + k * i + j] = A[i, j]
+        out[at.HEAD + k * k], out[at.HEAD + k * k + 1] = rr, fit_stars
     for i in range(7):
         for j in range(n):
-            out[at.HEAD + k + i * n + j] = matches[i, j]
-    return at.HEAD + k + 7 * n
+            out[at.HEAD + fit + i * n + j] = matches[i, j]
+    return at.HEAD + fit + 7 * n
 
 
 @numba.njit(cache=True, nogil=True)
@@ -234,8 +238,9 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     verified probability with its R and parity, the seconds of the join and of the
     examination), the accepted candidate's (parity, probability, whether its counts
     meet the paper's rule) and then the finish's: R, Φ, centre, whether Φ and the
-    centre were fitted and the refits made, the parameters' errors
-    (:func:`parameter_errors`, empty when no refit), the final counts, the matches
+    centre were fitted and the refits made, the last fit's JᵀJ, rᵀr and stars (whence
+    the parameters' errors, :func:`~boresight.solve.fitting.parameter_errors`, made
+    when first read: meaningless when no refit was made), the final counts, the matches
     (7, n: the stars t, ascending, their deep-list rows, their x and y, the predicted
     x and y and the radial residuals, as :mod:`~boresight.solve.outcome` lays them
     out), the residuals' RMS, and the seconds it took.
@@ -274,7 +279,6 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
         # The verification matched every star at this camera: the first round's matching.
         (end == FOUND and refine_focal and n_t == xy.shape[0], found[13], found[14]),
         REACH_FROM)
-    errors = parameter_errors(A, rr, fit_stars) if refits else np.zeros(0)
     t, g = mutual_pairs(pairs[2], pairs[3])
     n = t.shape[0]
     # The matches in the outcome's order (solve/outcome.py), for solve_frame to copy whole.
@@ -289,6 +293,6 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
         matches[4, k], matches[5, k], matches[6, k] = predicted_x, predicted_y, residual
         squares += residual * residual
     rmse = np.sqrt(squares / n) if n else np.nan
-    finish = (R_fit, focal, cx_fit, cy_fit, focal_fitted, centre_fitted, refits, errors,
-              final_counts, matches, rmse, clock() - began)
+    finish = (R_fit, focal, cx_fit, cy_fit, focal_fitted, centre_fitted, refits, A, rr,
+              fit_stars, final_counts, matches, rmse, clock() - began)
     return search, candidate, finish

@@ -179,8 +179,8 @@ class Fitted:
         return MatchCounts.of(int(v) for v in self._head[outcome.COUNTS:outcome.COUNTS + 7])
 
     def matches(self) -> dict:
-        k, n = int(self._head[outcome.N_ERRORS]), int(self._head[outcome.N_MATCHES])
-        start = outcome.HEAD + k
+        k, n = int(self._head[outcome.N_PARAMETERS]), int(self._head[outcome.N_MATCHES])
+        start = outcome.HEAD + outcome.fit_size(k)
         t, rows, x, y, predicted_x, predicted_y, residual = (
             self._out[start + i * n:start + (i + 1) * n] for i in range(7))
         return {"star": t.astype(np.int64), "row": rows.astype(np.int64), "x": x, "y": y,
@@ -200,7 +200,11 @@ class Fitted:
         head = self._head
         if not head[outcome.REFITS]:
             return {}
-        errors = self._out[outcome.HEAD:outcome.HEAD + int(head[outcome.N_ERRORS])]
+        from boresight.solve.fitting import parameter_errors  # numba, when first read
+
+        k, start = int(head[outcome.N_PARAMETERS]), outcome.HEAD
+        A = self._out[start:start + k * k].reshape(k, k)
+        errors = parameter_errors(A, self._out[start + k * k], int(self._out[start + k * k + 1]))
         return sigma_dict(errors, bool(head[outcome.FOCAL_FITTED]),
                           bool(head[outcome.CENTRE_FITTED]))
 
