@@ -410,6 +410,39 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
 
 
 @numba.njit(cache=True, nogil=True)
+def take(values, indices):
+    """``values[indices]`` of a 1-D array and non-negative indices: one compiled
+    gather that every such place of a solve shares, where numba's fancy indexing
+    writes its code out again at each (more code run, and fetched cold)."""
+    out = np.empty(indices.shape[0], dtype=values.dtype)
+    for k in range(indices.shape[0]):
+        out[k] = values[indices[k]]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def take_rows(values, indices):
+    """``values[indices]`` of a 2-D array's rows (:func:`take`)."""
+    out = np.empty((indices.shape[0], values.shape[1]), dtype=values.dtype)
+    for k in range(indices.shape[0]):
+        for j in range(values.shape[1]):
+            out[k, j] = values[indices[k], j]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def true_indices(mask):
+    """``np.flatnonzero(mask)`` of a 1-D boolean array, for :func:`take`."""
+    out = np.empty(mask.shape[0], dtype=np.int64)
+    count = 0
+    for k in range(mask.shape[0]):
+        if mask[k]:
+            out[count] = k
+            count += 1
+    return out[:count]
+
+
+@numba.njit(cache=True, nogil=True)
 def pinhole(R, focal, cx, cy, parity, e, width, height):
     """Pixel positions (18) of sky directions ``e`` (N, 3): ``(N, 2)``, NaN behind the
     camera; and the indices of those that fall in a ``width`` × ``height`` frame

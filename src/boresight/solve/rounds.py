@@ -20,6 +20,9 @@ from boresight.solve.kernels import (
     paper_counts,
     pinhole,
     sorted_copy,
+    take,
+    take_rows,
+    true_indices,
 )
 
 REACH_FROM = 400
@@ -204,8 +207,8 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
             n_near += 1
     near = near[:n_near]
     if n_near < projected.shape[0]:  # (the verification's view holds only those)
-        e_deep = e_deep[near]
-        keys = keys[near] if keys.shape[0] else near
+        e_deep = take_rows(e_deep, near)
+        keys = take(keys, near) if keys.shape[0] else near
     elif keys.shape[0] == 0:
         keys = near
     # Only the stars within ``slack`` of a frame star can match in a round that moves the
@@ -215,8 +218,8 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     allowed_shift = 0.5 * (slack - radius)
     reach = allowed_shift > 0 and n_near >= reach_from
     if reach:
-        close = within_reach(xy, np.ascontiguousarray(projected[near]), slack)
-        e_close = e_deep[close]
+        close = within_reach(xy, take_rows(projected, near), slack)
+        e_close = take_rows(e_deep, close)
     else:
         close, e_close = np.empty(0, dtype=np.int64), np.empty((0, 3))
     R0, focal0, cx0, cy0 = R.copy(), focal, cx, cy
@@ -236,18 +239,19 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
                 projected, inside = pinhole(R, focal, cx, cy, parity, e_close, width, height)
             else:
                 projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
-            g_xy = projected[inside]
+            g_xy = take_rows(projected, inside)
             found = neighbours_in(bins, xy, g_xy, radius,
-                                  keys[close[inside]] if reach else keys[inside])
+                                  take(keys, take(close, inside)) if reach
+                                  else take(keys, inside))
             t, g = mutual_pairs(found[2], found[3])
-            rows = close[inside[g]] if reach else inside[g]
+            rows = take(close, take(inside, g)) if reach else take(inside, g)
         if t.shape[0] < 4 or (round_ > 0 and _same(t, previous_t)
                               and _same(rows, previous_rows)):
             break  # the final projection below, of the whole list, with this camera
         previous_t, previous_rows = t, rows
-        e = e_deep[rows]
-        matched_xy = xy[t]
-        sigma_t = sigma[t]
+        e = take_rows(e_deep, rows)
+        matched_xy = take_rows(xy, t)
+        sigma_t = take(sigma, t)
         if round_ == 0:
             R = _wahba(e, matched_xy, 1.0 / sigma_t**2, focal, cx, cy, parity)
         m = t.shape[0]
@@ -256,12 +260,13 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
         clipped = np.empty(m, dtype=np.bool_)
         passes = 0
         while True:  # fit; drop the matches beyond 3 sigma and fit again, if any
-            n_keep = int(keep.sum())
+            kept = true_indices(keep)
+            n_keep = kept.shape[0]
             with_focal = fit_focal and n_keep >= 6
-            fit, with_centre = _fit(R, focal, cx, cy, parity, e[keep], matched_xy[keep],
-                                    1.0 / sigma_t[keep], with_focal,
-                                    fit_centre and n_keep >= 10, max_centre_sigma,
-                                    iterations)
+            fit, with_centre = _fit(R, focal, cx, cy, parity, take_rows(e, kept),
+                                    take_rows(matched_xy, kept), 1.0 / take(sigma_t, kept),
+                                    with_focal, fit_centre and n_keep >= 10,
+                                    max_centre_sigma, iterations)
             fit_stars = n_keep
             passes += 1
             predicted = pinhole(fit[0], fit[1], fit[2], fit[3], parity, e, 0.0, 0.0)[0]
@@ -269,7 +274,7 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
                 dx = predicted[i, 0] - matched_xy[i, 0]
                 dy = predicted[i, 1] - matched_xy[i, 1]
                 error[i] = np.sqrt(dx ** 2 + dy ** 2) / sigma_t[i]
-            scale = 1.4826 * _median(error[keep]) / RAYLEIGH_MEDIAN
+            scale = 1.4826 * _median(take(error, kept)) / RAYLEIGH_MEDIAN
             unchanged = True
             for i in range(m):
                 clipped[i] = error[i] * sigma_t[i] <= np.maximum(3.0 * scale * sigma_t[i],
@@ -285,7 +290,7 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
                                    height) > allowed_shift:
             reach = False
     projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
-    g_xy = projected[inside]
-    found = neighbours_in(bins, xy, g_xy, radius, keys[inside])
+    g_xy = take_rows(projected, inside)
+    found = neighbours_in(bins, xy, g_xy, radius, take(keys, inside))
     return (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy,
-            near[inside], found, paper_counts(found[0], found[1]))
+            take(near, inside), found, paper_counts(found[0], found[1]))
