@@ -21,6 +21,8 @@ from boresight.solve.kernels import (
     is_proper_rotation,
     order_by_most,
     screen_candidates,
+    take,
+    take_rows,
     verify_view,
 )
 from boresight.solve.rounds import mutual_pairs
@@ -175,11 +177,11 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
             t, g = mutual_pairs(found[2], found[3])
             if accepted:
                 return (c, Rc, p, phi, probability, counts, deep, deep_e, best_probability,
-                        best_R, best_parity, best_found, projected, t, inside[g])
+                        best_R, best_parity, best_found, projected, t, take(inside, g))
             if attempt == 1 or t.shape[0] < 4:
                 break
-            e = np.ascontiguousarray(deep_e[inside[g]])
-            matched = np.ascontiguousarray(t_xy[t])
+            e = take_rows(deep_e, take(inside, g))
+            matched = take_rows(t_xy, t)
             fit = gauss_newton(Rc, phi, cx, cy, float(p), e, matched, np.ones(t.shape[0]),
                                t.shape[0] >= 6, False, iterations)
             Rc, phi = fit[0], fit[1]

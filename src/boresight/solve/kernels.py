@@ -653,9 +653,9 @@ def verify_view(rows, g_xy, inside, t_xy, bins, radius, area_px2, others, trials
     the paper's counts (20), and the false-match probability of the frame stars
     ``others`` (:func:`chance_of_ranks` over the area ``area_px2``), the same as with
     the list sorted by row."""
-    keys = rows[inside]
-    found = neighbours_in(bins, t_xy, np.ascontiguousarray(g_xy[inside]), radius, keys)
-    ranks = ranks_by_key(found[5][others], keys)
+    keys = take(rows, inside)
+    found = neighbours_in(bins, t_xy, take_rows(g_xy, inside), radius, keys)
+    ranks = ranks_by_key(take(found[5], others), keys)
     probability = chance_of_ranks(ranks, inside.shape[0], radius, area_px2, trials, cuts)
     return found, paper_counts(found[0], found[1]), probability
 
