@@ -664,10 +664,22 @@ def verify_view(rows, g_xy, inside, t_xy, bins, radius, area_px2, others, trials
 def paper_counts(per_t, per_g):
     """The paper's (T0, T1, T2, G0, G1, G2, GT) from each star's number of partners
     (:meth:`boresight.solve.verify.Neighbours.counts`)."""
-    t = np.zeros(3, dtype=np.int64)
-    g = np.zeros(3, dtype=np.int64)
+    t0 = t1 = t2 = g0 = g1 = g2 = total = 0  # (counters, not arrays: no allocation)
     for k in range(per_t.shape[0]):
-        t[min(per_t[k], 2)] += 1
+        partners = per_t[k]
+        total += partners
+        if partners == 0:
+            t0 += 1
+        elif partners == 1:
+            t1 += 1
+        else:
+            t2 += 1
     for k in range(per_g.shape[0]):
-        g[min(per_g[k], 2)] += 1
-    return t[0], t[1], t[2], g[0], g[1], g[2], per_t.sum()
+        partners = per_g[k]
+        if partners == 0:
+            g0 += 1
+        elif partners == 1:
+            g1 += 1
+        else:
+            g2 += 1
+    return t0, t1, t2, g0, g1, g2, total
