@@ -670,9 +670,11 @@ def test_a_solution_made_without_its_init_has_every_field(catalog):
         solution.focal  # noqa: B018 (only the lazy fields are made)
 
 
-def test_strided_and_read_only_star_lists_are_solved_by_the_same_compiled_code(catalog):
-    """Columns of a table and read-only arrays are solved as the star list itself, by
-    the compiled solve already made (no other signature: one would cost seconds)."""
+def test_strided_read_only_swapped_and_listed_stars_are_solved_by_the_same_compiled_code(
+        catalog):
+    """Columns of a table, read-only arrays, the other byte order and lists are solved
+    as the star list itself, by the one compiled solve (its signature refuses them and
+    they are made plain float64 vectors; another signature would cost seconds)."""
     from boresight.solve import frame
 
     camera = CameraModel(4000.0, 1024, 768)
@@ -683,10 +685,19 @@ def test_strided_and_read_only_star_lists_are_solved_by_the_same_compiled_code(c
     table = np.c_[stars.x, stars.y]
     frozen_x, frozen_y = stars.x.copy(), stars.y.copy()
     frozen_x.flags.writeable = frozen_y.flags.writeable = False
-    for x, y in ((table[:, 0], table[:, 1]), (frozen_x, frozen_y)):
+    swapped = stars.x.astype(">f8"), stars.y.astype(">f8")  # the other byte order
+    sigma = stars.position_sigma_px()
+    weighted = solve_lost_in_space(stars.x, stars.y, 1024, 768, 4000.0, catalog,
+                                   position_sigma_px=sigma)
+    for x, y in ((table[:, 0], table[:, 1]), (frozen_x, frozen_y), swapped,
+                 (stars.x.tolist(), list(stars.y))):
         again = solve_lost_in_space(x, y, 1024, 768, 4000.0, catalog)
         assert again.solved and np.array_equal(again.camera_from_icrs, plain.camera_from_icrs)
         assert np.array_equal(again.matches["star"], plain.matches["star"])
+        again = solve_lost_in_space(x, y, 1024, 768, 4000.0, catalog,
+                                    position_sigma_px=sigma[::-1][::-1].astype(">f8"))
+        assert np.array_equal(again.camera_from_icrs, weighted.camera_from_icrs)
+    assert frame.solve_frame.signatures == [frame.solve_frame.signatures[0]]
     assert set(frame.solve_frame.signatures) == made
     assert not frozen_x.flags.writeable  # the input is left as it was
 

@@ -172,57 +172,6 @@ def stars_table(x, y, sigma):
 
 
 @numba.njit(cache=True, nogil=True)
-def solve_frame(x, y, sigma, deadline, table, values, out):
-    """The stars checked and tabled (:func:`stars_table`; ``sigma`` empty for equal
-    weights) and solved (:func:`solve_table`, the ``deadline`` and the constants
-    :func:`pack_constants` packed into ``table`` and ``values``), in one call from
-    Python: each call from Python costs microseconds, tens of them when the code is
-    cold.  The outcome is written into ``out`` (:mod:`~boresight.solve.outcome`; room
-    for :func:`~boresight.solve.outcome.size` of the stars: a returned array would
-    cost its boxing, two microseconds when cold): :func:`stars_table`'s code and,
-    where it is GOOD, :func:`solve_table`'s outcome (else nothing solved: refuse the
-    input).  Returns how many values were written, or −1 (nothing written) when
-    ``out`` is too short."""
-    if out.shape[0] < at.HEAD:
-        return -1
-    code, xy, weights = stars_table(x, y, sigma)
-    if code != GOOD:
-        out[:at.HEAD] = 0.0
-        out[at.CODE], out[at.END], out[at.BEST], out[at.RMSE] = code, RAN_OUT, np.inf, np.nan
-        return at.HEAD
-    search, candidate, finish = solve_table(xy, weights, deadline, *_unpacked(table, values))
-    end, triangles, candidates, best, best_R, best_parity, joining, examining = search
-    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, A, rr, fit_stars, counts, matches,
-     rmse, finishing) = finish
-    k, n = (A.shape[0] if refits else 0), matches.shape[1]
-    fit = k * k + 2 if k else 0  # outcome.fit_size
-    if out.shape[0] < at.HEAD + fit + 7 * n:
-        return -1
-    out[at.CODE], out[at.END], out[at.TRIANGLES] = code, end, triangles
-    out[at.CANDIDATES], out[at.BEST], out[at.BEST_PARITY] = candidates, best, best_parity
-    out[at.JOINING], out[at.EXAMINING] = joining, examining
-    out[at.PARITY], out[at.PROBABILITY], out[at.PAPER] = candidate
-    out[at.FOCAL], out[at.CX], out[at.CY], out[at.FOCAL_FITTED] = focal, cx, cy, focal_fitted
-    out[at.CENTRE_FITTED], out[at.REFITS] = centre_fitted, refits
-    out[at.RMSE], out[at.FINISHING] = rmse, finishing
-    for i in range(3):
-        for j in range(3):
-            out[at.BEST_R + 3 * i + j], out[at.R + 3 * i + j] = best_R[i, j], R[i, j]
-    for i in range(7):
-        out[at.COUNTS + i] = counts[i]
-    out[at.N_PARAMETERS], out[at.N_MATCHES] = k, n
-    if k:
-        for i in range(k):
-            for j in range(k):
-                out[at.HEAD + k * i + j] = A[i, j]
-        out[at.HEAD + k * k], out[at.HEAD + k * k + 1] = rr, fit_stars
-    for i in range(7):
-        for j in range(n):
-            out[at.HEAD + fit + i * n + j] = matches[i, j]
-    return at.HEAD + fit + 7 * n
-
-
-@numba.njit(cache=True, nogil=True)
 def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance, largest,
                 min_side_px, triangle_stars, budget, max_candidates, tier_stars, frames_on_sky,
                 step, use_tiers, tiers, bright, quick_stars, parity_only, radius_px,
@@ -296,3 +245,62 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     finish = (R_fit, focal, cx_fit, cy_fit, focal_fitted, centre_fitted, refits, A, rr,
               fit_stars, final_counts, matches, rmse, clock() - began)
     return search, candidate, finish
+
+
+VECTOR = "float64[::1]"
+"""The compiled solve's star vectors: float64, contiguous, aligned and writeable."""
+
+SOLVE_FRAME = f"int64({VECTOR}, {VECTOR}, {VECTOR}, float64, int64[::1], {VECTOR}, {VECTOR})"
+""":func:`solve_frame`'s one signature: any other input is refused (numba's TypeError,
+made so by the caller), never compiled anew for seconds."""
+
+
+@numba.njit(SOLVE_FRAME, cache=True, nogil=True)
+def solve_frame(x, y, sigma, deadline, table, values, out):
+    """The stars checked and tabled (:func:`stars_table`; ``sigma`` empty for equal
+    weights) and solved (:func:`solve_table`, the ``deadline`` and the constants
+    :func:`pack_constants` packed into ``table`` and ``values``), in one call from
+    Python: each call from Python costs microseconds, tens of them when the code is
+    cold.  The outcome is written into ``out`` (:mod:`~boresight.solve.outcome`; room
+    for :func:`~boresight.solve.outcome.size` of the stars: a returned array would
+    cost its boxing, two microseconds when cold): :func:`stars_table`'s code and,
+    where it is GOOD, :func:`solve_table`'s outcome (else nothing solved: refuse the
+    input).  Returns how many values were written, or −1 (nothing written) when
+    ``out`` is too short."""
+    if out.shape[0] < at.HEAD:
+        return -1
+    code, xy, weights = stars_table(x, y, sigma)
+    if code != GOOD:
+        out[:at.HEAD] = 0.0
+        out[at.CODE], out[at.END], out[at.BEST], out[at.RMSE] = code, RAN_OUT, np.inf, np.nan
+        return at.HEAD
+    search, candidate, finish = solve_table(xy, weights, deadline, *_unpacked(table, values))
+    end, triangles, candidates, best, best_R, best_parity, joining, examining = search
+    (R, focal, cx, cy, focal_fitted, centre_fitted, refits, A, rr, fit_stars, counts, matches,
+     rmse, finishing) = finish
+    k, n = (A.shape[0] if refits else 0), matches.shape[1]
+    fit = k * k + 2 if k else 0  # outcome.fit_size
+    if out.shape[0] < at.HEAD + fit + 7 * n:
+        return -1
+    out[at.CODE], out[at.END], out[at.TRIANGLES] = code, end, triangles
+    out[at.CANDIDATES], out[at.BEST], out[at.BEST_PARITY] = candidates, best, best_parity
+    out[at.JOINING], out[at.EXAMINING] = joining, examining
+    out[at.PARITY], out[at.PROBABILITY], out[at.PAPER] = candidate
+    out[at.FOCAL], out[at.CX], out[at.CY], out[at.FOCAL_FITTED] = focal, cx, cy, focal_fitted
+    out[at.CENTRE_FITTED], out[at.REFITS] = centre_fitted, refits
+    out[at.RMSE], out[at.FINISHING] = rmse, finishing
+    for i in range(3):
+        for j in range(3):
+            out[at.BEST_R + 3 * i + j], out[at.R + 3 * i + j] = best_R[i, j], R[i, j]
+    for i in range(7):
+        out[at.COUNTS + i] = counts[i]
+    out[at.N_PARAMETERS], out[at.N_MATCHES] = k, n
+    if k:
+        for i in range(k):
+            for j in range(k):
+                out[at.HEAD + k * i + j] = A[i, j]
+        out[at.HEAD + k * k], out[at.HEAD + k * k + 1] = rr, fit_stars
+    for i in range(7):
+        for j in range(n):
+            out[at.HEAD + fit + i * n + j] = matches[i, j]
+    return at.HEAD + fit + 7 * n

@@ -274,14 +274,25 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
     frame, _ = _compiled()
 
     settings = settings or DEFAULT_SETTINGS
-    x, y = _vector(x, "star positions"), _vector(y, "star positions")
-    if x.shape != y.shape:
+    # Vectors go to the compiled solve as they are; one it refuses (another dtype,
+    # strided, read-only) is made a plain float64 vector there (_solve).
+    if not (type(x) is np.ndarray and x.ndim == 1):
+        x = _vector(x, "star positions")
+    if not (type(y) is np.ndarray and y.ndim == 1):
+        y = _vector(y, "star positions")
+    if len(x) != len(y):
         raise InputError(f"x and y have different lengths ({len(x)} and {len(y)})")
-    sigma = np.zeros(0) if position_sigma_px is None else _vector(position_sigma_px,
-                                                                 "position_sigma_px")
-    if position_sigma_px is not None and len(sigma) != len(x):
-        raise InputError(f"position_sigma_px has {len(sigma)} values for {len(x)} stars")
+    if position_sigma_px is None:
+        sigma = _NO_SIGMA
+    else:
+        sigma = position_sigma_px
+        if not (type(sigma) is np.ndarray and sigma.ndim == 1):
+            sigma = _vector(sigma, "position_sigma_px")
+        if len(sigma) != len(x):
+            raise InputError(f"position_sigma_px has {len(sigma)} values for {len(x)} stars")
     if len(x) < 3:
+        x, y = _vector(x, "star positions"), _vector(y, "star positions")
+        sigma = _vector(sigma, "position_sigma_px")
         _refuse_bad(frame.stars_table(x, y, sigma)[0])
         CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
         return Solution("too_few_stars", timing_ms=stage_times(0.0, 0.0, 0.0, started))
@@ -501,8 +512,16 @@ def _solve(x, y, sigma, camera, plan, settings, started) -> Solution:
     frame, triples = _compiled()
     limit = settings.timeout_s
     out = np.empty(outcome.size(len(x)))
-    if frame.solve_frame(x, y, sigma, np.inf if limit is None else started + limit,
-                         plan.packed.table, plan.packed.values, out) < 0:
+    deadline = np.inf if limit is None else started + limit
+    try:
+        written = frame.solve_frame(x, y, sigma, deadline, plan.packed.table,
+                                    plan.packed.values, out)
+    except TypeError:  # not a float64 vector, contiguous and writeable: made one
+        x, y = _vector(x, "star positions"), _vector(y, "star positions")
+        sigma = _vector(sigma, "position_sigma_px")
+        written = frame.solve_frame(x, y, sigma, deadline, plan.packed.table,
+                                    plan.packed.values, out)
+    if written < 0:
         raise RuntimeError("the compiled solve's outcome did not fit outcome.size()")
     if out[outcome.CODE]:
         _refuse_bad(int(out[outcome.CODE]))
@@ -543,10 +562,14 @@ _NO_PATTERNS = (np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int32), n
 _FLOAT64 = np.dtype(np.float64)
 
 
+_NO_SIGMA = np.zeros(0)
+"""The σ of stars that weigh the same: none (the compiled solve never writes into it)."""
+
+
 def _vector(values, name: str) -> np.ndarray:
-    """``values`` as a 1-D, contiguous, writeable float64 array (itself when it is one
-    already): the one kind of array the compiled solve is made for (a strided or
-    read-only one would have it compiled anew, for seconds)."""
+    """``values`` as a 1-D, contiguous, aligned, writeable float64 array (itself when it
+    is one already): the one kind of array the compiled solve takes
+    (:data:`~boresight.solve.frame.SOLVE_FRAME`)."""
     # (flags.carray: C-contiguous, aligned and writeable, in one look-up; a float64
     # dtype of the machine's byte order is numpy's one instance of it.)
     if (type(values) is np.ndarray and values.dtype is _FLOAT64 and values.ndim == 1
@@ -556,4 +579,4 @@ def _vector(values, name: str) -> np.ndarray:
         vector = np.asarray(values, dtype=np.float64).ravel()
     except (TypeError, ValueError) as error:
         raise InputError(f"{name} must be numbers: {error}") from None
-    return vector if vector.flags.c_contiguous and vector.flags.writeable else vector.copy()
+    return vector if vector.flags.carray else vector.copy()
