@@ -664,22 +664,23 @@ def verify_view(rows, g_xy, inside, t_xy, bins, radius, area_px2, others, trials
 def paper_counts(per_t, per_g):
     """The paper's (T0, T1, T2, G0, G1, G2, GT) from each star's number of partners
     (:meth:`boresight.solve.verify.Neighbours.counts`)."""
-    t0 = t1 = t2 = g0 = g1 = g2 = total = 0  # (counters, not arrays: no allocation)
-    for k in range(per_t.shape[0]):
-        partners = per_t[k]
+    t0, t1, t2, total = _by_partners(per_t)
+    g0, g1, g2, _ = _by_partners(per_g)
+    return t0, t1, t2, g0, g1, g2, total
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _by_partners(per):
+    """How many stars have no partner, one and more, and the partners in all (counted
+    in scalars: no array is made)."""
+    none = one = more = total = 0
+    for k in range(per.shape[0]):
+        partners = per[k]
         total += partners
         if partners == 0:
-            t0 += 1
+            none += 1
         elif partners == 1:
-            t1 += 1
+            one += 1
         else:
-            t2 += 1
-    for k in range(per_g.shape[0]):
-        partners = per_g[k]
-        if partners == 0:
-            g0 += 1
-        elif partners == 1:
-            g1 += 1
-        else:
-            g2 += 1
-    return t0, t1, t2, g0, g1, g2, total
+            more += 1
+    return none, one, more, total
