@@ -90,6 +90,8 @@ class Solution:
         fitted = self.__dict__.get("_fitted")
         if fitted is None or name not in LAZY_FIELDS:
             raise AttributeError(f"'Solution' object has no attribute {name!r}")
+        if type(fitted) is tuple:  # what the solve kept: its Fitted made at the first read
+            fitted = self.__dict__["_fitted"] = Fitted(*fitted)
         value = getattr(fitted, name)()
         self.__dict__[name] = value
         return value
@@ -233,7 +235,7 @@ def solved(camera, out, started) -> Solution:
     solution = object.__new__(Solution)
     fields = solution.__dict__
     fields["status"] = "solved"
-    fields["_fitted"] = Fitted(camera, out, started, time.perf_counter())
+    fields["_fitted"] = camera, out, started, time.perf_counter()  # Fitted's arguments
     return solution
 
 
