@@ -116,16 +116,18 @@ def frame_view(x, y, z, radius, R, parity, focal, cx, cy, width, height, slack, 
     # The cells first (hundreds), so that the stars' loop writes without a check; their
     # number bounded before (an array grown in the loop is reference-counted at every
     # cell).
+    spans = np.empty((last_band - first_band + 1, 2), dtype=np.int64)  # each band's cells
     room = 0
     for b in range(first_band, last_band + 1):
         first, last = band_cells(b, dec, ra, reach, sin_radius, n_ra[b], band_height)
+        spans[b - first_band, 0], spans[b - first_band, 1] = first, last
         room += last - first + 1
     kept = np.empty(room, dtype=np.int64)
     n_cells = total = 0
     untested = radius < TESTED_CELLS_FROM
     for b in range(first_band, last_band + 1):
         cells = n_ra[b]
-        first, last = band_cells(b, dec, ra, reach, sin_radius, cells, band_height)
+        first, last = spans[b - first_band, 0], spans[b - first_band, 1]
         whole = untested or (first == 0 and last == cells - 1)
         for c in range(first, last + 1):
             cell = band_offset[b] + (c % cells)

@@ -247,6 +247,9 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     return search, candidate, finish
 
 
+_fit_size = numba.njit(inline="always")(at.fit_size)
+""":func:`~boresight.solve.outcome.fit_size`, compiled (the layout has its one definition)."""
+
 VECTOR = "float64[::1]"
 """The compiled solve's star vectors: float64, contiguous, aligned and writeable."""
 
@@ -279,7 +282,7 @@ def solve_frame(x, y, sigma, deadline, table, values, out):
     (R, focal, cx, cy, focal_fitted, centre_fitted, refits, A, rr, fit_stars, counts, matches,
      rmse, finishing) = finish
     k, n = (A.shape[0] if refits else 0), matches.shape[1]
-    fit = k * k + 2 if k else 0  # outcome.fit_size
+    fit = _fit_size(k)
     if out.shape[0] < at.HEAD + fit + 7 * n:
         return -1
     out[at.CODE], out[at.END], out[at.TRIANGLES] = code, end, triangles

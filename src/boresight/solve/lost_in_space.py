@@ -291,8 +291,7 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
         if len(sigma) != len(x):
             raise InputError(f"position_sigma_px has {len(sigma)} values for {len(x)} stars")
     if len(x) < 3:
-        x, y = _vector(x, "star positions"), _vector(y, "star positions")
-        sigma = _vector(sigma, "position_sigma_px")
+        x, y, sigma = _plain(x, y, sigma)
         _refuse_bad(frame.stars_table(x, y, sigma)[0])
         CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
         return Solution("too_few_stars", timing_ms=stage_times(0.0, 0.0, 0.0, started))
@@ -517,8 +516,7 @@ def _solve(x, y, sigma, camera, plan, settings, started) -> Solution:
         written = frame.solve_frame(x, y, sigma, deadline, plan.packed.table,
                                     plan.packed.values, out)
     except TypeError:  # not a float64 vector, contiguous and writeable: made one
-        x, y = _vector(x, "star positions"), _vector(y, "star positions")
-        sigma = _vector(sigma, "position_sigma_px")
+        x, y, sigma = _plain(x, y, sigma)
         written = frame.solve_frame(x, y, sigma, deadline, plan.packed.table,
                                     plan.packed.values, out)
     if written < 0:
@@ -564,6 +562,12 @@ _FLOAT64 = np.dtype(np.float64)
 
 _NO_SIGMA = np.zeros(0)
 """The σ of stars that weigh the same: none (the compiled solve never writes into it)."""
+
+
+def _plain(x, y, sigma) -> tuple:
+    """The star positions and their σ as :func:`_vector` makes them."""
+    return (_vector(x, "star positions"), _vector(y, "star positions"),
+            _vector(sigma, "position_sigma_px"))
 
 
 def _vector(values, name: str) -> np.ndarray:
