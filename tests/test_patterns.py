@@ -77,6 +77,24 @@ def test_canonical_order():
         assert s1 >= s2 >= s3 and {p, q, r} == {10, 11, 12}
 
 
+def test_the_radix_table_gives_each_keys_range_of_the_whole_binary_search(index):
+    """A key's high part (``key >> shift``) brackets exactly the keys a binary search of
+    all of them finds, for keys the index holds, keys it lacks and the last of the B³;
+    the table is no longer than the keys."""
+    starts, shift = index.radix
+    keys, bins = index.keys, index.bins
+    assert 1024 <= len(starts) - 1 <= max(len(keys), 1024) and starts[-1] == len(keys)
+    rng = np.random.default_rng(7)
+    probe = np.concatenate([rng.choice(keys, 20_000), rng.integers(0, bins**3, 20_000),
+                            [bins**3 - 1]])
+    first, last = starts[probe >> shift], starts[(probe >> shift) + 1]
+    np.testing.assert_array_equal(first, np.searchsorted(keys, (probe >> shift) << shift))
+    inside = [first[k] + np.searchsorted(keys[first[k]:last[k]], key)
+              for k, key in enumerate(probe)]
+    np.testing.assert_array_equal(inside, np.searchsorted(keys, probe))
+    assert np.all(keys[first[last > first]] >> shift == probe[last > first] >> shift)
+
+
 def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index):
     """:func:`patterns.look_up` of a triple gives the paper's D3 (the join of the whole
     pair catalog's windows, :func:`kernels.candidate_triangles`) less the triangles

@@ -734,7 +734,7 @@ def test_the_packed_constants_come_back_as_they_were_given(catalog):
             assert type(b) is kind and b == a
 
     same(tuple(given), back)
-    assert len(plan.packed.arrays) == 25 == plan.packed.table.size // 3
+    assert len(plan.packed.arrays) == 26 == plan.packed.table.size // 3
     with pytest.raises(RuntimeError, match="layout"):
         frame.pack_constants(given[:-1])
 

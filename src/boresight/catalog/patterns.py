@@ -30,6 +30,7 @@ whose triples is found here is searched by the paper's join
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numba
 import numpy as np
@@ -75,10 +76,31 @@ class PatternIndex:
     def __len__(self) -> int:
         return len(self.keys)
 
+    @cached_property
+    def radix(self) -> tuple[np.ndarray, int]:
+        """Where the keys of each high part ``key >> shift`` start (int32, one value
+        more than the high parts of B³ keys), and the ``shift``: the fewest bits for
+        which the table has no more values than the index has keys (at least 1024).
+        :func:`look_up` searches a key among the few of its high part: two or three
+        cache lines, where a binary search of all the keys read twenty, most of them
+        cold for a frame fresh from a camera.  Made when first read (milliseconds)."""
+        bins = self.bins
+        shift = 0
+        while ((bins**3 - 1) >> shift) + 2 > max(len(self.keys), RADIX_LEAST):
+            shift += 1
+        parts = ((bins**3 - 1) >> shift) + 1
+        starts = np.searchsorted(self.keys >> shift, np.arange(parts + 1), side="left")
+        return starts.astype(np.int32), shift
+
     def arrays(self) -> tuple:
-        """What :func:`look_up` takes after the sides and tolerance: keys, stars,
-        sides, the bin and B."""
-        return self.keys, self.stars, self.sides, self.bin_rad, self.bins
+        """What :func:`look_up` takes after the sides and tolerance: the keys, their
+        radix table and shift (:attr:`radix`), stars, sides, the bin and B."""
+        starts, shift = self.radix
+        return self.keys, starts, shift, self.stars, self.sides, self.bin_rad, self.bins
+
+
+RADIX_LEAST = 1024
+"""The fewest values :attr:`PatternIndex.radix` may have."""
 
 
 def build_pattern_index(pairs: PairCatalog, stars: int, radius_rad: float, per_radius: int,
@@ -218,13 +240,14 @@ def pattern_triangles(first, second, separation, pattern, stars, bin_rad, bins):
 
 
 @numba.njit(cache=True, nogil=True)
-def look_up(d01, d02, d12, tolerance, keys, stars, sides, bin_rad, bins):
+def look_up(d01, d02, d12, tolerance, keys, starts, shift, stars, sides, bin_rad, bins):
     """The triangles of the index whose sides lie within ``tolerance`` (inclusive) of a
     frame triple's sides d01, d02, d12 (of its stars i0, i1, i2), as D3 rows
     (n0, n1, n2) matched to (i0, i1, i2), int32: for each order (p, q, r) of the
     triple's vertices its sides allow (each within 2·``tolerance`` of
     |pq| ≥ |pr| ≥ |qr|), the bins of the three windows, each a range of the sorted
-    keys found by binary search."""
+    keys found by binary search among those of its high part (``starts``, ``shift``:
+    :attr:`PatternIndex.radix`)."""
     out = np.empty((16, 3), dtype=np.int32)
     count = 0
     for order in range(6):
@@ -255,8 +278,10 @@ def look_up(d01, d02, d12, tolerance, keys, stars, sides, bin_rad, bins):
                     if b1 >= bins or b2 >= bins or b3 >= bins:
                         continue
                     key = (b1 * bins + b2) * bins + b3
-                    lo = np.searchsorted(keys, key, side="left")
-                    hi = np.searchsorted(keys, key, side="right")
+                    first, last = starts[key >> shift], starts[(key >> shift) + 1]
+                    part = keys[first:last]
+                    lo = first + np.searchsorted(part, key, side="left")
+                    hi = first + np.searchsorted(part, key, side="right")
                     for k in range(lo, hi):
                         if (abs(sides[k, 0] - s1) > tolerance
                                 or abs(sides[k, 1] - s2) > tolerance

@@ -40,7 +40,7 @@ GOOD, NOT_FINITE, BAD_SIGMA = 0, 1, 2
 """What :func:`stars_table` found of its input."""
 
 LAYOUT = ("ffffffffiiifffb(I1F1J1J1I1F1J1J1)F2iifiF1(F2I1I1I1f)ifi(F2I1I1I1I1fF2F1F1)"
-          "(iiiiiiiii)bfibfibbff(I1J2F2fi)f")
+          "(iiiiiiiii)bfibfibbff(I1J1iJ2F2fi)f")
 """:func:`solve_table`'s arguments after the deadline, as :func:`pack_constants`
 takes them and :func:`_unpacked` gives them back: f a float, i an integer, b a bool,
 an array by its dtype (F float64, I int64, J int32) and dimensions, a tuple in
@@ -144,13 +144,13 @@ def _unpacked(table, c):
             _vector(table, 20, f8), _vector(table, 21, f8))
     cuts = (int(c[24]), int(c[25]), int(c[26]), int(c[27]), int(c[28]), int(c[29]),
             int(c[30]), int(c[31]), int(c[32]))
-    patterns = (_vector(table, 22, i8), _matrix(table, 23, i4), _matrix(table, 24, f8),
-                c[43], int(c[44]))
+    patterns = (_vector(table, 22, i8), _vector(table, 23, i4), int(c[43]),
+                _matrix(table, 24, i4), _matrix(table, 25, f8), c[44], int(c[45]))
     return (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], int(c[8]), int(c[9]), int(c[10]),
             c[11], c[12], c[13], c[14] != 0, tiers, _matrix(table, 8, f8), int(c[15]),
             int(c[16]), c[17], int(c[18]), _vector(table, 9, f8), grid, int(c[20]), c[21],
             int(c[22]), cone, cuts, c[33] != 0, c[34], int(c[35]), c[36] != 0, c[37],
-            int(c[38]), c[39] != 0, c[40] != 0, c[41], c[42], patterns, c[45])
+            int(c[38]), c[39] != 0, c[40] != 0, c[41], c[42], patterns, c[46])
 
 
 @numba.njit(cache=True, nogil=True)

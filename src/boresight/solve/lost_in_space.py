@@ -552,8 +552,8 @@ def _compiled():
 
 _COMPILED = None
 
-_NO_PATTERNS = (np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int32), np.zeros((0, 3)),
-                1.0, 2)
+_NO_PATTERNS = (np.zeros(0, dtype=np.int64), np.zeros(2, dtype=np.int32), 0,
+                np.zeros((0, 3), dtype=np.int32), np.zeros((0, 3)), 1.0, 2)
 """An empty pattern index's arrays (its look-ups are never made)."""
 
 
