@@ -231,9 +231,11 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     refits = 0
     previous_t = np.zeros(0, dtype=np.int64)
     previous_rows = np.zeros(0, dtype=np.int64)
+    final = False  # whether the last matching was the final projection's (below)
     for round_ in range(rounds):
         if round_ == 0 and first[0]:  # made with this camera (by the verification)
             t, rows = first[1], first[2]
+            final = False
         else:
             if reach:
                 projected, inside = pinhole(R, focal, cx, cy, parity, e_close, width, height)
@@ -245,9 +247,11 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
                                   else take(keys, inside))
             t, g = mutual_pairs(found[2], found[3])
             rows = take(close, take(inside, g)) if reach else take(inside, g)
+            final = not reach  # the whole list with this camera
         if t.shape[0] < 4 or (round_ > 0 and _same(t, previous_t)
                               and _same(rows, previous_rows)):
             break  # the final projection below, of the whole list, with this camera
+        final = False  # a fit follows: another camera
         previous_t, previous_rows = t, rows
         e = take_rows(e_deep, rows)
         matched_xy = take_rows(xy, t)
@@ -289,8 +293,9 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
         if reach and largest_shift(R0, focal0, cx0, cy0, R, focal, cx, cy, parity, width,
                                    height) > allowed_shift:
             reach = False
-    projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
-    g_xy = take_rows(projected, inside)
-    found = neighbours_in(bins, xy, g_xy, radius, take(keys, inside))
+    if not final:  # else the round that ended the rounds made it: the same, once
+        projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
+        g_xy = take_rows(projected, inside)
+        found = neighbours_in(bins, xy, g_xy, radius, take(keys, inside))
     return (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy,
             take(near, inside), found, paper_counts(found[0], found[1]))
