@@ -34,6 +34,8 @@ def _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A
     """:func:`normal_equations` into ``A`` (k×k) and ``b`` (k), with ``jx`` and ``jy``
     (k) for one star's Jacobian rows: no array made (Gauss–Newton's steps reuse
     them).  Returns rᵀr."""
+    if not fit_centre:  # the usual fits, in scalars (the same sums in the same order)
+        return _accumulate_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, A, b)
     k = A.shape[0]
     A[:, :] = 0.0
     b[:] = 0.0
@@ -68,6 +70,57 @@ def _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A
     for i in range(k):  # the lower half the same sums, as the products commute exactly
         for j in range(i):
             A[i, j] = A[j, i]
+    return rr
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _accumulate_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, A, b):
+    """:func:`_accumulate` of a fit without the centre (k = 3, or 4 with Φ): each sum
+    of JᵀJ and Jᵀr in a scalar of its own, the terms as :func:`_accumulate` makes them
+    and added in its order (the same values to the bit), written into ``A`` and ``b``
+    at the end: a loop over k × k entries of arrays no longer runs for every star."""
+    a00 = a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
+    b0 = b1 = b2 = b3 = 0.0
+    rr = 0.0
+    for n in range(e.shape[0]):
+        fx = R[0, 0] * e[n, 0] + R[0, 1] * e[n, 1] + R[0, 2] * e[n, 2]
+        fy = R[1, 0] * e[n, 0] + R[1, 1] * e[n, 1] + R[1, 2] * e[n, 2]
+        fz = R[2, 0] * e[n, 0] + R[2, 1] * e[n, 1] + R[2, 2] * e[n, 2]
+        u, v = fx / fz, fy / fz
+        x0 = parity * focal * (0.0 - u * fy) / fz
+        x1 = parity * focal * (fz + u * fx) / fz
+        x2 = parity * focal * (-fy) / fz
+        y0 = focal * (-fz - v * fy) / fz
+        y1 = focal * (v * fx) / fz
+        y2 = focal * fx / fz
+        rx = xy[n, 0] - (parity * focal * u + cx)
+        ry = xy[n, 1] - (focal * v + cy)
+        w = scale[n] * scale[n]
+        b0 += w * (x0 * rx + y0 * ry)
+        a00 += w * (x0 * x0 + y0 * y0)
+        a01 += w * (x0 * x1 + y0 * y1)
+        a02 += w * (x0 * x2 + y0 * y2)
+        b1 += w * (x1 * rx + y1 * ry)
+        a11 += w * (x1 * x1 + y1 * y1)
+        a12 += w * (x1 * x2 + y1 * y2)
+        b2 += w * (x2 * rx + y2 * ry)
+        a22 += w * (x2 * x2 + y2 * y2)
+        if fit_focal:
+            x3, y3 = parity * u, v
+            a03 += w * (x0 * x3 + y0 * y3)
+            a13 += w * (x1 * x3 + y1 * y3)
+            a23 += w * (x2 * x3 + y2 * y3)
+            b3 += w * (x3 * rx + y3 * ry)
+            a33 += w * (x3 * x3 + y3 * y3)
+        rr += w * (rx * rx + ry * ry)
+    A[0, 0], A[0, 1], A[0, 2] = a00, a01, a02
+    A[1, 0], A[1, 1], A[1, 2] = a01, a11, a12
+    A[2, 0], A[2, 1], A[2, 2] = a02, a12, a22
+    b[0], b[1], b[2] = b0, b1, b2
+    if fit_focal:
+        A[0, 3], A[1, 3], A[2, 3], A[3, 3] = a03, a13, a23, a33
+        A[3, 0], A[3, 1], A[3, 2] = a03, a13, a23
+        b[3] = b3
     return rr
 
 
