@@ -843,6 +843,46 @@ def test_the_compiled_normal_equations_are_the_jacobians(fit_focal, fit_centre):
     assert rr == pytest.approx(float((r * rows[:, 0]) @ (r * rows[:, 0])), rel=1e-12)
 
 
+@pytest.mark.parametrize("fit_focal", [True, False])
+def test_gauss_newton_in_scalars_takes_the_steps_of_the_normal_equations(fit_focal):
+    """fitting.gauss_newton without the centre (its steps in scalars, the usual fit)
+    against the loop written with numpy: normal_equations, numpy's solve, the small
+    rotation.  Where JᵀJ is singular (three stars at one point: any turn about it fits)
+    the steps still give a rotation that puts the star on its position."""
+    rng = np.random.default_rng(11)
+    R = _random_rotation(rng)
+    camera_f = np.column_stack([rng.uniform(-0.1, 0.1, (30, 2)), np.ones(30)])
+    e = (camera_f / np.linalg.norm(camera_f, axis=1, keepdims=True)) @ R
+    xy = project(R, 5000.0, (511.5, 383.5), 1, e) + rng.normal(scale=0.1, size=(30, 2))
+    scale = rng.uniform(0.5, 2.0, 30)
+    start = fitting.small_rotation(2e-4, -1e-4, 3e-4) @ R
+    R_ref, focal_ref = start.copy(), 5030.0
+    for _ in range(10):
+        A, b, _ = fitting.normal_equations(R_ref, focal_ref, 511.5, 383.5, 1.0, e, xy, scale,
+                                           fit_focal, False)
+        x = np.linalg.solve(A, b)
+        R_ref = fitting.small_rotation(*x[:3]) @ R_ref
+        focal_ref += x[3] if fit_focal else 0.0
+        if max(abs(x[:3])) * focal_ref < 1e-7 and (abs(x[3]) if fit_focal else 0.0) < 1e-7:
+            break
+    A_ref, _, rr_ref = fitting.normal_equations(R_ref, focal_ref, 511.5, 383.5, 1.0, e, xy,
+                                                scale, fit_focal, False)
+    R_got, focal_got, cx, cy, A_got, rr_got = fitting.gauss_newton(
+        start, 5030.0, 511.5, 383.5, 1.0, e, xy, scale, fit_focal, False, 10)
+    assert (cx, cy) == (511.5, 383.5) and (focal_got == 5030.0) is not fit_focal
+    np.testing.assert_allclose(R_got @ R_got.T, np.eye(3), atol=1e-14)
+    np.testing.assert_allclose(R_got, R_ref, atol=2e-13)  # 1e-9 px at 5000 px
+    assert abs(focal_got - focal_ref) < 1e-9
+    np.testing.assert_allclose(A_got, A_ref, rtol=1e-9, atol=1e-6)
+    assert rr_got == pytest.approx(rr_ref, rel=1e-9)
+    # Singular: the same star three times.
+    R_one, focal_one, *_ = fitting.gauss_newton(start, 5030.0, 511.5, 383.5, 1.0, e[[0, 0, 0]],
+                                                xy[[0, 0, 0]], scale[:3], fit_focal, False, 10)
+    np.testing.assert_allclose(R_one @ R_one.T, np.eye(3), atol=1e-14)
+    assert np.all(np.isfinite(R_one)) and np.isfinite(focal_one)
+    assert np.abs(project(R_one, focal_one, (511.5, 383.5), 1, e[:1]) - xy[:1]).max() < 1e-6
+
+
 def test_neighbours_are_every_pair_closer_than_the_radius():
     """The grid search of verify.neighbours against all pairs, on clustered and spread
     points, with points beyond the grid and a NaN (a star behind the camera), and on

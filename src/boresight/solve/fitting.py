@@ -75,10 +75,28 @@ def _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _accumulate_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, A, b):
-    """:func:`_accumulate` of a fit without the centre (k = 3, or 4 with Φ): each sum
-    of JᵀJ and Jᵀr in a scalar of its own, the terms as :func:`_accumulate` makes them
-    and added in its order (the same values to the bit), written into ``A`` and ``b``
-    at the end: a loop over k × k entries of arrays no longer runs for every star."""
+    """:func:`_accumulate` of a fit without the centre (k = 3, or 4 with Φ), from
+    :func:`_small_sums`, written into ``A`` and ``b``."""
+    (a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3,
+     rr) = _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal)
+    A[0, 0], A[0, 1], A[0, 2] = a00, a01, a02
+    A[1, 0], A[1, 1], A[1, 2] = a01, a11, a12
+    A[2, 0], A[2, 1], A[2, 2] = a02, a12, a22
+    b[0], b[1], b[2] = b0, b1, b2
+    if fit_focal:
+        A[0, 3], A[1, 3], A[2, 3], A[3, 3] = a03, a13, a23, a33
+        A[3, 0], A[3, 1], A[3, 2] = a03, a13, a23
+        b[3] = b3
+    return rr
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal):
+    """JᵀJ's upper half (a00 … a33, row by row), Jᵀr (b0 … b3) and rᵀr of a fit without
+    the centre (k = 3, or 4 with Φ; the fourth row and column 0 without it), each sum in
+    a scalar of its own: the terms as :func:`_accumulate` makes them, added in its order
+    (the same values to the bit), and no loop over k × k entries of arrays for every
+    star."""
     a00 = a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
     b0 = b1 = b2 = b3 = 0.0
     rr = 0.0
@@ -113,15 +131,90 @@ def _accumulate_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, A, b):
             b3 += w * (x3 * rx + y3 * ry)
             a33 += w * (x3 * x3 + y3 * y3)
         rr += w * (rx * rx + ry * ry)
-    A[0, 0], A[0, 1], A[0, 2] = a00, a01, a02
-    A[1, 0], A[1, 1], A[1, 2] = a01, a11, a12
-    A[2, 0], A[2, 1], A[2, 2] = a02, a12, a22
-    b[0], b[1], b[2] = b0, b1, b2
+    return a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3, rr
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _small_step(a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3, fit_focal):
+    """:func:`_solve_into` of :func:`_small_sums`' k = 3 or 4 (with Φ) in scalars, the
+    same operations in the same order: whether JᵀJ is numerically positive definite,
+    and the step x0 … x3 (x3 0 without Φ; unfinished where it is not)."""
+    l10 = l20 = l30 = l11 = l21 = l31 = l22 = l32 = l33 = 0.0
+    x0 = x1 = x2 = x3 = 0.0
+    d = a00
+    if not d > 1e-300 * max(abs(a00), 1.0):
+        return False, x0, x1, x2, x3
+    l00 = np.sqrt(d)
+    l10, l20 = a01 / l00, a02 / l00
     if fit_focal:
-        A[0, 3], A[1, 3], A[2, 3], A[3, 3] = a03, a13, a23, a33
-        A[3, 0], A[3, 1], A[3, 2] = a03, a13, a23
-        b[3] = b3
-    return rr
+        l30 = a03 / l00
+    d = a11
+    d -= l10 * l10
+    if not d > 1e-300 * max(abs(a11), 1.0):
+        return False, x0, x1, x2, x3
+    l11 = np.sqrt(d)
+    v = a12
+    v -= l20 * l10
+    l21 = v / l11
+    if fit_focal:
+        v = a13
+        v -= l30 * l10
+        l31 = v / l11
+    d = a22
+    d -= l20 * l20
+    d -= l21 * l21
+    if not d > 1e-300 * max(abs(a22), 1.0):
+        return False, x0, x1, x2, x3
+    l22 = np.sqrt(d)
+    if fit_focal:
+        v = a23
+        v -= l30 * l20
+        v -= l31 * l21
+        l32 = v / l22
+        d = a33
+        d -= l30 * l30
+        d -= l31 * l31
+        d -= l32 * l32
+        if not d > 1e-300 * max(abs(a33), 1.0):
+            return False, x0, x1, x2, x3
+        l33 = np.sqrt(d)
+    y0 = b0 / l00
+    v = b1
+    v -= l10 * y0
+    y1 = v / l11
+    v = b2
+    v -= l20 * y0
+    v -= l21 * y1
+    y2 = v / l22
+    if fit_focal:
+        v = b3
+        v -= l30 * y0
+        v -= l31 * y1
+        v -= l32 * y2
+        y3 = v / l33
+        x3 = y3 / l33
+        v = y2
+        v -= l32 * x3
+        x2 = v / l22
+        v = y1
+        v -= l21 * x2
+        v -= l31 * x3
+        x1 = v / l11
+        v = y0
+        v -= l10 * x1
+        v -= l20 * x2
+        v -= l30 * x3
+        x0 = v / l00
+    else:
+        x2 = y2 / l22
+        v = y1
+        v -= l21 * x2
+        x1 = v / l11
+        v = y0
+        v -= l10 * x1
+        v -= l20 * x2
+        x0 = v / l00
+    return True, x0, x1, x2, x3
 
 
 @numba.njit(cache=True, nogil=True)
@@ -242,6 +335,9 @@ def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, 
     solution.  Where
     JᵀJ is singular the step is the least-squares (minimum-norm) one
     (:func:`solve_normal`)."""
+    if not fit_centre:
+        return _gauss_newton_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal,
+                                   iterations)
     R = R.copy()
     # The steps' arrays, made once (a numba array costs an allocation; 44 a call before).
     k = 3 + (1 if fit_focal else 0) + (2 if fit_centre else 0)
@@ -271,6 +367,72 @@ def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, 
     rr = _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A, b, jx,
                      jy)
     return _orthonormal(R), focal, cx, cy, A, rr
+
+
+@numba.njit(cache=True, nogil=True)
+def _gauss_newton_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, iterations):
+    """:func:`gauss_newton` of a fit without the centre (k = 3, or 4 with Φ), its steps
+    in scalars (:func:`_small_sums`, :func:`_small_step`; numba counts the references
+    of every array a step passes on, an atomic operation each): the same steps and
+    values to the bit."""
+    R = R.copy()
+    steps = 0
+    settled = False
+    while True:  # JᵀJ at each R, the last one's kept (as gauss_newton's final sums)
+        (a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3,
+         rr) = _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal)
+        if settled or steps == iterations:
+            break
+        good, x0, x1, x2, x3 = _small_step(a00, a01, a02, a03, a11, a12, a13, a22, a23, a33,
+                                           b0, b1, b2, b3, fit_focal)
+        if not good:  # singular: the least-squares (minimum-norm) step
+            A, b = np.empty((4, 4) if fit_focal else (3, 3)), np.empty(4 if fit_focal else 3)
+            _accumulate_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, A, b)
+            x = np.linalg.lstsq(A, b)[0]
+            x0, x1, x2 = x[0], x[1], x[2]
+            x3 = x[3] if fit_focal else 0.0
+        _turn_into(x0, x1, x2, R)
+        big = 0.0
+        if fit_focal:
+            focal += x3
+            big = max(big, abs(x3))
+        steps += 1
+        settled = max(abs(x0), abs(x1), abs(x2)) * focal < 1e-7 and big < 1e-7
+    k = 4 if fit_focal else 3
+    A = np.empty((k, k))
+    A[0, 0], A[0, 1], A[0, 2] = a00, a01, a02
+    A[1, 0], A[1, 1], A[1, 2] = a01, a11, a12
+    A[2, 0], A[2, 1], A[2, 2] = a02, a12, a22
+    if fit_focal:
+        A[0, 3], A[1, 3], A[2, 3], A[3, 3] = a03, a13, a23, a33
+        A[3, 0], A[3, 1], A[3, 2] = a03, a13, a23
+    return _orthonormal(R), focal, cx, cy, A, rr
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _turn_into(dx, dy, dz, R):
+    """R ← exp([δ]×)·R in place (:func:`_small_rotation_into` then :func:`_times_into`,
+    in scalars: the same values to the bit)."""
+    t00, t11, t22 = 1.0, 1.0, 1.0
+    t01 = t02 = t10 = t12 = t20 = t21 = 0.0
+    angle = np.sqrt(dx * dx + dy * dy + dz * dz)
+    if not angle < 1e-15:
+        kx, ky, kz = dx / angle, dy / angle, dz / angle
+        s, c = np.sin(angle), 1.0 - np.cos(angle)
+        t00 += c * (kx * kx - 1.0)
+        t11 += c * (ky * ky - 1.0)
+        t22 += c * (kz * kz - 1.0)
+        t01 = -s * kz + c * kx * ky
+        t10 = s * kz + c * kx * ky
+        t02 = s * ky + c * kx * kz
+        t20 = -s * ky + c * kx * kz
+        t12 = -s * kx + c * ky * kz
+        t21 = s * kx + c * ky * kz
+    for j in range(3):
+        r0, r1, r2 = R[0, j], R[1, j], R[2, j]
+        R[0, j] = t00 * r0 + t01 * r1 + t02 * r2
+        R[1, j] = t10 * r0 + t11 * r1 + t12 * r2
+        R[2, j] = t20 * r0 + t21 * r1 + t22 * r2
 
 
 @numba.njit(cache=True, nogil=True)
