@@ -262,23 +262,35 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
         keep = np.ones(m, dtype=np.bool_)
         error = np.empty(m)  # each match's error in its σ, and which are kept, a pass
         clipped = np.empty(m, dtype=np.bool_)
+        scale_t = 1.0 / sigma_t
         passes = 0
         while True:  # fit; drop the matches beyond 3 sigma and fit again, if any
             kept = true_indices(keep)
             n_keep = kept.shape[0]
             with_focal = fit_focal and n_keep >= 6
-            fit, with_centre = _fit(R, focal, cx, cy, parity, take_rows(e, kept),
-                                    take_rows(matched_xy, kept), 1.0 / take(sigma_t, kept),
+            if n_keep == m:  # every match: the round's own arrays
+                e_kept, xy_kept, scale_kept = e, matched_xy, scale_t
+            else:
+                e_kept, xy_kept = take_rows(e, kept), take_rows(matched_xy, kept)
+                scale_kept = take(scale_t, kept)
+            fit, with_centre = _fit(R, focal, cx, cy, parity, e_kept, xy_kept, scale_kept,
                                     with_focal, fit_centre and n_keep >= 10,
                                     max_centre_sigma, iterations)
             fit_stars = n_keep
             passes += 1
-            predicted = pinhole(fit[0], fit[1], fit[2], fit[3], parity, e, 0.0, 0.0)[0]
+            # Each match's error at the fit: pinhole's prediction, written out here.
+            R_fit, focal_fit, cx_fit, cy_fit = fit[0], fit[1], fit[2], fit[3]
             for i in range(m):
-                dx = predicted[i, 0] - matched_xy[i, 0]
-                dy = predicted[i, 1] - matched_xy[i, 1]
+                fz = R_fit[2, 0] * e[i, 0] + R_fit[2, 1] * e[i, 1] + R_fit[2, 2] * e[i, 2]
+                if fz > 0.0:
+                    fx = R_fit[0, 0] * e[i, 0] + R_fit[0, 1] * e[i, 1] + R_fit[0, 2] * e[i, 2]
+                    fy = R_fit[1, 0] * e[i, 0] + R_fit[1, 1] * e[i, 1] + R_fit[1, 2] * e[i, 2]
+                    dx = (parity * focal_fit * fx / fz + cx_fit) - matched_xy[i, 0]
+                    dy = (focal_fit * fy / fz + cy_fit) - matched_xy[i, 1]
+                else:
+                    dx = dy = np.nan
                 error[i] = np.sqrt(dx ** 2 + dy ** 2) / sigma_t[i]
-            scale = 1.4826 * _median(take(error, kept)) / RAYLEIGH_MEDIAN
+            scale = 1.4826 * _median(error if n_keep == m else take(error, kept)) / RAYLEIGH_MEDIAN
             unchanged = True
             for i in range(m):
                 clipped[i] = error[i] * sigma_t[i] <= np.maximum(3.0 * scale * sigma_t[i],
