@@ -59,10 +59,13 @@ def paper_criterion(counts):
 
 @numba.njit(cache=True, nogil=True)
 def nothing_accepted(best_probability, best_R, best_parity, best_found):
-    """:func:`examine_candidates`' outcome when no candidate is accepted (index −1)."""
-    return (-1, best_R, 1, 0.0, 1.0, (0, 0, 0, 0, 0, 0, 0), np.zeros(0, dtype=np.int64),
-            np.zeros((0, 3)), best_probability, best_R, best_parity, best_found,
-            np.zeros((0, 2)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    """:func:`examine_candidates`' outcome when no candidate is accepted (index −1): its
+    empty arrays views of one (an allocation each costs more than the rest)."""
+    none = np.zeros(0)
+    rows = none.view(np.int64)
+    return (-1, best_R, 1, 0.0, 1.0, (0, 0, 0, 0, 0, 0, 0), rows, none.reshape((0, 3)),
+            best_probability, best_R, best_parity, best_found, none.reshape((0, 2)), rows,
+            rows)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -109,12 +112,13 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
         if k != i0 and k != i1 and k != i2:
             stars[s] = k
             s += 1
-    dx = np.empty(quick_stars)
-    dy = np.empty(quick_stars)
+    offsets = np.empty((2, quick_stars))  # one allocation (each costs more than its use)
+    dx, dy = offsets[0], offsets[1]
     for k in range(quick_stars):
         dx[k], dy[k] = xy[stars[k], 0] - cx, xy[stars[k], 1] - cy
     # F0 · (F1 × F2) of the triangle's unit vectors (7)-(9) at parity +1: its handedness.
-    f = np.empty((3, 3))
+    f = np.empty((4, 3))  # the triangle's vectors, then a candidate's first star's and e0
+    e0 = f[3]
     camera_vectors(dx, dy, focal_px, 1.0, 0, 3, f)
     handed_f = (f[0, 0] * (f[1, 1] * f[2, 2] - f[1, 2] * f[2, 1])
                 - f[0, 1] * (f[1, 0] * f[2, 2] - f[1, 2] * f[2, 0])
@@ -149,7 +153,6 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
         # (16)-(17) both ways, on the first star's unit vector at this Φ and parity.
         camera_vectors(dx, dy, phi, float(p), 0, 1, f)
         f0 = f[0]
-        e0 = np.empty(3)
         for i in range(3):
             e0[i] = Rc[0, i] * f0[0] + Rc[1, i] * f0[1] + Rc[2, i] * f0[2]
         off = 0.0

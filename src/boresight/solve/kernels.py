@@ -369,8 +369,8 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
     parity = np.ones(n, dtype=np.int64)
     focal = np.empty(n)
     R = np.empty((n, 3, 3))
-    be, bf = np.empty((3, 3)), np.empty((3, 3))
-    f = np.empty((k, 3))
+    scratch = np.empty((6 + k, 3))  # one allocation: the two triads and the camera vectors
+    be, bf, f = scratch[:3], scratch[3:6], scratch[6:]
     for c in range(n):
         e0, e1, e2 = bright[d3[c, 0]], bright[d3[c, 1]], bright[d3[c, 2]]
         handed_e = (e0[0] * (e1[1] * e2[2] - e1[2] * e2[1])

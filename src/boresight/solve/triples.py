@@ -177,13 +177,21 @@ def _in_patterns(f, angle, px, brightest, pattern_side, min_side_px, tolerance, 
     for i2 in range(2, brightest):
         for i1 in range(1, i2):
             for i0 in range(i1):
-                d01, p01 = known_side(f, xy, angle, px, i0, i1)
+                # (A side made already is read here: a call passes four arrays, each
+                # an atomic reference count in and out.)
+                d01, p01 = angle[i0, i1], px[i0, i1]
+                if np.isnan(d01):
+                    d01, p01 = known_side(f, xy, angle, px, i0, i1)
                 if d01 > pattern_side or p01 < min_side_px:
                     continue
-                d02, p02 = known_side(f, xy, angle, px, i0, i2)
+                d02, p02 = angle[i0, i2], px[i0, i2]
+                if np.isnan(d02):
+                    d02, p02 = known_side(f, xy, angle, px, i0, i2)
                 if d02 > pattern_side or p02 < min_side_px:
                     continue
-                d12, p12 = known_side(f, xy, angle, px, i1, i2)
+                d12, p12 = angle[i1, i2], px[i1, i2]
+                if np.isnan(d12):
+                    d12, p12 = known_side(f, xy, angle, px, i1, i2)
                 if d12 > pattern_side or p12 < min_side_px:
                     continue
                 began = clock()
