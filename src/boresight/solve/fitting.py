@@ -440,17 +440,35 @@ def _orthonormal(R):
     """The orthonormal matrix nearest a product of rotations, R·(3I − RᵀR)/2 twice:
     the polar iteration, quadratic from the rounding of the products (1e-15) to the
     last bit, as the SVD's U·Vᵀ would be, at a tenth of its cost."""
-    gram, product = np.empty((3, 3)), np.empty((3, 3))
-    out = R.copy()
+    # In scalars (one array made, where three were), each product as _times_into makes it.
+    o00, o01, o02 = R[0, 0], R[0, 1], R[0, 2]
+    o10, o11, o12 = R[1, 0], R[1, 1], R[1, 2]
+    o20, o21, o22 = R[2, 0], R[2, 1], R[2, 2]
     for _ in range(2):
-        _times_into(out.T, out, gram)
-        for i in range(3):
-            for j in range(3):
-                gram[i, j] = (3.0 if i == j else 0.0) - gram[i, j]
-        _times_into(out, gram, product)
-        for i in range(3):
-            for j in range(3):
-                out[i, j] = 0.5 * product[i, j]
+        # 3I − OᵀO
+        g00 = 3.0 - (o00 * o00 + o10 * o10 + o20 * o20)
+        g01 = 0.0 - (o00 * o01 + o10 * o11 + o20 * o21)
+        g02 = 0.0 - (o00 * o02 + o10 * o12 + o20 * o22)
+        g10 = 0.0 - (o01 * o00 + o11 * o10 + o21 * o20)
+        g11 = 3.0 - (o01 * o01 + o11 * o11 + o21 * o21)
+        g12 = 0.0 - (o01 * o02 + o11 * o12 + o21 * o22)
+        g20 = 0.0 - (o02 * o00 + o12 * o10 + o22 * o20)
+        g21 = 0.0 - (o02 * o01 + o12 * o11 + o22 * o21)
+        g22 = 3.0 - (o02 * o02 + o12 * o12 + o22 * o22)
+        # O ← ½·O·(3I − OᵀO)
+        o00, o01, o02 = (0.5 * (o00 * g00 + o01 * g10 + o02 * g20),
+                         0.5 * (o00 * g01 + o01 * g11 + o02 * g21),
+                         0.5 * (o00 * g02 + o01 * g12 + o02 * g22))
+        o10, o11, o12 = (0.5 * (o10 * g00 + o11 * g10 + o12 * g20),
+                         0.5 * (o10 * g01 + o11 * g11 + o12 * g21),
+                         0.5 * (o10 * g02 + o11 * g12 + o12 * g22))
+        o20, o21, o22 = (0.5 * (o20 * g00 + o21 * g10 + o22 * g20),
+                         0.5 * (o20 * g01 + o21 * g11 + o22 * g21),
+                         0.5 * (o20 * g02 + o21 * g12 + o22 * g22))
+    out = np.empty((3, 3))
+    out[0, 0], out[0, 1], out[0, 2] = o00, o01, o02
+    out[1, 0], out[1, 1], out[1, 2] = o10, o11, o12
+    out[2, 0], out[2, 1], out[2, 2] = o20, o21, o22
     return out
 
 

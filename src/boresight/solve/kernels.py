@@ -264,12 +264,14 @@ def neighbours_in(bins, t_xy, g_xy, radius, keys):
     """:func:`neighbours_within` with the frame stars ``t_xy`` binned already
     (:func:`frame_bins` of them and ``radius``)."""
     n_t, n_g = t_xy.shape[0], g_xy.shape[0]
-    per_t = np.zeros(n_t, dtype=np.int64)
-    per_g = np.zeros(n_g, dtype=np.int64)
-    nearest_g = np.full(n_t, -1, dtype=np.int64)
-    nearest_t = np.full(n_g, -1, dtype=np.int64)
+    # The five integer arrays views of one (an allocation costs more than filling it).
+    block = np.empty(3 * n_t + 2 * n_g, dtype=np.int64)
+    per_t, per_g = block[:n_t], block[n_t:n_t + n_g]
+    nearest_g, nearest_t = block[n_t + n_g:2 * n_t + n_g], block[2 * n_t + n_g:2 * n_t + 2 * n_g]
+    brightest_g = block[2 * n_t + 2 * n_g:]
+    for k in range(block.shape[0]):
+        block[k] = 0 if k < n_t + n_g else -1
     distance_t = np.full(n_t, np.inf)
-    brightest_g = np.full(n_t, -1, dtype=np.int64)
     if n_t == 0 or n_g == 0 or not radius > 0:
         return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
     keyed = keys.shape[0] > 0
