@@ -94,3 +94,25 @@ def test_a_catalog_keeps_its_most_recently_used_grids(catalog, monkeypatch):
     assert catalog.grid(radius, 5.0) is first and catalog.grid(radius, 6.0) is third
     assert catalog.grid(radius, 5.5) is not second  # the one dropped, made again
     assert len(catalog._grids) == 2
+
+
+def test_huge_page_copies_are_the_arrays_in_one_mapping():
+    """catalog.memory.huge_page_copies: the same values, dtypes and shapes, C-contiguous,
+    writeable and each on a cache line; where the system has huge pages, all in one
+    anonymous mapping that starts on a 2 MiB boundary (the grids' arrays are made so)."""
+    import mmap
+
+    from boresight.catalog.memory import huge_page_copies
+
+    rng = np.random.default_rng(3)
+    arrays = (rng.normal(size=(50_000, 3)), np.arange(7), rng.integers(0, 9, 30_001))
+    copies = huge_page_copies(arrays)
+    for array, copy in zip(arrays, copies, strict=True):
+        assert copy.dtype == array.dtype and copy.shape == array.shape
+        np.testing.assert_array_equal(copy, array)
+        assert copy.flags.c_contiguous and copy.flags.writeable
+        assert copy.ctypes.data % 64 == 0 and not np.shares_memory(copy, array)
+    if hasattr(mmap, "MADV_HUGEPAGE"):
+        starts = [c.ctypes.data for c in copies]
+        assert starts[0] % (2 << 20) == 0 and starts == sorted(starts)
+        assert starts[-1] + copies[-1].nbytes - starts[0] < 2 * sum(a.nbytes for a in arrays)

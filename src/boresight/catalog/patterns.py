@@ -36,6 +36,7 @@ import numba
 import numpy as np
 
 from boresight.catalog.buffers import grown
+from boresight.catalog.memory import huge_page_copies
 from boresight.catalog.pairs import PairCatalog
 from boresight.errors import InputError
 
@@ -90,7 +91,8 @@ class PatternIndex:
             shift += 1
         parts = ((bins**3 - 1) >> shift) + 1
         starts = np.searchsorted(self.keys >> shift, np.arange(parts + 1), side="left")
-        return starts.astype(np.int32), shift
+        # (Where huge pages are, as the index's other arrays: catalog/memory.py.)
+        return huge_page_copies((starts.astype(np.int32),))[0], shift
 
     def arrays(self) -> tuple:
         """What :func:`look_up` takes after the sides and tolerance: the keys, their

@@ -18,6 +18,7 @@ import numba
 import numpy as np
 
 from boresight.catalog.buffers import grown
+from boresight.catalog.memory import huge_page_copies
 from boresight.errors import InputError
 
 STARS_PER_CELL = 1.5
@@ -71,8 +72,11 @@ class SkyGrid:
         cells = _cells(vectors, self.band_height, self.n_ra, self.band_offset)
         # np.argsort(cells, kind="stable") and the cells' starts in it, by a counting sort
         # (a solve's plan makes a grid for each camera: 16 ms for 130,000 stars, 4 now).
-        self.rows, self.cell_start, self.vectors = _binned(cells, int(self.band_offset[-1]),
-                                                           vectors)
+        rows, cell_start, binned = _binned(cells, int(self.band_offset[-1]), vectors)
+        # In memory backed by huge pages where the system has them (catalog/memory.py):
+        # a cold look-up walks fewer page tables.
+        self.rows, self.cell_start, self.vectors, self.band_offset, self.n_ra = (
+            huge_page_copies((rows, cell_start, binned, self.band_offset, self.n_ra)))
         self._geometry = None
 
     def nearest(self, directions, radius_rad: float) -> np.ndarray:
@@ -108,7 +112,8 @@ class SkyGrid:
         """:meth:`cone_arrays` and the cells' geometry (:func:`cell_geometry`): what
         :func:`~boresight.solve.footprint.frame_view` takes (made once per grid)."""
         if self._geometry is None:
-            self._geometry = cell_geometry(self.n_ra, self.band_offset, self.band_height)
+            self._geometry = huge_page_copies(cell_geometry(self.n_ra, self.band_offset,
+                                                            self.band_height))
         return self.cone_arrays() + self._geometry
 
     def arrays(self) -> tuple:
