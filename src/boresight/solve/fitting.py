@@ -40,18 +40,10 @@ def _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A
     A[:, :] = 0.0
     b[:] = 0.0
     rr = 0.0
+    r = _nine(R)
     for n in range(e.shape[0]):
-        fx = R[0, 0] * e[n, 0] + R[0, 1] * e[n, 1] + R[0, 2] * e[n, 2]
-        fy = R[1, 0] * e[n, 0] + R[1, 1] * e[n, 1] + R[1, 2] * e[n, 2]
-        fz = R[2, 0] * e[n, 0] + R[2, 1] * e[n, 1] + R[2, 2] * e[n, 2]
-        u, v = fx / fz, fy / fz
-        # d f / d δ for f ← f + δ × f: dfx = (0, fz, −fy), dfy = (−fz, 0, fx), dfz = (fy, −fx, 0)
-        jx[0] = parity * focal * (0.0 - u * fy) / fz
-        jx[1] = parity * focal * (fz + u * fx) / fz
-        jx[2] = parity * focal * (-fy) / fz
-        jy[0] = focal * (-fz - v * fy) / fz
-        jy[1] = focal * (v * fx) / fz
-        jy[2] = focal * fx / fz
+        u, v, jx[0], jx[1], jx[2], jy[0], jy[1], jy[2] = _star_terms(
+            r, e[n, 0], e[n, 1], e[n, 2], focal, parity)
         c = 3
         if fit_focal:
             jx[c], jy[c] = parity * u, v
@@ -71,6 +63,27 @@ def _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A
         for j in range(i):
             A[i, j] = A[j, i]
     return rr
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _nine(R):
+    """The 3×3 R's values, row by row, as a tuple (scalars: no array passed on)."""
+    return (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2])
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _star_terms(r, ex, ey, ez, focal, parity):
+    """A star's pinhole position over Φ (u = fx/fz, v = fy/fz, f = R·e, R's values ``r``
+    row by row) and its Jacobian in the attitude, the x row's three terms then the y
+    row's: d f / d δ for f ← f + δ × f is dfx = (0, fz, −fy), dfy = (−fz, 0, fx),
+    dfz = (fy, −fx, 0)."""
+    fx = r[0] * ex + r[1] * ey + r[2] * ez
+    fy = r[3] * ex + r[4] * ey + r[5] * ez
+    fz = r[6] * ex + r[7] * ey + r[8] * ez
+    u, v = fx / fz, fy / fz
+    return (u, v, parity * focal * (0.0 - u * fy) / fz, parity * focal * (fz + u * fx) / fz,
+            parity * focal * (-fy) / fz, focal * (-fz - v * fy) / fz, focal * (v * fx) / fz,
+            focal * fx / fz)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -100,17 +113,9 @@ def _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal):
     a00 = a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
     b0 = b1 = b2 = b3 = 0.0
     rr = 0.0
+    r = _nine(R)
     for n in range(e.shape[0]):
-        fx = R[0, 0] * e[n, 0] + R[0, 1] * e[n, 1] + R[0, 2] * e[n, 2]
-        fy = R[1, 0] * e[n, 0] + R[1, 1] * e[n, 1] + R[1, 2] * e[n, 2]
-        fz = R[2, 0] * e[n, 0] + R[2, 1] * e[n, 1] + R[2, 2] * e[n, 2]
-        u, v = fx / fz, fy / fz
-        x0 = parity * focal * (0.0 - u * fy) / fz
-        x1 = parity * focal * (fz + u * fx) / fz
-        x2 = parity * focal * (-fy) / fz
-        y0 = focal * (-fz - v * fy) / fz
-        y1 = focal * (v * fx) / fz
-        y2 = focal * fx / fz
+        u, v, x0, x1, x2, y0, y1, y2 = _star_terms(r, e[n, 0], e[n, 1], e[n, 2], focal, parity)
         rx = xy[n, 0] - (parity * focal * u + cx)
         ry = xy[n, 1] - (focal * v + cy)
         w = scale[n] * scale[n]
@@ -137,84 +142,39 @@ def _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal):
 @numba.njit(cache=True, nogil=True, inline="always")
 def _small_step(a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3, fit_focal):
     """:func:`_solve_into` of :func:`_small_sums`' k = 3 or 4 (with Φ) in scalars, the
-    same operations in the same order: whether JᵀJ is numerically positive definite,
-    and the step x0 … x3 (x3 0 without Φ; unfinished where it is not)."""
-    l10 = l20 = l30 = l11 = l21 = l31 = l22 = l32 = l33 = 0.0
-    x0 = x1 = x2 = x3 = 0.0
-    d = a00
-    if not d > 1e-300 * max(abs(a00), 1.0):
-        return False, x0, x1, x2, x3
-    l00 = np.sqrt(d)
-    l10, l20 = a01 / l00, a02 / l00
-    if fit_focal:
-        l30 = a03 / l00
-    d = a11
-    d -= l10 * l10
+    same operations in the same order (each sum below is its loop's, left to right):
+    whether JᵀJ is numerically positive definite, and the step x0 … x3 (x3 0 without Φ;
+    unfinished where it is not)."""
+    failed = (False, 0.0, 0.0, 0.0, 0.0)
+    if not a00 > 1e-300 * max(abs(a00), 1.0):
+        return failed
+    l00 = np.sqrt(a00)
+    l10, l20, l30 = a01 / l00, a02 / l00, (a03 / l00 if fit_focal else 0.0)
+    d = a11 - l10 * l10
     if not d > 1e-300 * max(abs(a11), 1.0):
-        return False, x0, x1, x2, x3
+        return failed
     l11 = np.sqrt(d)
-    v = a12
-    v -= l20 * l10
-    l21 = v / l11
-    if fit_focal:
-        v = a13
-        v -= l30 * l10
-        l31 = v / l11
-    d = a22
-    d -= l20 * l20
-    d -= l21 * l21
+    l21, l31 = (a12 - l20 * l10) / l11, ((a13 - l30 * l10) / l11 if fit_focal else 0.0)
+    d = a22 - l20 * l20 - l21 * l21
     if not d > 1e-300 * max(abs(a22), 1.0):
-        return False, x0, x1, x2, x3
+        return failed
     l22 = np.sqrt(d)
-    if fit_focal:
-        v = a23
-        v -= l30 * l20
-        v -= l31 * l21
-        l32 = v / l22
-        d = a33
-        d -= l30 * l30
-        d -= l31 * l31
-        d -= l32 * l32
-        if not d > 1e-300 * max(abs(a33), 1.0):
-            return False, x0, x1, x2, x3
-        l33 = np.sqrt(d)
     y0 = b0 / l00
-    v = b1
-    v -= l10 * y0
-    y1 = v / l11
-    v = b2
-    v -= l20 * y0
-    v -= l21 * y1
-    y2 = v / l22
-    if fit_focal:
-        v = b3
-        v -= l30 * y0
-        v -= l31 * y1
-        v -= l32 * y2
-        y3 = v / l33
-        x3 = y3 / l33
-        v = y2
-        v -= l32 * x3
-        x2 = v / l22
-        v = y1
-        v -= l21 * x2
-        v -= l31 * x3
-        x1 = v / l11
-        v = y0
-        v -= l10 * x1
-        v -= l20 * x2
-        v -= l30 * x3
-        x0 = v / l00
-    else:
+    y1 = (b1 - l10 * y0) / l11
+    y2 = (b2 - l20 * y0 - l21 * y1) / l22
+    if not fit_focal:
         x2 = y2 / l22
-        v = y1
-        v -= l21 * x2
-        x1 = v / l11
-        v = y0
-        v -= l10 * x1
-        v -= l20 * x2
-        x0 = v / l00
-    return True, x0, x1, x2, x3
+        x1 = (y1 - l21 * x2) / l11
+        return True, (y0 - l10 * x1 - l20 * x2) / l00, x1, x2, 0.0
+    l32 = (a23 - l30 * l20 - l31 * l21) / l22
+    d = a33 - l30 * l30 - l31 * l31 - l32 * l32
+    if not d > 1e-300 * max(abs(a33), 1.0):
+        return failed
+    l33 = np.sqrt(d)
+    x3 = (b3 - l30 * y0 - l31 * y1 - l32 * y2) / l33 / l33
+    x2 = (y2 - l32 * x3) / l22
+    x1 = (y1 - l21 * x2 - l31 * x3) / l11
+    return True, (y0 - l10 * x1 - l20 * x2 - l30 * x3) / l00, x1, x2, x3
 
 
 @numba.njit(cache=True, nogil=True)
