@@ -90,17 +90,26 @@ def _star_terms(r, ex, ey, ez, focal, parity):
 def _accumulate_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, A, b):
     """:func:`_accumulate` of a fit without the centre (k = 3, or 4 with Φ), from
     :func:`_small_sums`, written into ``A`` and ``b``."""
-    (a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3,
-     rr) = _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal)
+    sums = _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal)
+    _small_into(sums, fit_focal, A, b)
+    return sums[14]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _small_into(sums, fit_focal, A, b):
+    """:func:`_small_sums`' JᵀJ (both halves) into the k×k ``A`` and, unless ``b`` is
+    empty, Jᵀr into ``b``."""
+    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3, _ = sums
     A[0, 0], A[0, 1], A[0, 2] = a00, a01, a02
     A[1, 0], A[1, 1], A[1, 2] = a01, a11, a12
     A[2, 0], A[2, 1], A[2, 2] = a02, a12, a22
-    b[0], b[1], b[2] = b0, b1, b2
     if fit_focal:
         A[0, 3], A[1, 3], A[2, 3], A[3, 3] = a03, a13, a23, a33
         A[3, 0], A[3, 1], A[3, 2] = a03, a13, a23
-        b[3] = b3
-    return rr
+    if b.shape[0]:
+        b[0], b[1], b[2] = b0, b1, b2
+        if fit_focal:
+            b[3] = b3
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -140,11 +149,12 @@ def _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _small_step(a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3, fit_focal):
+def _small_step(sums, fit_focal):
     """:func:`_solve_into` of :func:`_small_sums`' k = 3 or 4 (with Φ) in scalars, the
     same operations in the same order (each sum below is its loop's, left to right):
     whether JᵀJ is numerically positive definite, and the step x0 … x3 (x3 0 without Φ;
     unfinished where it is not)."""
+    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3, _ = sums
     failed = (False, 0.0, 0.0, 0.0, 0.0)
     if not a00 > 1e-300 * max(abs(a00), 1.0):
         return failed
@@ -182,46 +192,42 @@ def small_rotation(dx, dy, dz):
     """exp([δ]×): the rotation by |δ| about δ (Rodrigues), written out (numba's 3×3
     matrix products call BLAS, which costs more than the arithmetic)."""
     out = np.empty((3, 3))
-    _small_rotation_into(dx, dy, dz, out)
+    (out[0, 0], out[0, 1], out[0, 2], out[1, 0], out[1, 1], out[1, 2], out[2, 0], out[2, 1],
+     out[2, 2]) = _rotation_terms(dx, dy, dz)
     return out
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _small_rotation_into(dx, dy, dz, out):
-    """:func:`small_rotation` written into the 3×3 ``out``."""
-    out[:, :] = 0.0
-    out[0, 0] = out[1, 1] = out[2, 2] = 1.0
+def _rotation_terms(dx, dy, dz):
+    """:func:`small_rotation`'s nine values, row by row: I + sin·K + (1 − cos)·K², K = [k]×
+    of the unit axis k, K² = k kᵀ − I (I where |δ| < 1e-15)."""
+    t00, t11, t22 = 1.0, 1.0, 1.0
+    t01 = t02 = t10 = t12 = t20 = t21 = 0.0
     angle = np.sqrt(dx * dx + dy * dy + dz * dz)
-    if angle < 1e-15:
-        return
-    kx, ky, kz = dx / angle, dy / angle, dz / angle
-    s, c = np.sin(angle), 1.0 - np.cos(angle)
-    # I + sin·K + (1 − cos)·K², K = [k]×, K² = k kᵀ − I
-    out[0, 0] += c * (kx * kx - 1.0)
-    out[1, 1] += c * (ky * ky - 1.0)
-    out[2, 2] += c * (kz * kz - 1.0)
-    out[0, 1] = -s * kz + c * kx * ky
-    out[1, 0] = s * kz + c * kx * ky
-    out[0, 2] = s * ky + c * kx * kz
-    out[2, 0] = -s * ky + c * kx * kz
-    out[1, 2] = -s * kx + c * ky * kz
-    out[2, 1] = s * kx + c * ky * kz
-
-
-@numba.njit(cache=True, nogil=True)
-def _times(A, B):
-    """A·B of two 3×3 matrices, written out."""
-    out = np.empty((3, 3))
-    _times_into(A, B, out)
-    return out
+    if not angle < 1e-15:
+        kx, ky, kz = dx / angle, dy / angle, dz / angle
+        s, c = np.sin(angle), 1.0 - np.cos(angle)
+        t00 += c * (kx * kx - 1.0)
+        t11 += c * (ky * ky - 1.0)
+        t22 += c * (kz * kz - 1.0)
+        t01 = -s * kz + c * kx * ky
+        t10 = s * kz + c * kx * ky
+        t02 = s * ky + c * kx * kz
+        t20 = -s * ky + c * kx * kz
+        t12 = -s * kx + c * ky * kz
+        t21 = s * kx + c * ky * kz
+    return t00, t01, t02, t10, t11, t12, t20, t21, t22
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _times_into(A, B, out):
-    """:func:`_times` written into ``out`` (not ``A`` or ``B``)."""
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+def _turn_into(dx, dy, dz, R):
+    """R ← exp([δ]×)·R in place (:func:`small_rotation` times R, in scalars)."""
+    t00, t01, t02, t10, t11, t12, t20, t21, t22 = _rotation_terms(dx, dy, dz)
+    for j in range(3):
+        r0, r1, r2 = R[0, j], R[1, j], R[2, j]
+        R[0, j] = t00 * r0 + t01 * r1 + t02 * r2
+        R[1, j] = t10 * r0 + t11 * r1 + t12 * r2
+        R[2, j] = t20 * r0 + t21 * r1 + t22 * r2
 
 
 @numba.njit(cache=True, nogil=True)
@@ -303,15 +309,12 @@ def gauss_newton(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, 
     k = 3 + (1 if fit_focal else 0) + (2 if fit_centre else 0)
     A, b, jx, jy = np.empty((k, k)), np.empty(k), np.empty(k), np.empty(k)
     L, y, x = np.zeros((k, k)), np.empty(k), np.empty(k)
-    turn, turned = np.empty((3, 3)), np.empty((3, 3))
     for _ in range(iterations):
         _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A, b, jx,
                     jy)
         if not _solve_into(A, b, L, y, x):
             x[:] = np.linalg.lstsq(A, b)[0]  # (into x: the step stays one array)
-        _small_rotation_into(x[0], x[1], x[2], turn)
-        _times_into(turn, R, turned)
-        R[:, :] = turned
+        _turn_into(x[0], x[1], x[2], R)
         k = 3
         if fit_focal:
             focal += x[k]
@@ -336,18 +339,17 @@ def _gauss_newton_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, itera
     of every array a step passes on, an atomic operation each): the same steps and
     values to the bit."""
     R = R.copy()
+    k = 4 if fit_focal else 3
     steps = 0
     settled = False
     while True:  # JᵀJ at each R, the last one's kept (as gauss_newton's final sums)
-        (a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, b0, b1, b2, b3,
-         rr) = _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal)
+        sums = _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal)
         if settled or steps == iterations:
             break
-        good, x0, x1, x2, x3 = _small_step(a00, a01, a02, a03, a11, a12, a13, a22, a23, a33,
-                                           b0, b1, b2, b3, fit_focal)
+        good, x0, x1, x2, x3 = _small_step(sums, fit_focal)
         if not good:  # singular: the least-squares (minimum-norm) step
-            A, b = np.empty((4, 4) if fit_focal else (3, 3)), np.empty(4 if fit_focal else 3)
-            _accumulate_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, A, b)
+            A, b = np.empty((k, k)), np.empty(k)
+            _small_into(sums, fit_focal, A, b)
             x = np.linalg.lstsq(A, b)[0]
             x0, x1, x2 = x[0], x[1], x[2]
             x3 = x[3] if fit_focal else 0.0
@@ -358,41 +360,10 @@ def _gauss_newton_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, itera
             big = max(big, abs(x3))
         steps += 1
         settled = max(abs(x0), abs(x1), abs(x2)) * focal < 1e-7 and big < 1e-7
-    k = 4 if fit_focal else 3
     A = np.empty((k, k))
-    A[0, 0], A[0, 1], A[0, 2] = a00, a01, a02
-    A[1, 0], A[1, 1], A[1, 2] = a01, a11, a12
-    A[2, 0], A[2, 1], A[2, 2] = a02, a12, a22
-    if fit_focal:
-        A[0, 3], A[1, 3], A[2, 3], A[3, 3] = a03, a13, a23, a33
-        A[3, 0], A[3, 1], A[3, 2] = a03, a13, a23
+    _small_into(sums, fit_focal, A, A[0, :0])  # (no Jᵀr wanted: an empty view)
+    rr = sums[14]
     return _orthonormal(R), focal, cx, cy, A, rr
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _turn_into(dx, dy, dz, R):
-    """R ← exp([δ]×)·R in place (:func:`_small_rotation_into` then :func:`_times_into`,
-    in scalars: the same values to the bit)."""
-    t00, t11, t22 = 1.0, 1.0, 1.0
-    t01 = t02 = t10 = t12 = t20 = t21 = 0.0
-    angle = np.sqrt(dx * dx + dy * dy + dz * dz)
-    if not angle < 1e-15:
-        kx, ky, kz = dx / angle, dy / angle, dz / angle
-        s, c = np.sin(angle), 1.0 - np.cos(angle)
-        t00 += c * (kx * kx - 1.0)
-        t11 += c * (ky * ky - 1.0)
-        t22 += c * (kz * kz - 1.0)
-        t01 = -s * kz + c * kx * ky
-        t10 = s * kz + c * kx * ky
-        t02 = s * ky + c * kx * kz
-        t20 = -s * ky + c * kx * kz
-        t12 = -s * kx + c * ky * kz
-        t21 = s * kx + c * ky * kz
-    for j in range(3):
-        r0, r1, r2 = R[0, j], R[1, j], R[2, j]
-        R[0, j] = t00 * r0 + t01 * r1 + t02 * r2
-        R[1, j] = t10 * r0 + t11 * r1 + t12 * r2
-        R[2, j] = t20 * r0 + t21 * r1 + t22 * r2
 
 
 @numba.njit(cache=True, nogil=True)
@@ -400,7 +371,7 @@ def _orthonormal(R):
     """The orthonormal matrix nearest a product of rotations, R·(3I − RᵀR)/2 twice:
     the polar iteration, quadratic from the rounding of the products (1e-15) to the
     last bit, as the SVD's U·Vᵀ would be, at a tenth of its cost."""
-    # In scalars (one array made, where three were), each product as _times_into makes it.
+    # In scalars (one array made, where three were), each product's terms left to right.
     o00, o01, o02 = R[0, 0], R[0, 1], R[0, 2]
     o10, o11, o12 = R[1, 0], R[1, 1], R[1, 2]
     o20, o21, o22 = R[2, 0], R[2, 1], R[2, 2]
