@@ -283,7 +283,7 @@ def solve_frame(x, y, sigma, deadline, table, values, out):
      rmse, finishing) = finish
     k, n = (A.shape[0] if refits else 0), matches.shape[1]
     fit = _fit_size(k)
-    if out.shape[0] < at.HEAD + fit + 7 * n:
+    if out.shape[0] < at.HEAD + fit + at.PER_MATCH * n:
         return -1
     out[at.CODE], out[at.END], out[at.TRIANGLES] = code, end, triangles
     out[at.CANDIDATES], out[at.BEST], out[at.BEST_PARITY] = candidates, best, best_parity
@@ -303,7 +303,7 @@ def solve_frame(x, y, sigma, deadline, table, values, out):
             for j in range(k):
                 out[at.HEAD + k * i + j] = A[i, j]
         out[at.HEAD + k * k], out[at.HEAD + k * k + 1] = rr, fit_stars
-    for i in range(7):
+    for i in range(at.PER_MATCH):
         for j in range(n):
             out[at.HEAD + fit + i * n + j] = matches[i, j]
-    return at.HEAD + fit + 7 * n
+    return at.HEAD + fit + at.PER_MATCH * n

@@ -26,6 +26,10 @@ _SIZES = (("CODE", 1), ("END", 1), ("TRIANGLES", 1), ("CANDIDATES", 1), ("BEST",
  PROBABILITY, PAPER, R, FOCAL, CX, CY, FOCAL_FITTED, CENTRE_FITTED, REFITS, RMSE, FINISHING,
  COUNTS, N_PARAMETERS, N_MATCHES, HEAD) = accumulate((size for _, size in _SIZES), initial=0)
 
+PER_MATCH = 7
+"""The values a match takes after the fit: its star t, deep-list row, x, y, predicted x,
+predicted y and residual."""
+
 MOST_PARAMETERS = 6
 """The parameters fitted at most: the attitude's three, Φ and the principal point's two."""
 
@@ -38,5 +42,5 @@ def fit_size(parameters: int) -> int:
 
 def size(stars: int) -> int:
     """The room an outcome of ``stars`` stars may take: the head, the largest fit and
-    seven values a match, each star matched at most once."""
-    return HEAD + fit_size(MOST_PARAMETERS) + 7 * stars
+    PER_MATCH values a match, each star matched at most once."""
+    return HEAD + fit_size(MOST_PARAMETERS) + PER_MATCH * stars

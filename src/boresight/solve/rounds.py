@@ -148,6 +148,17 @@ def largest_shift(R0, focal0, cx0, cy0, R, focal, cx, cy, parity, width, height)
     return shift
 
 
+@numba.njit(cache=True, nogil=True)
+def _matched(R, focal, cx, cy, parity, e, keys, xy, bins, radius, width, height):
+    """The list ``e`` projected with the camera given and matched with the frame's stars
+    ``xy`` (binned in ``bins``; :func:`~boresight.solve.kernels.neighbours_in`, each star
+    of ``e`` keyed by ``keys``): the indices of those inside the frame, their positions
+    and the neighbours."""
+    projected, inside = pinhole(R, focal, cx, cy, parity, e, width, height)
+    g_xy = take_rows(projected, inside)
+    return inside, g_xy, neighbours_in(bins, xy, g_xy, radius, take(keys, inside))
+
+
 def no_first() -> tuple:
     """:func:`finish_rounds`' ``first`` when no matching was made with its camera."""
     return False, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
@@ -219,9 +230,10 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     reach = allowed_shift > 0 and n_near >= reach_from
     if reach:
         close = within_reach(xy, take_rows(projected, near), slack)
-        e_close = take_rows(e_deep, close)
+        e_close, keys_close = take_rows(e_deep, close), take(keys, close)
     else:
-        close, e_close = np.empty(0, dtype=np.int64), np.empty((0, 3))
+        close, e_close, keys_close = (np.empty(0, dtype=np.int64), np.empty((0, 3)),
+                                      np.empty(0, dtype=np.int64))
     R0, focal0, cx0, cy0 = R.copy(), focal, cx, cy
     R = R.copy()
     A = np.zeros((3, 3))
@@ -235,16 +247,11 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
     for round_ in range(rounds):
         if round_ == 0 and first[0]:  # made with this camera (by the verification)
             t, rows = first[1], first[2]
-            final = False
         else:
-            if reach:
-                projected, inside = pinhole(R, focal, cx, cy, parity, e_close, width, height)
-            else:
-                projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
-            g_xy = take_rows(projected, inside)
-            found = neighbours_in(bins, xy, g_xy, radius,
-                                  take(keys, take(close, inside)) if reach
-                                  else take(keys, inside))
+            inside, g_xy, found = _matched(R, focal, cx, cy, parity,
+                                           e_close if reach else e_deep,
+                                           keys_close if reach else keys, xy, bins, radius,
+                                           width, height)
             t, g = mutual_pairs(found[2], found[3])
             rows = take(close, take(inside, g)) if reach else take(inside, g)
             final = not reach  # the whole list with this camera
@@ -306,8 +313,7 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
                                    height) > allowed_shift:
             reach = False
     if not final:  # else the round that ended the rounds made it: the same, once
-        projected, inside = pinhole(R, focal, cx, cy, parity, e_deep, width, height)
-        g_xy = take_rows(projected, inside)
-        found = neighbours_in(bins, xy, g_xy, radius, take(keys, inside))
+        inside, g_xy, found = _matched(R, focal, cx, cy, parity, e_deep, keys, xy, bins,
+                                       radius, width, height)
     return (R, focal, cx, cy, A, rr, fit_stars, focal_fitted, centre_fitted, refits, g_xy,
             take(near, inside), found, paper_counts(found[0], found[1]))

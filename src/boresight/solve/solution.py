@@ -184,7 +184,7 @@ class Fitted:
         k, n = int(self._head[outcome.N_PARAMETERS]), int(self._head[outcome.N_MATCHES])
         start = outcome.HEAD + outcome.fit_size(k)
         t, rows, x, y, predicted_x, predicted_y, residual = (
-            self._out[start + i * n:start + (i + 1) * n] for i in range(7))
+            self._out[start + i * n:start + (i + 1) * n] for i in range(outcome.PER_MATCH))
         return {"star": t.astype(np.int64), "row": rows.astype(np.int64), "x": x, "y": y,
                 "predicted_x": predicted_x, "predicted_y": predicted_y,
                 "residual_px": residual}
