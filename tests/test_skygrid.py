@@ -42,6 +42,43 @@ def test_the_grid_finds_what_the_kd_tree_finds(catalog, radius_arcsec, mag_limit
                    - angle_between(directions[k], v[expected[k]])) < 1e-12
 
 
+@pytest.mark.parametrize("radius_arcsec", [20.0, 300.0])
+def test_a_small_look_up_finds_the_star_across_its_cells_edge(catalog, radius_arcsec):
+    """A look-up reads only the cells its cap reaches: a star within the radius but in
+    the next cell (the direction its mirror across the cell's edge in right ascension,
+    in declination, or both) is found, at every declination, as the KD-tree finds it."""
+    radius = np.radians(radius_arcsec / 3600)
+    grid = catalog.grid(radius, 9.0)
+    assert grid.band_height > 5 * radius  # the cells far larger than the look-up
+    v = catalog.stars.vectors[:catalog.count_brighter(9.0)]
+    dec = np.arcsin(v[:, 2])
+    ra = np.mod(np.arctan2(v[:, 1], v[:, 0]), 2 * np.pi)
+    band = np.clip(((dec + np.pi / 2) / grid.band_height).astype(int), 0, len(grid.n_ra) - 1)
+    width = 2 * np.pi / grid.n_ra[band]
+    cell = np.minimum((ra / width).astype(int), grid.n_ra[band] - 1)
+    # The nearest edge of the star's cell in each coordinate, and its mirror across it.
+    ra_edge = np.where(ra - cell * width < 0.5 * width, cell * width, (cell + 1) * width)
+    low = -np.pi / 2 + band * grid.band_height
+    dec_edge = np.where(dec - low < 0.5 * grid.band_height, low, low + grid.band_height)
+    near_ra = np.abs(ra - ra_edge) * np.cos(dec) < 0.3 * radius
+    near_dec = np.abs(dec - dec_edge) < 0.3 * radius
+    near_ra &= grid.n_ra[band] > 3  # (bands of three cells or fewer are read whole)
+    mirror_ra, mirror_dec = 2 * ra_edge - ra, 2 * dec_edge - dec
+    shifted = np.vstack([unit_vectors(mirror_ra[near_ra], dec[near_ra]),
+                         unit_vectors(ra[near_dec], mirror_dec[near_dec]),
+                         unit_vectors(mirror_ra[near_ra & near_dec],
+                                      mirror_dec[near_ra & near_dec])])
+    expected = catalog.nearest(shifted, radius, 9.0)
+    got = grid.nearest(shifted, radius)
+    assert np.all(expected >= 0) and len(shifted) > 1000
+    differ = np.flatnonzero(got != expected)
+    vectors = catalog.stars.vectors
+    for k in differ:  # only exact ties may differ
+        assert got[k] >= 0
+        assert abs(angle_between(shifted[k], vectors[got[k]])
+                   - angle_between(shifted[k], vectors[expected[k]])) < 1e-12
+
+
 def test_one_grid_serves_every_radius_up_to_its_cell(catalog):
     count = len(catalog.stars.vectors)
     assert cell_size(count, 1e-5) == cell_size(count, 1e-4)  # the stars' spacing decides

@@ -11,7 +11,8 @@ equator, extended by one band; so a star within h of a direction is always in
 the direction's cell or one of its eight neighbours.  Bands near a pole are a
 single cell.  h is the larger of the lookup radius and the stars' average
 spacing (a cell holds about :data:`STARS_PER_CELL` stars on average), so one
-grid serves every radius up to h.
+grid serves every radius up to h.  A look-up reads only the cells its cap reaches
+(:func:`grid_nearest`): one, mostly, for the quick test's ΔR.
 """
 
 import numba
@@ -171,23 +172,37 @@ def _cells(vectors, height, n_ra, band_offset):
 @numba.njit(cache=True, nogil=True, inline="always")
 def grid_nearest(x, y, z, cos_radius, vectors, cell_start, band_offset, n_ra, band_height):
     """Index (into the grid's sorted ``vectors``) of the vector nearest (x, y, z) with
-    ``v·d >= cos_radius``, or −1.  (x, y, z) is normalised here."""
+    ``v·d >= cos_radius``, or −1.  (x, y, z) is normalised here.
+
+    Only the cells the cap of radius r around the direction reaches are read: the bands
+    within tan r ≥ r of its declination δ, and in each the cells within its half-width in
+    right ascension, arcsin(sin r / cos δ) ≤ 1.05 · sin r / cos δ (below 0.5), or the
+    whole band where that is larger or the band has three cells or fewer.  A look-up
+    far smaller than the cells (the quick test's ΔR, a twentieth of them) reads one
+    cell, not the nine around it: each a cache miss when cold."""
     norm = np.sqrt(x * x + y * y + z * z)
     x, y, z = x / norm, y / norm, z / norm
     dec = np.arcsin(min(1.0, max(-1.0, z)))
     ra = np.arctan2(y, x)
     if ra < 0:
         ra += 2 * np.pi
+    sin_radius = np.sqrt(max(1.0 - cos_radius * cos_radius, 0.0))
+    reach = sin_radius / cos_radius + 1e-9  # tan r ≥ r (r ≤ h ≤ π/8), and a hair
+    cos_dec = np.sqrt(x * x + y * y)
+    wide = sin_radius >= 0.5 * cos_dec  # (and every cap that holds a pole)
+    half = 1.05 * sin_radius / cos_dec + 1e-9 if not wide else np.pi
     n_bands = n_ra.shape[0]
-    band = min(max(int((dec + np.pi / 2) / band_height), 0), n_bands - 1)
+    first_band = min(max(int((dec - reach + np.pi / 2) / band_height), 0), n_bands - 1)
+    last_band = min(max(int((dec + reach + np.pi / 2) / band_height), 0), n_bands - 1)
     best, best_dot = -1, cos_radius
-    for b in range(max(band - 1, 0), min(band + 2, n_bands)):
+    for b in range(first_band, last_band + 1):
         cells = n_ra[b]
-        if cells <= 3:
-            first, last = 0, cells - 1
-        else:
-            centre = min(int(ra / (2 * np.pi) * cells), cells - 1)
-            first, last = centre - 1, centre + 1
+        first, last = 0, cells - 1
+        if cells > 3 and not wide:
+            scale = cells / (2 * np.pi)
+            low, high = int(np.floor((ra - half) * scale)), int(np.floor((ra + half) * scale))
+            if high - low + 1 < cells:
+                first, last = low, high
         for c in range(first, last + 1):
             cell = band_offset[b] + (c % cells)
             for k in range(cell_start[cell], cell_start[cell + 1]):
