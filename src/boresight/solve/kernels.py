@@ -210,7 +210,8 @@ def neighbours_within(t_xy, g_xy, radius, keys):
     of them) over their extent, and
     the cells within one of a frame star are marked.  Each predicted star
     (thousands) then reads one mark, and only those in a marked cell (a few
-    percent) look at the frame stars of the 3×3 cells around.  The cost is
+    percent) look at the frame stars of those of the 3×3 cells around that lie
+    within ``radius`` (one cell, mostly, where the cells are larger).  The cost is
     O(n_t + n_g + pairs) with no comparison sort, and the one branch per
     predicted star is nearly always the same way.  Binning the predicted stars
     instead, and reading the 3×3 cells of each frame star, took as long for 30
@@ -276,6 +277,7 @@ def neighbours_in(bins, t_xy, g_xy, radius, keys):
         return per_t, per_g, nearest_g, nearest_t, distance_t, brightest_g
     keyed = keys.shape[0] > 0
     x0, y0, inverse, nx, ny, head, following, marked = bins
+    reach = radius * inverse * (1.0 + 1e-9) + 1e-9  # the radius in cells (at most one)
     for g in range(n_g):
         gx, gy = g_xy[g, 0], g_xy[g, 1]
         u, v = (gx - x0) * inverse, (gy - y0) * inverse
@@ -285,8 +287,10 @@ def neighbours_in(bins, t_xy, g_xy, radius, keys):
         if marked[cy * nx + cx] == 0:
             continue
         best_d = np.inf
-        for j in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for i in range(max(cx - 1, 0), min(cx + 2, nx)):
+        # Only the cells within ``radius`` of g (one, mostly: they are larger), of the
+        # nine around its own; a hair more for the rounding of the cells' bounds.
+        for j in range(max(int(v - reach), 0), min(int(v + reach), ny - 1) + 1):
+            for i in range(max(int(u - reach), 0), min(int(u + reach), nx - 1) + 1):
                 t = head[j * nx + i]
                 while t >= 0:
                     dx, dy = gx - t_xy[t, 0], gy - t_xy[t, 1]
