@@ -178,7 +178,7 @@ def grid_nearest(x, y, z, cos_radius, vectors, cell_start, band_offset, n_ra, ba
     within tan r ≥ r of its declination δ, and in each the cells within its half-width in
     right ascension, arcsin(sin r / cos δ) ≤ 1.05 · sin r / cos δ (below 0.5), or the
     whole band where that is larger or the band has three cells or fewer.  A look-up
-    far smaller than the cells (the quick test's ΔR, a twentieth of them) reads one
+    far smaller than the cells (the quick test's ΔR, under a fortieth of them) reads one
     cell, not the nine around it: each a cache miss when cold."""
     norm = np.sqrt(x * x + y * y + z * z)
     x, y, z = x / norm, y / norm, z / norm
