@@ -34,8 +34,6 @@ def _accumulate(R, focal, cx, cy, parity, e, xy, scale, fit_focal, fit_centre, A
     """:func:`normal_equations` into ``A`` (k×k) and ``b`` (k), with ``jx`` and ``jy``
     (k) for one star's Jacobian rows: no array made (Gauss–Newton's steps reuse
     them).  Returns rᵀr."""
-    if not fit_centre:  # the usual fits, in scalars (the same sums in the same order)
-        return _accumulate_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, A, b)
     k = A.shape[0]
     A[:, :] = 0.0
     b[:] = 0.0
@@ -84,15 +82,6 @@ def _star_terms(r, ex, ey, ez, focal, parity):
     return (u, v, parity * focal * (0.0 - u * fy) / fz, parity * focal * (fz + u * fx) / fz,
             parity * focal * (-fy) / fz, focal * (-fz - v * fy) / fz, focal * (v * fx) / fz,
             focal * fx / fz)
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _accumulate_small(R, focal, cx, cy, parity, e, xy, scale, fit_focal, A, b):
-    """:func:`_accumulate` of a fit without the centre (k = 3, or 4 with Φ), from
-    :func:`_small_sums`, written into ``A`` and ``b``."""
-    sums = _small_sums(R, focal, cx, cy, parity, e, xy, scale, fit_focal)
-    _small_into(sums, fit_focal, A, b)
-    return sums[14]
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
