@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from boresight.catalog.skygrid import band_cells, cone_bands
+from boresight.solve.kernels import pixel_of
 
 FAR_FROM_AXIS = 1.4
 """A cell whose far edge is this many radians (80°) or more from the optical axis is
@@ -149,13 +150,7 @@ def frame_view(x, y, z, radius, R, parity, focal, cx, cy, width, height, slack, 
             ex, ey, ez = vectors[k, 0], vectors[k, 1], vectors[k, 2]
             if ex * x + ey * y + ez * z < cos_radius or rows[k] >= row_limit:
                 continue
-            fz = R[2, 0] * ex + R[2, 1] * ey + R[2, 2] * ez
-            if not fz > 0.0:
-                continue
-            fx = R[0, 0] * ex + R[0, 1] * ey + R[0, 2] * ez
-            fy = R[1, 0] * ex + R[1, 1] * ey + R[1, 2] * ez
-            u = parity * focal * fx / fz + cx
-            v = focal * fy / fz + cy
+            u, v = pixel_of(R, focal, cx, cy, parity, ex, ey, ez)  # (NaN behind)
             if not (-slack <= u <= width + slack and -slack <= v <= height + slack):
                 continue
             out_rows[count] = rows[k]

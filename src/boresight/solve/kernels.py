@@ -461,21 +461,26 @@ def pinhole(R, focal, cx, cy, parity, e, width, height):
     inside = np.empty(n, dtype=np.int64)
     count = 0
     for k in range(n):
-        fz = R[2, 0] * e[k, 0] + R[2, 1] * e[k, 1] + R[2, 2] * e[k, 2]
-        if not fz > 0.0:
-            xy[k, 0] = np.nan
-            xy[k, 1] = np.nan
-            continue
-        fx = R[0, 0] * e[k, 0] + R[0, 1] * e[k, 1] + R[0, 2] * e[k, 2]
-        fy = R[1, 0] * e[k, 0] + R[1, 1] * e[k, 1] + R[1, 2] * e[k, 2]
-        x = parity * focal * fx / fz + cx
-        y = focal * fy / fz + cy
+        x, y = pixel_of(R, focal, cx, cy, parity, e[k, 0], e[k, 1], e[k, 2])
         xy[k, 0] = x
         xy[k, 1] = y
         if width <= 0 or (-0.5 <= x <= width - 0.5 and -0.5 <= y <= height - 0.5):
             inside[count] = k
             count += 1
     return xy, inside[:count]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def pixel_of(R, focal, cx, cy, parity, ex, ey, ez):
+    """The pixel position (18) of the sky direction (ex, ey, ez): f = R·e, x = parity·Φ·fx/fz
+    + cx, y = Φ·fy/fz + cy; NaN, NaN behind the camera (fz ≤ 0).  The one formula of
+    :func:`pinhole`, the finish's errors and the deep list's view."""
+    fz = R[2, 0] * ex + R[2, 1] * ey + R[2, 2] * ez
+    if not fz > 0.0:
+        return np.nan, np.nan
+    fx = R[0, 0] * ex + R[0, 1] * ey + R[0, 2] * ez
+    fy = R[1, 0] * ex + R[1, 1] * ey + R[1, 2] * ez
+    return parity * focal * fx / fz + cx, focal * fy / fz + cy
 
 
 @numba.njit(cache=True, nogil=True)

@@ -19,6 +19,7 @@ from boresight.solve.kernels import (
     neighbours_in,
     paper_counts,
     pinhole,
+    pixel_of,
     sorted_copy,
     take,
     take_rows,
@@ -285,17 +286,11 @@ def finish_rounds(R, focal, cx, cy, parity, e_deep, keys, xy, sigma, radius, wid
                                     max_centre_sigma, iterations)
             fit_stars = n_keep
             passes += 1
-            # Each match's error at the fit: pinhole's prediction, written out here.
-            R_fit, focal_fit, cx_fit, cy_fit = fit[0], fit[1], fit[2], fit[3]
+            # Each match's error at the fit (pinhole's prediction, no array made).
             for i in range(m):
-                fz = R_fit[2, 0] * e[i, 0] + R_fit[2, 1] * e[i, 1] + R_fit[2, 2] * e[i, 2]
-                if fz > 0.0:
-                    fx = R_fit[0, 0] * e[i, 0] + R_fit[0, 1] * e[i, 1] + R_fit[0, 2] * e[i, 2]
-                    fy = R_fit[1, 0] * e[i, 0] + R_fit[1, 1] * e[i, 1] + R_fit[1, 2] * e[i, 2]
-                    dx = (parity * focal_fit * fx / fz + cx_fit) - matched_xy[i, 0]
-                    dy = (focal_fit * fy / fz + cy_fit) - matched_xy[i, 1]
-                else:
-                    dx = dy = np.nan
+                x, y = pixel_of(fit[0], fit[1], fit[2], fit[3], parity, e[i, 0], e[i, 1],
+                                 e[i, 2])
+                dx, dy = x - matched_xy[i, 0], y - matched_xy[i, 1]
                 error[i] = np.sqrt(dx ** 2 + dy ** 2) / sigma_t[i]
             scale = 1.4826 * _median(error if n_keep == m else take(error, kept)) / RAYLEIGH_MEDIAN
             unchanged = True
