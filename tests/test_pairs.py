@@ -111,6 +111,11 @@ def test_the_magnitude_tiers_are_the_pairs_among_the_brightest(catalog):
     assert counts[0] == catalog.info.bright_stars and counts[-1] >= 3 > counts[-1] / 3
     assert all(counts[k + 1] == int(np.ceil(counts[k] / 3.0)) for k in range(len(counts) - 1))
     assert tiers.whole is catalog.pairs
+    # The rows in uint16 for a bright list of up to 65,536 stars (the G < 7.5 one).
+    assert catalog.info.bright_stars <= 1 << 16
+    assert tiers.whole_first.dtype == tiers.first.dtype == np.uint16
+    assert np.array_equal(tiers.whole_first, catalog.pairs.first)
+    assert np.array_equal(tiers.whole_second, catalog.pairs.second)
     for k, count in enumerate(counts[1:], start=1):
         rows = slice(tiers.start[k - 1], tiers.start[k])
         keep = catalog.pairs.second < count

@@ -717,7 +717,7 @@ def test_the_packed_constants_come_back_as_they_were_given(catalog):
     fields = {f.name: getattr(plan, f.name) for f in dataclasses.fields(plan)}
     del fields["packed"]
     given = lis._constant_arguments(catalog, camera, settings, **fields)
-    back = frame._unpacked(plan.packed.table, plan.packed.values)
+    back = frame._unpacked(plan.packed.table, plan.packed.values, plan.packed.rows)
 
     def same(a, b):
         if isinstance(a, tuple):
@@ -735,8 +735,43 @@ def test_the_packed_constants_come_back_as_they_were_given(catalog):
 
     same(tuple(given), back)
     assert len(plan.packed.arrays) == 26 == plan.packed.table.size // 3
+    assert plan.packed.rows.dtype == np.uint16 and plan.packed.solver is frame.solve_frame
     with pytest.raises(RuntimeError, match="layout"):
         frame.pack_constants(given[:-1])
+    tiers = list(given[15])
+    tiers[2] = tiers[2].astype(np.int32)  # one row array of another type than the rest
+    with pytest.raises(RuntimeError, match="layout"):
+        frame.pack_constants(given[:15] + (tuple(tiers),) + given[16:])
+
+
+def test_a_bright_list_past_65536_stars_is_solved_with_int32_rows(catalog, monkeypatch):
+    """The pair tiers' rows are uint16 for a bright list of up to 65,536 stars
+    (:func:`boresight.catalog.pairs.row_type`) and int32 beyond, where the solve is the
+    same function compiled for those (:func:`boresight.solve.frame.solver_for`). Made
+    here with the threshold lowered below the G < 7.5 list, the int32 solve of a frame
+    is the uint16 solve's, to the bit."""
+    from boresight.catalog import pairs as pairs_module
+    from boresight.catalog.starcatalog import StarCatalog
+    from boresight.solve import frame
+    from boresight.solve import lost_in_space as lis
+
+    camera = CameraModel(4000.0, 1024, 768)
+    R = camera_from_pointing(np.radians(250.0), np.radians(-35.0), np.radians(70.0))
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=11).to_frame())
+    narrow = solve_lost_in_space(stars.x[:30], stars.y[:30], 1024, 768, 4000.0, catalog)
+    monkeypatch.setattr(pairs_module, "NARROW_ROWS", 1000)
+    wide_catalog = StarCatalog(catalog.stars, catalog.pairs, catalog.info)
+    wide = solve_lost_in_space(stars.x[:30], stars.y[:30], 1024, 768, 4000.0, wide_catalog)
+    plan = lis._LAST[-1]
+    assert wide_catalog.pair_tiers(lis.TIER_STEP).first.dtype == np.int32
+    assert plan.packed.rows.dtype == np.int32 and plan.packed.solver is not frame.solve_frame
+    assert narrow.solved and wide.solved
+    assert np.array_equal(wide.camera_from_icrs, narrow.camera_from_icrs)
+    assert np.array_equal(wide.matches["star"], narrow.matches["star"])
+    assert np.array_equal(wide.matches["row"], narrow.matches["row"])
+    assert (wide.triangles, wide.candidates) == (narrow.triangles, narrow.candidates)
+    # Truth: the simulation's optical axis (the third row of R), within 0.05 px.
+    assert angle_between(wide.camera_from_icrs[2], R[2]) * 4000.0 < 0.05
 
 
 _PURE_PYTHON_SOLVE = """

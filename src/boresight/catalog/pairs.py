@@ -70,13 +70,19 @@ class PairTiers:
 
     ``counts`` descends from the whole bright list, each the ceiling of the one before
     over ``step``, down to the last that is still at least 3.  Tier 0 is the whole
-    pair catalog (``whole``, not copied); tier k ≥ 1 is rows ``start[k - 1]:start[k]``
-    of ``separation_rad``, ``first`` and ``second``, sorted by separation as the
-    catalog is (:meth:`PairCatalog.among_first` of ``counts[k]``).
+    pair catalog (``whole``; its separations not copied, its rows in ``whole_first``
+    and ``whole_second``); tier k ≥ 1 is rows ``start[k - 1]:start[k]`` of
+    ``separation_rad``, ``first`` and ``second``, sorted by separation as the catalog
+    is (:meth:`PairCatalog.among_first` of ``counts[k]``).
+
+    The rows here are :func:`row_type`'s: uint16 for a bright list of up to 65,536
+    stars (the G < 7.5 list has 36,733), which halves what the joins read.
     """
 
     counts: np.ndarray
     whole: PairCatalog
+    whole_first: np.ndarray
+    whole_second: np.ndarray
     start: np.ndarray
     separation_rad: np.ndarray
     first: np.ndarray
@@ -85,8 +91,18 @@ class PairTiers:
     def arrays(self) -> tuple:
         """What the compiled search takes: the counts, the whole catalog's three arrays,
         then the tiers' starts and arrays."""
-        return (self.counts, self.whole.separation_rad, self.whole.first, self.whole.second,
+        return (self.counts, self.whole.separation_rad, self.whole_first, self.whole_second,
                 self.start, self.separation_rad, self.first, self.second)
+
+
+NARROW_ROWS = 1 << 16
+"""A bright list of up to this many stars has its pair tiers' rows in uint16."""
+
+
+def row_type(stars: int) -> type:
+    """The integer type of the pair tiers' rows for a bright list of ``stars``: uint16
+    up to NARROW_ROWS, int32 beyond."""
+    return np.uint16 if stars <= NARROW_ROWS else np.int32
 
 
 def pair_tiers(pairs: PairCatalog, stars: int, step: float) -> PairTiers:
@@ -107,9 +123,10 @@ def pair_tiers(pairs: PairCatalog, stars: int, step: float) -> PairTiers:
         parts = [getattr(t, name) for t in tiers]
         return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
 
-    return PairTiers(np.array(counts, dtype=np.int64), pairs, start,
-                     joined("separation_rad", np.float64), joined("first", np.int32),
-                     joined("second", np.int32))
+    rows = row_type(stars)
+    return PairTiers(np.array(counts, dtype=np.int64), pairs, pairs.first.astype(rows),
+                     pairs.second.astype(rows), start, joined("separation_rad", np.float64),
+                     joined("first", rows), joined("second", rows))
 
 
 def build_pairs(vectors: np.ndarray, max_separation_rad: float) -> PairCatalog:

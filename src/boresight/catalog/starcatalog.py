@@ -131,7 +131,8 @@ class StarCatalog:
     def pair_tiers(self, step: float) -> PairTiers:
         """The pairs of the brightest stars in tiers ``step`` times apart, from the whole
         bright list down (:func:`~boresight.catalog.pairs.pair_tiers`; made once per
-        step and kept: about an eighth of the pair catalog's memory for step 3)."""
+        step and kept: about a third of the pair catalog's memory for step 3, most of it
+        the whole list's rows again in uint16)."""
         if step not in self._pair_tiers:
             self._pair_tiers[step] = pair_tiers(self.pairs, self.info.bright_stars, step)
         return self._pair_tiers[step]

@@ -39,25 +39,34 @@ from boresight.solve.triples import FOUND, RAN_OUT, search_triples
 GOOD, NOT_FINITE, BAD_SIGMA = 0, 1, 2
 """What :func:`stars_table` found of its input."""
 
-LAYOUT = ("ffffffffiiifffb(I1F1J1J1I1F1J1J1)F2iifiF1(F2I1I1I1f)ifi(F2I1I1I1I1fF2F1F1)"
+LAYOUT = ("ffffffffiiifffb(I1F1R1R1I1F1R1R1)F2iifiF1(F2I1I1I1f)ifi(F2I1I1I1I1fF2F1F1)"
           "(iiiiiiiii)bfibfibbff(I1J1iJ2F2fi)f")
 """:func:`solve_table`'s arguments after the deadline, as :func:`pack_constants`
 takes them and :func:`_unpacked` gives them back: f a float, i an integer, b a bool,
-an array by its dtype (F float64, I int64, J int32) and dimensions, a tuple in
-parentheses."""
+an array by its dtype (F float64, I int64, J int32, and R the pair tiers' rows: H
+uint16 or J int32, :func:`~boresight.catalog.pairs.row_type`) and dimensions, a tuple
+in parentheses."""
 
-_ARRAY_CODES = {"F": np.dtype(np.float64), "I": np.dtype(np.int64), "J": np.dtype(np.int32)}
+_ARRAY_CODES = {"F": np.dtype(np.float64), "I": np.dtype(np.int64), "J": np.dtype(np.int32),
+                "H": np.dtype(np.uint16)}
+
+_ROW_CODES = {"H": np.dtype(np.uint16), "J": np.dtype(np.int32)}
+"""The codes the pair tiers' rows (R in :data:`LAYOUT`) may have, and their dtypes."""
 
 
 class Packed:
     """:func:`pack_constants`' outcome: ``table`` (int64: each array's address and
     shape, three slots an array) and ``values`` (float64: the numbers), with the arrays
-    they point into, kept alive while the packing is."""
+    they point into, kept alive while the packing is; ``rows``, an empty array of the
+    pair tiers' row type, and ``solver``, the compiled solve that reads them
+    (:func:`solver_for`), called ``solver(x, y, sigma, deadline, table, values, out,
+    rows)``."""
 
-    __slots__ = ("table", "values", "arrays")
+    __slots__ = ("table", "values", "arrays", "rows", "solver")
 
-    def __init__(self, table, values, arrays):
-        self.table, self.values, self.arrays = table, values, arrays
+    def __init__(self, table, values, arrays, rows):
+        self.table, self.values, self.arrays, self.rows = table, values, arrays, rows
+        self.solver = solver_for(rows.dtype)
 
 
 def pack_constants(constants: tuple) -> Packed:
@@ -84,14 +93,16 @@ def pack_constants(constants: tuple) -> Packed:
 
     walk(tuple(constants))
     found = "".join(layout)[1:-1]
-    if found != LAYOUT:
+    rows = next((d for c, d in _ROW_CODES.items() if found == LAYOUT.replace("R", c)), None)
+    if rows is None:
         raise RuntimeError(f"solve_table's constants have the layout {found}, "
                            f"not {LAYOUT}: pack_constants and _unpacked disagree")
     table = np.zeros(3 * len(arrays), dtype=np.int64)
     for k, array in enumerate(arrays):
         table[3 * k] = array.ctypes.data
         table[3 * k + 1:3 * k + 1 + array.ndim] = array.shape
-    return Packed(table, np.array(numbers, dtype=np.float64), tuple(arrays))
+    return Packed(table, np.array(numbers, dtype=np.float64), tuple(arrays),
+                  np.zeros(0, dtype=rows))
 
 
 @intrinsic
@@ -130,13 +141,14 @@ if numba.config.DISABLE_JIT:  # numba's pure-Python mode (debugging): numpy's vi
 
 
 @numba.njit(cache=True, nogil=True)
-def _unpacked(table, c):
+def _unpacked(table, c, rows):
     """:func:`pack_constants`' arguments again (:data:`LAYOUT`): views of the arrays,
-    and the numbers as floats, integers and bools."""
-    f8, i8, i4 = np.float64, np.int64, np.int32
-    tiers = (_vector(table, 0, i8), _vector(table, 1, f8), _vector(table, 2, i4),
-             _vector(table, 3, i4), _vector(table, 4, i8), _vector(table, 5, f8),
-             _vector(table, 6, i4), _vector(table, 7, i4))
+    and the numbers as floats, integers and bools; the pair tiers' rows of the type of
+    ``rows`` (empty)."""
+    f8, i8, i4, r = np.float64, np.int64, np.int32, rows.dtype
+    tiers = (_vector(table, 0, i8), _vector(table, 1, f8), _vector(table, 2, r),
+             _vector(table, 3, r), _vector(table, 4, i8), _vector(table, 5, f8),
+             _vector(table, 6, r), _vector(table, 7, r))
     grid = (_matrix(table, 10, f8), _vector(table, 11, i8), _vector(table, 12, i8),
             _vector(table, 13, i8), c[19])
     cone = (_matrix(table, 14, f8), _vector(table, 15, i8), _vector(table, 16, i8),
@@ -253,13 +265,14 @@ _fit_size = numba.njit(inline="always")(at.fit_size)
 VECTOR = "float64[::1]"
 """The compiled solve's star vectors: float64, contiguous, aligned and writeable."""
 
-SOLVE_FRAME = f"int64({VECTOR}, {VECTOR}, {VECTOR}, float64, int64[::1], {VECTOR}, {VECTOR})"
-""":func:`solve_frame`'s one signature: any other input is refused (numba's TypeError,
-made so by the caller), never compiled anew for seconds."""
+SOLVE_FRAME = (f"int64({VECTOR}, {VECTOR}, {VECTOR}, float64, int64[::1], {VECTOR}, {VECTOR}, "
+               "{rows}[::1])")
+""":func:`solve_frame`'s signature, {rows} the pair tiers' row type: any other input is
+refused (numba's TypeError, made so by the caller), never compiled anew for seconds."""
 
 
-@numba.njit(SOLVE_FRAME, cache=True, nogil=True)
-def solve_frame(x, y, sigma, deadline, table, values, out):
+@numba.njit(SOLVE_FRAME.format(rows="uint16"), cache=True, nogil=True)
+def solve_frame(x, y, sigma, deadline, table, values, out, rows):
     """The stars checked and tabled (:func:`stars_table`; ``sigma`` empty for equal
     weights) and solved (:func:`solve_table`, the ``deadline`` and the constants
     :func:`pack_constants` packed into ``table`` and ``values``), in one call from
@@ -269,7 +282,11 @@ def solve_frame(x, y, sigma, deadline, table, values, out):
     cost its boxing, two microseconds when cold): :func:`stars_table`'s code and,
     where it is GOOD, :func:`solve_table`'s outcome (else nothing solved: refuse the
     input).  Returns how many values were written, or −1 (nothing written) when
-    ``out`` is too short."""
+    ``out`` is too short.
+
+    ``rows`` is an empty array of the pair tiers' row type: uint16 here, the bright
+    list's rows wherever it has up to 65,536 stars (:func:`solver_for` gives the solve
+    of int32 rows)."""
     if out.shape[0] < at.HEAD:
         return -1
     code, xy, weights = stars_table(x, y, sigma)
@@ -277,7 +294,7 @@ def solve_frame(x, y, sigma, deadline, table, values, out):
         out[:at.HEAD] = 0.0
         out[at.CODE], out[at.END], out[at.BEST], out[at.RMSE] = code, RAN_OUT, np.inf, np.nan
         return at.HEAD
-    search, candidate, finish = solve_table(xy, weights, deadline, *_unpacked(table, values))
+    search, candidate, finish = solve_table(xy, weights, deadline, *_unpacked(table, values, rows))
     end, triangles, candidates, best, best_R, best_parity, joining, examining = search
     (R, focal, cx, cy, focal_fitted, centre_fitted, refits, A, rr, fit_stars, counts, matches,
      rmse, finishing) = finish
@@ -307,3 +324,18 @@ def solve_frame(x, y, sigma, deadline, table, values, out):
         for j in range(n):
             out[at.HEAD + fit + i * n + j] = matches[i, j]
     return at.HEAD + fit + at.PER_MATCH * n
+
+
+_SOLVERS = {np.dtype(np.uint16): solve_frame}
+
+
+def solver_for(rows) -> object:
+    """The compiled solve (:func:`solve_frame`) for pair tiers of rows of dtype ``rows``:
+    :func:`solve_frame` itself for uint16, and for int32 (a bright list of more than
+    65,536 stars) the same function compiled for those, when first asked for."""
+    rows = np.dtype(rows)
+    if rows not in _SOLVERS:
+        code = getattr(solve_frame, "py_func", solve_frame)  # itself where numba is off
+        _SOLVERS[rows] = (code if numba.config.DISABLE_JIT else numba.njit(
+            SOLVE_FRAME.format(rows=str(rows)), cache=True, nogil=True)(code))
+    return _SOLVERS[rows]

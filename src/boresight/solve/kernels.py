@@ -46,8 +46,8 @@ def _surviving_d2(first2, second2, marks):
     Branch-free: whether an entry survives is a coin toss that a branch would
     mispredict half the time (it had cost more than the rest of the join)."""
     size = first2.shape[0]
-    n0 = np.empty(2 * size, dtype=np.int32)
-    n2 = np.empty(2 * size, dtype=np.int32)
+    n0 = np.empty(2 * size, dtype=first2.dtype)
+    n2 = np.empty(2 * size, dtype=first2.dtype)
     entry = np.empty(2 * size, dtype=np.int32)
     m = 0
     for k in range(size):
@@ -82,8 +82,8 @@ def _hashed(n0, n2, entry, vectors):
     for b in range(buckets):
         start[b + 1] += start[b]
     fill = start[:-1].copy()
-    own = np.empty(m, dtype=np.int32)
-    other = np.empty(m, dtype=np.int32)
+    own = np.empty(m, dtype=n0.dtype)
+    other = np.empty(m, dtype=n0.dtype)
     entries = np.empty(m, dtype=np.int32)
     near = np.empty((m, 3))
     for j in range(m):

@@ -511,14 +511,15 @@ def _solve(x, y, sigma, camera, plan, settings, started) -> Solution:
     frame, triples = _compiled()
     limit = settings.timeout_s
     out = np.empty(outcome.size(len(x)))
+    packed = plan.packed
     deadline = np.inf if limit is None else started + limit
     try:
-        written = frame.solve_frame(x, y, sigma, deadline, plan.packed.table,
-                                    plan.packed.values, out)
+        written = packed.solver(x, y, sigma, deadline, packed.table, packed.values, out,
+                                packed.rows)
     except TypeError:  # not a float64 vector, contiguous and writeable: made one
         x, y, sigma = _plain(x, y, sigma)
-        written = frame.solve_frame(x, y, sigma, deadline, plan.packed.table,
-                                    plan.packed.values, out)
+        written = packed.solver(x, y, sigma, deadline, packed.table, packed.values, out,
+                                packed.rows)
     if written < 0:
         raise RuntimeError("the compiled solve's outcome did not fit outcome.size()")
     if out[outcome.CODE]:
