@@ -18,30 +18,36 @@ NO_KEYS = np.zeros(0, dtype=np.int64)
 """The ``keys`` of :func:`neighbours_within` for predicted stars already in order."""
 
 
-IN_D1, FIRST_IN_D2, IN_D12 = 1, 2, 4
-"""The marks :func:`candidate_triangles` puts on a star: it is in a pair of D1, it is the
-first star of a D2 pair that survives, it is in a pair of D12 (bits 0, 1 and 2, which
-the branch-free passes shift down to)."""
+IN_D1, FIRST_IN_D2, MAY_BE_N2, SECOND_IN_D2, MAY_BE_N1 = 1, 2, 4, 8, 16
+"""The marks :func:`candidate_triangles` puts on a star (bits 0 to 4, which the
+branch-free passes shift down to): it is in a pair of D1; it is the first star of a D2
+pair that survives; it is in a pair of D12 with a star in D1 (so it may be n2); it is
+the second star of a D2 pair that survives; it is in a pair of D12 with such a second
+star (so it may be n1)."""
 
 
 @numba.njit(cache=True, nogil=True)
 def _marked(first1, second1, first12, second12, n_stars):
-    """One byte a star: IN_D1 and IN_D12 where it is in a pair of those lists."""
+    """One byte a star: IN_D1 where it is in a pair of D1, and MAY_BE_N2 where it is in
+    a pair of D12 whose other star is IN_D1 (n2 is, with n1)."""
     marks = np.zeros(n_stars, dtype=np.uint8)
     for k in range(first1.shape[0]):
         marks[first1[k]] |= IN_D1
         marks[second1[k]] |= IN_D1
     for k in range(first12.shape[0]):
-        marks[first12[k]] |= IN_D12
-        marks[second12[k]] |= IN_D12
+        a, b = first12[k], second12[k]
+        mark_a, mark_b = marks[a], marks[b]
+        marks[a] = mark_a | ((mark_b & IN_D1) << 2)
+        marks[b] = mark_b | ((mark_a & IN_D1) << 2)
     return marks
 
 
 @numba.njit(cache=True, nogil=True)
 def _surviving_d2(first2, second2, marks):
-    """The D2 pairs, in both orders (n0, n2), that can be in a triangle: n0 in D1 and
-    n2 in D12.  Marks their n0 FIRST_IN_D2.  Returns n0, n2 and the entry 2k +
-    orientation ((n0, n2) = (first, second) of row k for 0, the other way for 1).
+    """The D2 pairs, in both orders (n0, n2), that can be in a triangle: n0 IN_D1 and
+    n2 MAY_BE_N2.  Marks their n0 FIRST_IN_D2 and their n2 SECOND_IN_D2.  Returns n0,
+    n2 and the entry 2k + orientation ((n0, n2) = (first, second) of row k for 0, the
+    other way for 1).
 
     Branch-free: whether an entry survives is a coin toss that a branch would
     mispredict half the time (it had cost more than the rest of the join)."""
@@ -53,16 +59,27 @@ def _surviving_d2(first2, second2, marks):
     for k in range(size):
         a, b = first2[k], second2[k]
         mark_a, mark_b = marks[a], marks[b]
-        keep = mark_a & (mark_b >> 2) & 1  # a IN_D1, b IN_D12
+        keep = mark_a & (mark_b >> 2) & 1  # a IN_D1, b MAY_BE_N2
         n0[m], n2[m], entry[m] = a, b, 2 * k
-        marks[a] = mark_a | (keep << 1)
+        mark_a |= keep << 1
+        mark_b |= keep << 3
         m += keep
-        mark_b = marks[b]
-        keep = mark_b & (mark_a >> 2) & 1  # b IN_D1, a IN_D12
+        keep = mark_b & (mark_a >> 2) & 1  # b IN_D1, a MAY_BE_N2
         n0[m], n2[m], entry[m] = b, a, 2 * k + 1
+        marks[a] = mark_a | (keep << 3)
         marks[b] = mark_b | (keep << 1)
         m += keep
     return n0[:m], n2[:m], entry[:m]
+
+
+@numba.njit(cache=True, nogil=True)
+def _marked_n1(first12, second12, marks):
+    """MAY_BE_N1 on the stars in a pair of D12 whose other star is SECOND_IN_D2."""
+    for k in range(first12.shape[0]):
+        a, b = first12[k], second12[k]
+        mark_a, mark_b = marks[a], marks[b]
+        marks[a] = mark_a | ((mark_b & SECOND_IN_D2) << 1)
+        marks[b] = mark_b | ((mark_a & SECOND_IN_D2) << 1)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -98,17 +115,17 @@ def _hashed(n0, n2, entry, vectors):
 @numba.njit(cache=True, nogil=True)
 def _surviving_d1(first1, second1, marks):
     """The D1 entries 2k + orientation ((n0, n1) = (first, second) for 0, the other
-    way for 1) with n0 the first star of a surviving D2 pair and n1 in D12
-    (branch-free, as :func:`_surviving_d2`)."""
+    way for 1) with n0 FIRST_IN_D2 and n1 MAY_BE_N1 (branch-free, as
+    :func:`_surviving_d2`)."""
     size = first1.shape[0]
     entries = np.empty(2 * size, dtype=np.int32)
     s = 0
     for k in range(size):
         mark_a, mark_b = marks[first1[k]], marks[second1[k]]
         entries[s] = 2 * k
-        s += (mark_a >> 1) & (mark_b >> 2) & 1
+        s += (mark_a >> 1) & (mark_b >> 4) & 1
         entries[s] = 2 * k + 1
-        s += (mark_b >> 1) & (mark_a >> 2) & 1
+        s += (mark_b >> 1) & (mark_a >> 4) & 1
     return entries[:s]
 
 
@@ -127,11 +144,15 @@ def candidate_triangles(first1, second1, first2, second2, first12, second12, vec
     separation up and computing it are the same test).
 
     ``first12, second12`` are the pairs of D12's window, or of any list holding them
-    (a window widened by a hair, say): a star in none of them cannot be n1 or n2, and
-    a star in no D1 pair cannot be n0, so only the pairs that pass both are joined
-    (a sixth of each list on the openstartracker frames), by a small hash of n0; the
-    side n1–n2 is then tested by the dot product above.  The marks are one byte a
-    star, which stays in the cache.
+    (a window widened by a hair, say).  Only entries that can be in a triangle are
+    joined, by marks on the stars (one byte a star, which stays in the cache): n0 must
+    be in D1; n2 in a D12 pair with a star of D1 (n1 is); the D2 entries (n0, n2) that
+    pass are hashed by n0, and mark their n2; n1 must be in a D12 pair with such an n2,
+    and n0 the first star of a D2 entry that passed.  On img1's first triple of the
+    openstartracker frames (windows of 9,751 pairs, 19,502 entries each) 25 % of D2's
+    entries pass and 11 % of D1's (42 % and 26 % with the stars' membership of D1 and
+    D12 alone, until session 20).  The side n1–n2 is then tested by the dot product
+    above.
 
     At most ``limit`` triangles are returned, as an ``(n, 3)`` int32 array, in order of
     n0, then of the D2 entry (2k + orientation), then of the D1 entry.
@@ -139,6 +160,7 @@ def candidate_triangles(first1, second1, first2, second2, first12, second12, vec
     marks = _marked(first1, second1, first12, second12, vectors.shape[0])
     hashing, start, own, other, entries, near = _hashed(*_surviving_d2(first2, second2, marks),
                                                         vectors)
+    _marked_n1(first12, second12, marks)
     out = np.empty((1024, 3), dtype=np.int32)
     key = np.empty((1024, 3), dtype=np.int64)
     count = 0
