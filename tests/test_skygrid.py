@@ -153,3 +153,24 @@ def test_huge_page_copies_are_the_arrays_in_one_mapping():
         starts = [c.ctypes.data for c in copies]
         assert starts[0] % (2 << 20) == 0 and starts == sorted(starts)
         assert starts[-1] + copies[-1].nbytes - starts[0] < 2 * sum(a.nbytes for a in arrays)
+
+
+def test_the_coarse_arc_tangent_is_within_its_bound():
+    """:func:`~boresight.catalog.skygrid.coarse_atan2`, which places a look-up's
+    direction in the grid, is libm's atan2 within ATAN_ERROR everywhere: every
+    quadrant, the axes, both zeros and the diagonals."""
+    from boresight.catalog.skygrid import ATAN_ERROR, coarse_atan2
+
+    rng = np.random.default_rng(5)
+    angles = np.concatenate([rng.uniform(-np.pi, np.pi, 200_000),
+                             np.arange(-8, 9) * np.pi / 8])  # axes and diagonals
+    scales = 10.0 ** rng.uniform(-12, 3, angles.size)
+    x, y = scales * np.cos(angles), scales * np.sin(angles)
+    x = np.concatenate([x, [0.0, -0.0, 1.0, -1.0, 0.0, 0.0]])
+    y = np.concatenate([y, [1.0, 1.0, 0.0, 0.0, -1.0, 0.0]])
+    coarse = np.array([coarse_atan2(b, a) for a, b in zip(x, y, strict=True)])
+    exact = np.arctan2(y, x)
+    # The same angle: the two may differ by 2π across the branch cut at ±π.
+    error = np.abs(np.angle(np.exp(1j * (coarse - exact))))
+    assert error.max() < ATAN_ERROR / 4  # measured 4.1e-8: the bound keeps a margin
+    assert coarse_atan2(0.0, 0.0) == 0.0

@@ -169,6 +169,35 @@ def _cells(vectors, height, n_ra, band_offset):
     return band_offset[band] + cell
 
 
+ATAN_TERMS = (0.9999994368431482, -0.3333010667768898, 0.19948508985766117,
+              -0.1391580226068891, 0.09656256470442633, -0.05606317672881539,
+              0.021946611032405194, -0.004073309464413866)
+"""atan t ≈ t·Σ a_k t^(2k) on [0, 1]: the least-squares fit of degree 15 at 40,000
+Chebyshev nodes, within 4.1e-8 rad there (:func:`coarse_atan2`)."""
+
+ATAN_ERROR = 2e-7
+"""A bound on :func:`coarse_atan2`'s error, radians (five times its largest, measured
+over 4 million points and checked by the tests)."""
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def coarse_atan2(y, x):
+    """atan2(y, x) within ATAN_ERROR radians, in (−π, π]: enough to find the cells of a
+    direction, at a fraction of libm's cost (two of them a look-up, tens of
+    nanoseconds each).  0 at the origin."""
+    ax, ay = abs(x), abs(y)
+    big, small = max(ax, ay), min(ax, ay)
+    t = small / big if big > 0 else 0.0
+    u = t * t
+    a0, a1, a2, a3, a4, a5, a6, a7 = ATAN_TERMS
+    angle = t * (a0 + u * (a1 + u * (a2 + u * (a3 + u * (a4 + u * (a5 + u * (a6 + u * a7)))))))
+    if ay > ax:
+        angle = np.pi / 2 - angle
+    if x < 0:
+        angle = np.pi - angle
+    return -angle if y < 0 else angle
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def grid_nearest(x, y, z, cos_radius, vectors, cell_start, band_offset, n_ra, band_height):
     """Index (into the grid's sorted ``vectors``) of the vector nearest (x, y, z) with
@@ -179,18 +208,22 @@ def grid_nearest(x, y, z, cos_radius, vectors, cell_start, band_offset, n_ra, ba
     right ascension, arcsin(sin r / cos δ) ≤ 1.05 · sin r / cos δ (below 0.5), or the
     whole band where that is larger or the band has three cells or fewer.  A look-up
     far smaller than the cells (the quick test's ΔR, under a fortieth of them) reads one
-    cell, not the nine around it: each a cache miss when cold."""
+    cell, not the nine around it: each a cache miss when cold.
+
+    δ and α are :func:`coarse_atan2`'s, and both reaches are widened by its error: the
+    cells read hold every star of the cap, and the one found is the same."""
     norm = np.sqrt(x * x + y * y + z * z)
     x, y, z = x / norm, y / norm, z / norm
-    dec = np.arcsin(min(1.0, max(-1.0, z)))
-    ra = np.arctan2(y, x)
+    cos_dec = np.sqrt(x * x + y * y)
+    dec = coarse_atan2(z, cos_dec)
+    ra = coarse_atan2(y, x)
     if ra < 0:
         ra += 2 * np.pi
     sin_radius = np.sqrt(max(1.0 - cos_radius * cos_radius, 0.0))
-    reach = sin_radius / cos_radius + 1e-9  # tan r ≥ r (r ≤ h ≤ π/8), and a hair
-    cos_dec = np.sqrt(x * x + y * y)
+    # tan r ≥ r (r ≤ h ≤ π/8), a hair, and the error of δ
+    reach = sin_radius / cos_radius + 1e-9 + ATAN_ERROR
     wide = sin_radius >= 0.5 * cos_dec  # (and every cap that holds a pole)
-    half = 1.05 * sin_radius / cos_dec + 1e-9 if not wide else np.pi
+    half = 1.05 * sin_radius / cos_dec + 1e-9 + ATAN_ERROR if not wide else np.pi
     n_bands = n_ra.shape[0]
     first_band = min(max(int((dec - reach + np.pi / 2) / band_height), 0), n_bands - 1)
     last_band = min(max(int((dec + reach + np.pi / 2) / band_height), 0), n_bands - 1)
