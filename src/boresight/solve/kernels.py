@@ -44,32 +44,21 @@ def _marked(first1, second1, first12, second12, n_stars):
 
 @numba.njit(cache=True, nogil=True)
 def _surviving_d2(first2, second2, marks):
-    """The D2 pairs, in both orders (n0, n2), that can be in a triangle: n0 IN_D1 and
-    n2 MAY_BE_N2.  Marks their n0 FIRST_IN_D2 and their n2 SECOND_IN_D2.  Returns n0,
-    n2 and the entry 2k + orientation ((n0, n2) = (first, second) of row k for 0, the
-    other way for 1).
+    """The D2 entries 2k + orientation ((n0, n2) = (first, second) of row k for 0, the
+    other way for 1) that can be in a triangle: n0 IN_D1 and n2 MAY_BE_N2.
 
     Branch-free: whether an entry survives is a coin toss that a branch would
     mispredict half the time (it had cost more than the rest of the join)."""
     size = first2.shape[0]
-    n0 = np.empty(2 * size, dtype=first2.dtype)
-    n2 = np.empty(2 * size, dtype=first2.dtype)
     entry = np.empty(2 * size, dtype=np.int32)
     m = 0
     for k in range(size):
-        a, b = first2[k], second2[k]
-        mark_a, mark_b = marks[a], marks[b]
-        keep = mark_a & (mark_b >> 2) & 1  # a IN_D1, b MAY_BE_N2
-        n0[m], n2[m], entry[m] = a, b, 2 * k
-        mark_a |= keep << 1
-        mark_b |= keep << 3
-        m += keep
-        keep = mark_b & (mark_a >> 2) & 1  # b IN_D1, a MAY_BE_N2
-        n0[m], n2[m], entry[m] = b, a, 2 * k + 1
-        marks[a] = mark_a | (keep << 3)
-        marks[b] = mark_b | (keep << 1)
-        m += keep
-    return n0[:m], n2[:m], entry[:m]
+        mark_a, mark_b = marks[first2[k]], marks[second2[k]]
+        entry[m] = 2 * k
+        m += mark_a & (mark_b >> 2) & 1  # a IN_D1, b MAY_BE_N2
+        entry[m] = 2 * k + 1
+        m += mark_b & (mark_a >> 2) & 1  # b IN_D1, a MAY_BE_N2
+    return entry[:m]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -83,19 +72,27 @@ def _marked_n1(first12, second12, marks):
 
 
 @numba.njit(cache=True, nogil=True)
-def _hashed(n0, n2, entry, vectors):
-    """The surviving D2 entries grouped in buckets by n0's low bits (CSR): at least
-    twice as many buckets as entries, so a bucket holds less than one on average, and
-    a table small enough to stay in the cache, where one slot a catalog star did not.
+def _hashed(entry, first2, second2, vectors, marks):
+    """The surviving D2 entries (:func:`_surviving_d2`) grouped in buckets by n0's low
+    bits (CSR): at least twice as many buckets as entries, so a bucket holds less than
+    one on average, and a table small enough to stay in the cache, where one slot a
+    catalog star did not.  Marks their n0 FIRST_IN_D2 and their n2 SECOND_IN_D2.
     Returns the bucket mask, the starts, and n0, n2, the D2 entry and n2's vector."""
-    m = n0.shape[0]
+    m = entry.shape[0]
     buckets = 256
     while buckets < 2 * m and buckets < 65536:
         buckets *= 2
     hashing = buckets - 1
+    n0 = np.empty(m, dtype=first2.dtype)
+    n2 = np.empty(m, dtype=first2.dtype)
     start = np.zeros(buckets + 1, dtype=np.int32)
     for j in range(m):
-        start[(n0[j] & hashing) + 1] += 1
+        k, orientation = entry[j] >> 1, entry[j] & 1
+        a, b = (first2[k], second2[k]) if orientation == 0 else (second2[k], first2[k])
+        n0[j], n2[j] = a, b
+        start[(a & hashing) + 1] += 1
+        marks[a] |= FIRST_IN_D2
+        marks[b] |= SECOND_IN_D2
     for b in range(buckets):
         start[b + 1] += start[b]
     fill = start[:-1].copy()
@@ -158,8 +155,8 @@ def candidate_triangles(first1, second1, first2, second2, first12, second12, vec
     n0, then of the D2 entry (2k + orientation), then of the D1 entry.
     """
     marks = _marked(first1, second1, first12, second12, vectors.shape[0])
-    hashing, start, own, other, entries, near = _hashed(*_surviving_d2(first2, second2, marks),
-                                                        vectors)
+    hashing, start, own, other, entries, near = _hashed(
+        _surviving_d2(first2, second2, marks), first2, second2, vectors, marks)
     _marked_n1(first12, second12, marks)
     out = np.empty((1024, 3), dtype=np.int32)
     key = np.empty((1024, 3), dtype=np.int64)
