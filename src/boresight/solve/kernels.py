@@ -159,7 +159,7 @@ def candidate_triangles(first1, second1, first2, second2, first12, second12, vec
         _surviving_d2(first2, second2, marks), first2, second2, vectors, marks)
     _marked_n1(first12, second12, marks)
     out = np.empty((1024, 3), dtype=np.int32)
-    key = np.empty((1024, 3), dtype=np.int64)
+    key = np.empty(1024, dtype=np.int64)
     count = 0
     for entry in _surviving_d1(first1, second1, marks):
         k, orientation = entry >> 1, entry & 1
@@ -177,12 +177,11 @@ def candidate_triangles(first1, second1, first2, second2, first12, second12, vec
                 out = grown(out, count, 2 * count)
                 key = grown(key, count, 2 * count)
             out[count, 0], out[count, 1], out[count, 2] = n0, n1, other[i]
-            key[count, 0], key[count, 1], key[count, 2] = n0, entries[i], entry
+            key[count] = (np.int64(n0) << 32) | entries[i]  # n0, then the D2 entry
             count += 1
-    # Ordered by n0, then by the D2 entry, then by the D1 entry (lexicographic keys).
-    order = np.argsort(key[:count, 2], kind="mergesort")
-    order = order[np.argsort(key[order, 1], kind="mergesort")]
-    order = order[np.argsort(key[order, 0], kind="mergesort")]
+    # Ordered by n0, then by the D2 entry, then by the D1 entry: made in the D1 entries'
+    # order, so one stable sort on (n0, D2 entry) does it (n0 and an entry < 2^31).
+    order = np.argsort(key[:count], kind="mergesort")
     return out[order[:limit]]
 
 
