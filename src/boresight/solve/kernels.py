@@ -29,7 +29,8 @@ star (so it may be n1)."""
 @numba.njit(cache=True, nogil=True)
 def _marked(first1, second1, first12, second12, n_stars):
     """One byte a star: IN_D1 where it is in a pair of D1, and MAY_BE_N2 where it is in
-    a pair of D12 whose other star is IN_D1 (n2 is, with n1)."""
+    a pair of D12 whose other star is IN_D1 (n2 of a triangle is: its D12 pair is with
+    n1, which is in D1)."""
     marks = np.zeros(n_stars, dtype=np.uint8)
     for k in range(first1.shape[0]):
         marks[first1[k]] |= IN_D1
