@@ -744,7 +744,8 @@ def test_the_packed_constants_come_back_as_they_were_given(catalog):
         frame.pack_constants(given[:15] + (tuple(tiers),) + given[16:])
 
 
-def test_a_bright_list_past_65536_stars_is_solved_with_int32_rows(catalog, monkeypatch):
+def test_a_bright_list_past_65536_stars_is_solved_with_int32_rows(catalog, monkeypatch,
+                                                                   caplog):
     """The pair tiers' rows are uint16 for a bright list of up to 65,536 stars
     (:func:`boresight.catalog.pairs.row_type`) and int32 beyond, where the solve is the
     same function compiled for those (:func:`boresight.solve.frame.solver_for`). Made
@@ -761,7 +762,11 @@ def test_a_bright_list_past_65536_stars_is_solved_with_int32_rows(catalog, monke
     narrow = solve_lost_in_space(stars.x[:30], stars.y[:30], 1024, 768, 4000.0, catalog)
     monkeypatch.setattr(pairs_module, "NARROW_ROWS", 1000)
     wide_catalog = StarCatalog(catalog.stars, catalog.pairs, catalog.info)
-    wide = solve_lost_in_space(stars.x[:30], stars.y[:30], 1024, 768, 4000.0, wide_catalog)
+    first_use = np.dtype(np.int32) not in frame._SOLVERS
+    with caplog.at_level("WARNING", logger="boresight.solve.frame"):
+        wide = solve_lost_in_space(stars.x[:30], stars.y[:30], 1024, 768, 4000.0, wide_catalog)
+    if first_use:  # said once a process, where the compile may take a minute
+        assert "more than 65,536 stars" in caplog.text
     plan = lis._LAST[-1]
     assert wide_catalog.pair_tiers(lis.TIER_STEP).first.dtype == np.int32
     assert plan.packed.rows.dtype == np.int32 and plan.packed.solver is not frame.solve_frame

@@ -22,6 +22,7 @@ catalog's read-only memory maps: the compiled solve never writes into them.
 """
 
 import ctypes
+import logging
 
 import numba
 import numpy as np
@@ -35,6 +36,8 @@ from boresight.solve.footprint import centre_cone, frame_view
 from boresight.solve.kernels import frame_bins
 from boresight.solve.rounds import REACH_FROM, finish_rounds, mutual_pairs
 from boresight.solve.triples import FOUND, RAN_OUT, search_triples
+
+log = logging.getLogger(__name__)
 
 GOOD, NOT_FINITE, BAD_SIGMA = 0, 1, 2
 """What :func:`stars_table` found of its input."""
@@ -335,6 +338,9 @@ def solver_for(rows) -> object:
     65,536 stars) the same function compiled for those, when first asked for."""
     rows = np.dtype(rows)
     if rows not in _SOLVERS:
+        log.warning("preparing the solve for a bright list of more than 65,536 stars "
+                    "(%s rows): compiled on its first use, for up to a minute, then cached",
+                    rows)
         code = getattr(solve_frame, "py_func", solve_frame)  # itself where numba is off
         _SOLVERS[rows] = (code if numba.config.DISABLE_JIT else numba.njit(
             SOLVE_FRAME.format(rows=str(rows)), cache=True, nogil=True)(code))
