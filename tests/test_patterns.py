@@ -10,7 +10,7 @@ import pytest
 
 from boresight.api import angle_between
 from boresight.catalog.patterns import canonical, look_up
-from boresight.solve import kernels
+from boresight.solve import join
 
 # A 6.1° × 4.6° field (the openstartracker camera): the solve's own parameters for it.
 FOCAL, WIDTH, HEIGHT = 13074.0, 1392, 1040
@@ -97,7 +97,7 @@ def test_the_radix_table_gives_each_keys_range_of_the_whole_binary_search(index)
 
 def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index):
     """:func:`patterns.look_up` of a triple gives the paper's D3 (the join of the whole
-    pair catalog's windows, :func:`kernels.candidate_triangles`) less the triangles
+    pair catalog's windows, :func:`join.candidate_triangles`) less the triangles
     with a star that is not a pattern star or a side past the largest: on triangles
     of the index with their sides moved within the windows, in every order of their
     vertices, and on isosceles and random ones."""
@@ -119,7 +119,7 @@ def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index):
         w1 = pairs.window(d01 - TOLERANCE, d01 + TOLERANCE)
         w2 = pairs.window(d02 - TOLERANCE, d02 + TOLERANCE)
         w12 = pairs.window(d12 - TOLERANCE - 1e-9, d12 + TOLERANCE + 1e-9)
-        d3 = kernels.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
+        d3 = join.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
                                          pairs.second[w2], pairs.first[w12], pairs.second[w12],
                                          vectors, np.cos(d12 + TOLERANCE),
                                          np.cos(d12 - TOLERANCE), 10**7)

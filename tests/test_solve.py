@@ -9,7 +9,7 @@ import pytest
 from boresight.api import CameraModel, angle_between, camera_from_pointing
 from boresight.frames.detect import detect_stars
 from boresight.frames.simulate import SimulationSettings, simulate_frame
-from boresight.solve import fitting, kernels
+from boresight.solve import fitting, join, kernels
 from boresight.solve.attitude import is_rotation, rotation_from_two_pairs, wahba_rotation
 from boresight.solve.lost_in_space import SolveSettings, _plan, solve_lost_in_space
 from boresight.solve.refine import project, refine_camera
@@ -73,7 +73,7 @@ def test_candidate_triangles_are_the_papers_d3(catalog):
     w2 = pairs.window(sides[1] - tolerance, sides[1] + tolerance)
     w12 = pairs.window(sides[2] - tolerance - 1e-9, sides[2] + tolerance + 1e-9)
     cos_low, cos_high = np.cos(sides[2] + tolerance), np.cos(sides[2] - tolerance)
-    got = kernels.candidate_triangles(
+    got = join.candidate_triangles(
         pairs.first[w1], pairs.second[w1], pairs.first[w2], pairs.second[w2],
         pairs.first[w12], pairs.second[w12], bright, cos_low, cos_high, 10**7)
     assert (int(a), int(b), int(c)) in d3
@@ -81,12 +81,12 @@ def test_candidate_triangles_are_the_papers_d3(catalog):
     # D12's pairs only rule stars out: any list holding them gives the same D3, the
     # whole pair catalog too; one without them gives none of its triangles.
     wider = pairs.window(sides[2] - 10 * tolerance, sides[2] + 10 * tolerance)
-    again = kernels.candidate_triangles(
+    again = join.candidate_triangles(
         pairs.first[w1], pairs.second[w1], pairs.first[w2], pairs.second[w2],
         pairs.first[wider], pairs.second[wider], bright, cos_low, cos_high, 10**7)
     assert again.tolist() == got.tolist()
     other = pairs.window(sides[2] + 5 * tolerance, sides[2] + 7 * tolerance)
-    none = kernels.candidate_triangles(
+    none = join.candidate_triangles(
         pairs.first[w1], pairs.second[w1], pairs.first[w2], pairs.second[w2],
         pairs.first[other], pairs.second[other], bright, cos_low, cos_high, 10**7)
     assert len(none) < len(got)
@@ -107,7 +107,7 @@ def test_candidate_triangles_are_the_papers_d3(catalog):
         expected = sorted((n0, e2, e1, n1, n2) for e1, n0, n1 in entries(one)
                           for e2, n2 in by_n0.get(n0, ()) if n1 != n2
                           and cos_low <= bright[n1] @ bright[n2] <= cos_high)
-        got = kernels.candidate_triangles(pairs.first[one], pairs.second[one],
+        got = join.candidate_triangles(pairs.first[one], pairs.second[one],
                                           pairs.first[two], pairs.second[two],
                                           pairs.first[w12], pairs.second[w12], bright,
                                           cos_low, cos_high, 10**7)
@@ -133,7 +133,7 @@ def test_candidate_screening_is_the_numpy_computation(catalog):
     w2 = pairs.window(side[1] - tolerance, side[1] + tolerance)
     bright = catalog.bright.vectors
     w12 = pairs.window(side[2] - tolerance - 1e-9, side[2] + tolerance + 1e-9)
-    d3 = kernels.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
+    d3 = join.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
                                      pairs.second[w2], pairs.first[w12], pairs.second[w12],
                                      bright, np.cos(side[2] + tolerance),
                                      np.cos(side[2] - tolerance), 10**6)
@@ -275,7 +275,7 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
     w1 = pairs.window(side[0] - tolerance, side[0] + tolerance)
     w2 = pairs.window(side[1] - tolerance, side[1] + tolerance)
     w12 = pairs.window(side[2] - tolerance - 1e-9, side[2] + tolerance + 1e-9)
-    d3 = kernels.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
+    d3 = join.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
                                      pairs.second[w2], pairs.first[w12], pairs.second[w12],
                                      bright, np.cos(side[2] + tolerance),
                                      np.cos(side[2] - tolerance), 10**6)

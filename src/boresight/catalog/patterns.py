@@ -1,7 +1,7 @@
 """A triangle index of the bright list for one size of frame: beyond the paper, the
 look-up of a triple's D3 in a few microseconds.
 
-The paper's D3 (:func:`~boresight.solve.kernels.candidate_triangles`) is a join of
+The paper's D3 (:func:`~boresight.solve.join.candidate_triangles`) is a join of
 two windows of the pair catalog D7.5.  For a narrow field the frame's brightest
 stars are faint (the openstartracker frames' lie among the catalog's 2,000th to
 35,000th), the magnitude tiers cannot help, and each window holds thousands of

@@ -9,7 +9,7 @@ The paper's algorithm, step by step (the names are the paper's):
 2. D1 holds the catalog pairs (D7.5) whose separation lies within N_σ·Δx of d01,
    D2 those for d02 (14), both orders of each pair counting; D01 is their join on
    the first star (n0, n1, n2); D12 the pairs for d12 (15); D3 the triples of D01
-   whose (n1, n2) is in D12 (:func:`~boresight.solve.kernels.candidate_triangles`).
+   whose (n1, n2) is in D12 (:func:`~boresight.solve.join.candidate_triangles`).
    Δx is in pixels: the window on the angle is N_σ·Δx/Φ radians.
 3. For each triangle of D3, R is built from the two pairs (E0, F0), (E1, F1)
    (:func:`~boresight.solve.attitude.rotation_from_two_pairs`; the paper's R =

@@ -6,7 +6,7 @@ For each triple i0 < i1 < i2 of the brightest stars, in the paper's order, the s
 catalog's reach, or shorter than ``min_side_px``, is skipped.  Each usable triple is
 looked for in the magnitude tiers of the pair catalog (:func:`tiers_for`), smallest
 first: the windows (14) on the tier's pairs by two binary searches, the join into D3
-(:func:`~boresight.solve.kernels.candidate_triangles`; the triangles a smaller tier
+(:func:`~boresight.solve.join.candidate_triangles`; the triangles a smaller tier
 had are dropped), and the screening and verification of the rest
 (:func:`~boresight.solve.examine.examine_candidates`).  As Python this loop had cost
 a dozen calls a triple, tens of microseconds each when the code is cold.
@@ -24,7 +24,8 @@ import numpy as np
 from boresight.catalog.patterns import look_up
 from boresight.solve.clock import clock
 from boresight.solve.examine import examine_candidates, nothing_accepted
-from boresight.solve.kernels import camera_vectors, candidate_triangles
+from boresight.solve.join import candidate_triangles
+from boresight.solve.kernels import camera_vectors
 
 FOUND, RAN_OUT, TIMED_OUT = 0, 1, 2
 """How :func:`search_triples` ended: a candidate accepted, the triples or the budget
@@ -32,7 +33,7 @@ run out, or past the deadline."""
 
 HAIR = 1e-9
 """Radians the window of d12 is widened by where it only rules stars out of the join
-(:func:`~boresight.solve.kernels.candidate_triangles` tests the side itself by the dot
+(:func:`~boresight.solve.join.candidate_triangles` tests the side itself by the dot
 product, whose rounding differs from the pair catalog's separations by far less)."""
 
 
