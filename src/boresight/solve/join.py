@@ -36,22 +36,24 @@ def _marked(first1, second1, first12, second12, n_stars):
 
 
 @numba.njit(cache=True, nogil=True)
-def _surviving_d2(first2, second2, marks):
-    """The D2 entries 2k + orientation ((n0, n2) = (first, second) of row k for 0, the
-    other way for 1) that can be in a triangle: n0 IN_D1 and n2 MAY_BE_N2.
+def _surviving(first, second, marks, own, other):
+    """The entries 2k + orientation of a list's pairs ((first, second) of row k for 0,
+    the other way for 1) whose own star (the first of the entry) has the mark bit
+    ``own`` and whose other star the bit ``other``: D2's with n0 IN_D1 and n2 MAY_BE_N2
+    (bits 0 and 2), D1's with n0 FIRST_IN_D2 and n1 MAY_BE_N1 (bits 1 and 4).
 
     Branch-free: whether an entry survives is a coin toss that a branch would
     mispredict half the time (it had cost more than the rest of the join)."""
-    size = first2.shape[0]
-    entry = np.empty(2 * size, dtype=np.int32)
-    m = 0
+    size = first.shape[0]
+    entries = np.empty(2 * size, dtype=np.int32)
+    s = 0
     for k in range(size):
-        mark_a, mark_b = marks[first2[k]], marks[second2[k]]
-        entry[m] = 2 * k
-        m += mark_a & (mark_b >> 2) & 1  # a IN_D1, b MAY_BE_N2
-        entry[m] = 2 * k + 1
-        m += mark_b & (mark_a >> 2) & 1  # b IN_D1, a MAY_BE_N2
-    return entry[:m]
+        mark_a, mark_b = marks[first[k]], marks[second[k]]
+        entries[s] = 2 * k
+        s += (mark_a >> own) & (mark_b >> other) & 1
+        entries[s] = 2 * k + 1
+        s += (mark_b >> own) & (mark_a >> other) & 1
+    return entries[:s]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -66,7 +68,7 @@ def _marked_n1(first12, second12, marks):
 
 @numba.njit(cache=True, nogil=True)
 def _hashed(entry, first2, second2, vectors, marks):
-    """The surviving D2 entries (:func:`_surviving_d2`) grouped in buckets by n0's low
+    """The surviving D2 entries (:func:`_surviving`) grouped in buckets by n0's low
     bits (CSR): at least twice as many buckets as entries, so a bucket holds less than
     one on average, and a table small enough to stay in the cache, where one slot a
     catalog star did not.  Marks their n0 FIRST_IN_D2 and their n2 SECOND_IN_D2.
@@ -103,23 +105,6 @@ def _hashed(entry, first2, second2, vectors, marks):
 
 
 @numba.njit(cache=True, nogil=True)
-def _surviving_d1(first1, second1, marks):
-    """The D1 entries 2k + orientation ((n0, n1) = (first, second) for 0, the other
-    way for 1) with n0 FIRST_IN_D2 and n1 MAY_BE_N1 (branch-free, as
-    :func:`_surviving_d2`)."""
-    size = first1.shape[0]
-    entries = np.empty(2 * size, dtype=np.int32)
-    s = 0
-    for k in range(size):
-        mark_a, mark_b = marks[first1[k]], marks[second1[k]]
-        entries[s] = 2 * k
-        s += (mark_a >> 1) & (mark_b >> 4) & 1
-        entries[s] = 2 * k + 1
-        s += (mark_b >> 1) & (mark_a >> 4) & 1
-    return entries[:s]
-
-
-@numba.njit(cache=True, nogil=True)
 def candidate_triangles(first1, second1, first2, second2, first12, second12, vectors,
                         cos_low, cos_high, limit):
     """The paper's D3: catalog triangles (n0, n1, n2) whose three sides match.
@@ -149,12 +134,12 @@ def candidate_triangles(first1, second1, first2, second2, first12, second12, vec
     """
     marks = _marked(first1, second1, first12, second12, vectors.shape[0])
     hashing, start, own, other, entries, near = _hashed(
-        _surviving_d2(first2, second2, marks), first2, second2, vectors, marks)
+        _surviving(first2, second2, marks, 0, 2), first2, second2, vectors, marks)
     _marked_n1(first12, second12, marks)
     out = np.empty((1024, 3), dtype=np.int32)
     key = np.empty(1024, dtype=np.int64)
     count = 0
-    for entry in _surviving_d1(first1, second1, marks):
+    for entry in _surviving(first1, second1, marks, 1, 4):
         k, orientation = entry >> 1, entry & 1
         n0 = first1[k] if orientation == 0 else second1[k]
         n1 = second1[k] if orientation == 0 else first1[k]
