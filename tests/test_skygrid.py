@@ -1,8 +1,10 @@
-"""The sky grid of the candidate screening against the KD-tree, over the whole sky."""
+"""The sky grids of the candidate screening (the sky grid and the near grid, whose
+cells list the stars near them) against the KD-tree, over the whole sky."""
 
 import numpy as np
 import pytest
 
+from boresight.catalog.neargrid import NearGrid
 from boresight.catalog.skygrid import SkyGrid, by_row, cell_size
 from boresight.errors import InputError
 from boresight.geometry import angle_between, unit_vectors
@@ -24,12 +26,19 @@ def _directions(catalog, rng, count, radius):
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+def _grid(catalog, kind, radius, mag_limit):
+    """The catalog's sky grid for ``radius``, or its near grid of that reach."""
+    return (catalog.grid(radius, mag_limit) if kind == "sky" else
+            catalog.near_grid(radius, mag_limit))
+
+
+@pytest.mark.parametrize("kind", ["sky", "near"])
 @pytest.mark.parametrize("radius_arcsec, mag_limit", [(120.0, None), (40.0, 8.5), (1800.0, 6.0)])
-def test_the_grid_finds_what_the_kd_tree_finds(catalog, radius_arcsec, mag_limit):
+def test_the_grid_finds_what_the_kd_tree_finds(catalog, kind, radius_arcsec, mag_limit):
     radius = np.radians(radius_arcsec / 3600)
     rng = np.random.default_rng(int(radius_arcsec))
     directions = _directions(catalog, rng, 20_000, radius)
-    grid = catalog.grid(radius, mag_limit)
+    grid = _grid(catalog, kind, radius, mag_limit)
     got = grid.nearest(directions, radius)
     expected = catalog.nearest(directions, radius, mag_limit)
     assert np.sum(expected >= 0) > 1000  # the test looks at many hits, not only misses
@@ -42,13 +51,15 @@ def test_the_grid_finds_what_the_kd_tree_finds(catalog, radius_arcsec, mag_limit
                    - angle_between(directions[k], v[expected[k]])) < 1e-12
 
 
+@pytest.mark.parametrize("kind", ["sky", "near"])
 @pytest.mark.parametrize("radius_arcsec", [20.0, 300.0])
-def test_a_small_look_up_finds_the_star_across_its_cells_edge(catalog, radius_arcsec):
-    """A look-up reads only the cells its cap reaches: a star within the radius but in
-    the next cell (the direction its mirror across the cell's edge in right ascension,
-    in declination, or both) is found, at every declination, as the KD-tree finds it."""
+def test_a_small_look_up_finds_the_star_across_its_cells_edge(catalog, kind, radius_arcsec):
+    """A look-up reads only the cells its cap reaches (the sky grid) or its own (the
+    near grid): a star within the radius but in the next cell (the direction its mirror
+    across the cell's edge in right ascension, in declination, or both) is found, at
+    every declination, as the KD-tree finds it."""
     radius = np.radians(radius_arcsec / 3600)
-    grid = catalog.grid(radius, 9.0)
+    grid = _grid(catalog, kind, radius, 9.0)
     assert grid.band_height > 5 * radius  # the cells far larger than the look-up
     v = catalog.stars.vectors[:catalog.count_brighter(9.0)]
     dec = np.arcsin(v[:, 2])
@@ -88,6 +99,24 @@ def test_one_grid_serves_every_radius_up_to_its_cell(catalog):
         small.nearest([[1.0, 0.0, 0.0]], 2 * small.radius_rad)
     with pytest.raises(InputError, match="must lie in"):
         SkyGrid(np.eye(3), 1.0)
+
+
+def test_a_near_grid_serves_radii_up_to_its_reach_and_lists_few_stars_twice(catalog):
+    """The quick test's near grid of the openstartracker frames (ΔR = 3 px at 13,074 px,
+    reach 1.5 ΔR; stars to G 8.8): a star is listed again in each other cell it lies
+    within the reach of, 12 % more entries, not one cell's stars in nine; a look-up
+    beyond the reach is refused."""
+    reach = 1.5 * 3.0 / 13_074
+    grid = catalog.near_grid(reach, 8.8)
+    count = catalog.count_brighter(8.8)
+    assert grid.band_height > 20 * reach  # cells far larger than the reach
+    assert count < len(grid.rows) < 1.2 * count
+    assert np.array_equal(np.unique(grid.rows), np.arange(count))  # every star, once at least
+    assert catalog.near_grid(reach, 8.8) is grid  # kept once made
+    with pytest.raises(InputError, match="the grid's reach"):
+        grid.nearest([[1.0, 0.0, 0.0]], 1.01 * reach)
+    with pytest.raises(InputError, match="must lie in"):
+        NearGrid(np.eye(3), 0.01, 0.02)
 
 
 @pytest.mark.parametrize("row_limit", [1, 2, 2047, 2048, 2049, 482_176, 5_000_000])

@@ -139,7 +139,7 @@ def test_candidate_screening_is_the_numpy_computation(catalog):
                                      np.cos(side[2] - tolerance), 10**6)
     assert 50 < len(d3) < 10**6
     radius_px = 3.0
-    grid = catalog.grid(1.5 * radius_px / camera.focal_length_px)
+    grid = catalog.near_grid(1.5 * radius_px / camera.focal_length_px)
     handed_f = np.dot(f[0], np.cross(f[1], f[2]))
     screening = (d3, bright, xy[:, 0] - 511.5, xy[:, 1] - 383.5, camera.focal_length_px,
                  sum(side), handed_f, 0, radius_px, 3, *grid.arrays())
@@ -280,7 +280,7 @@ def test_the_examined_candidates_are_the_steps_one_by_one(catalog):
                                      bright, np.cos(side[2] + tolerance),
                                      np.cos(side[2] - tolerance), 10**6)
     radius_px, quick_stars, threshold = 3.0, 20, 1e-6
-    grid = catalog.grid(1.5 * radius_px / camera.focal_length_px, 7.0)
+    grid = catalog.near_grid(1.5 * radius_px / camera.focal_length_px, 7.0)
     tails = 10.0 ** -np.arange(1, quick_stars + 1)  # Poisson tails of chance hits, made up
     limit = catalog.count_brighter(10.0)
     (index, R, parity, focal, probability, counts, rows, vectors, best, best_R, best_parity,

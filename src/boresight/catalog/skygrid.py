@@ -57,23 +57,15 @@ class SkyGrid:
         vectors = np.ascontiguousarray(vectors, dtype=np.float64).reshape(-1, 3)
         if not (np.isfinite(cell_rad) and 0 < cell_rad <= np.pi / 8):
             raise InputError(f"sky grid cell {cell_rad!r} rad must lie in (0, π/8]")
-        n_bands = max(int(np.pi / cell_rad), 1)
-        height = np.pi / n_bands
-        low = -np.pi / 2 + height * np.arange(n_bands)
-        far = np.maximum(np.abs(low), np.abs(low + height)) + height
-        cos_far = np.cos(np.minimum(far, np.pi / 2))
-        ratio = np.sin(height / 2) / np.maximum(cos_far, 1e-300)
-        width = 2 * np.arcsin(np.minimum(1.0, ratio))
-        n_ra = np.where((far >= np.pi / 2) | (ratio >= 1), 1,
-                        np.maximum(1, np.floor(2 * np.pi / (1.01 * width)))).astype(np.int64)
-        self.radius_rad = float(height)
-        self.band_height = float(height)
+        height, n_ra, band_offset = band_layout(cell_rad)
+        self.radius_rad = height
+        self.band_height = height
         self.n_ra = n_ra
-        self.band_offset = np.concatenate([[0], np.cumsum(n_ra)]).astype(np.int64)
+        self.band_offset = band_offset
         cells = _cells(vectors, self.band_height, self.n_ra, self.band_offset)
         # np.argsort(cells, kind="stable") and the cells' starts in it, by a counting sort
         # (a solve's plan makes a grid for each camera: 16 ms for 130,000 stars, 4 now).
-        rows, cell_start, binned = _binned(cells, int(self.band_offset[-1]), vectors)
+        rows, cell_start, binned = binned_by_cell(cells, int(self.band_offset[-1]), vectors)
         # In memory backed by huge pages where the system has them (catalog/memory.py):
         # a cold look-up walks fewer page tables.
         self.rows, self.cell_start, self.vectors, self.band_offset, self.n_ra = (
@@ -122,6 +114,22 @@ class SkyGrid:
         return (self.vectors, self.cell_start, self.band_offset, self.n_ra, self.band_height)
 
 
+def band_layout(cell_rad: float) -> tuple:
+    """The grid's bands for cells of about ``cell_rad``: the band height h (π over a
+    whole number of bands), each band's right-ascension cells (int64; one near a pole)
+    and where each band's cells start in the numbering (int64, a last entry the count)."""
+    n_bands = max(int(np.pi / cell_rad), 1)
+    height = np.pi / n_bands
+    low = -np.pi / 2 + height * np.arange(n_bands)
+    far = np.maximum(np.abs(low), np.abs(low + height)) + height
+    cos_far = np.cos(np.minimum(far, np.pi / 2))
+    ratio = np.sin(height / 2) / np.maximum(cos_far, 1e-300)
+    width = 2 * np.arcsin(np.minimum(1.0, ratio))
+    n_ra = np.where((far >= np.pi / 2) | (ratio >= 1), 1,
+                    np.maximum(1, np.floor(2 * np.pi / (1.01 * width)))).astype(np.int64)
+    return float(height), n_ra, np.concatenate([[0], np.cumsum(n_ra)]).astype(np.int64)
+
+
 def cell_geometry(n_ra, band_offset, band_height) -> tuple:
     """Each cell's centre (the unit vector of its middle declination and right
     ascension, ``(cells, 3)``) and, per band, the sine and cosine of ρ = ½·w·cos δ_m
@@ -139,7 +147,7 @@ def cell_geometry(n_ra, band_offset, band_height) -> tuple:
 
 
 @numba.njit(cache=True, nogil=True)
-def _binned(cells, n_cells, vectors):
+def binned_by_cell(cells, n_cells, vectors):
     """The stable order of ``cells`` (np.argsort(cells, kind="stable"), by a counting
     sort), where each of the ``n_cells`` cells starts in it (``n_cells + 1`` entries, the
     last the count), and ``vectors`` in that order."""

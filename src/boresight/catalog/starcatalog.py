@@ -185,6 +185,19 @@ class StarCatalog:
         return _recently_used(self._grids, key,
                               lambda: SkyGrid(self.stars.vectors[:count], key[1]), GRIDS_KEPT)
 
+    def near_grid(self, reach_rad: float, mag_limit: float | None = None):
+        """A :class:`~boresight.catalog.neargrid.NearGrid` of the deep-list stars brighter
+        than ``mag_limit``, serving lookups within ``reach_rad`` (kept once made); its
+        cells are :meth:`grid`'s for that radius, its rows deep-list rows."""
+        from boresight.catalog.neargrid import NearGrid  # numba, when needed
+        from boresight.catalog.skygrid import cell_size
+
+        count = len(self.stars.g_mag) if mag_limit is None else self.count_brighter(mag_limit)
+        key = ("near", count, cell_size(count, reach_rad), float(reach_rad))
+        return _recently_used(self._grids, key,
+                              lambda: NearGrid(self.stars.vectors[:count], key[2], key[3]),
+                              GRIDS_KEPT)
+
     def pattern_index(self, radius_rad: float, per_radius: int, max_side_rad: float,
                       bin_rad: float):
         """The :class:`~boresight.catalog.patterns.PatternIndex` of the bright list's

@@ -71,7 +71,7 @@ def nothing_accepted(best_probability, best_R, best_parity, best_found):
 @numba.njit(cache=True, nogil=True)
 def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy,
                        measured_px_sum, parity_only, radius_px, quick_first, quick_tails,
-                       grid_vectors, grid_start, grid_offset, grid_n_ra, grid_band,
+                       grid_vectors, grid_start, grid_offset, grid_n_ra, grid_reach,
                        verify_stars, width, height, margin, row_limit, cone_vectors,
                        cone_rows_, cone_start, cone_offset, cone_n_ra, cone_band,
                        cone_centres, cone_sin_rho, cone_cos_rho, trials,
@@ -127,7 +127,7 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     hits, parity, focal, R = screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum,
                                                handed_f, parity_only, radius_px, quick_first,
                                                grid_vectors, grid_start, grid_offset,
-                                               grid_n_ra, grid_band, needed + QUICK_MARGIN)
+                                               grid_n_ra, grid_reach, needed + QUICK_MARGIN)
     order = order_by_most(hits)  # most hits first, ties in D3's order
     n_t = min(verify_stars, n_stars)
     t_xy = np.ascontiguousarray(xy[:n_t])

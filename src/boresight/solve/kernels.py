@@ -10,7 +10,7 @@ import math
 import numba
 import numpy as np
 
-from boresight.catalog.skygrid import grid_nearest
+from boresight.catalog.neargrid import near_cell, near_nearest
 from boresight.solve.fitting import determinant
 
 NO_KEYS = np.zeros(0, dtype=np.int64)
@@ -199,8 +199,7 @@ def camera_vectors(dx, dy, phi, parity, start, stop, out):
 
 @numba.njit(cache=True, nogil=True)
 def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, parity_only,
-                      radius_px, first, vectors, cell_start, band_offset, n_ra, band_height,
-                      enough):
+                      radius_px, first, vectors, cell_start, band_offset, n_ra, reach, enough):
     """Each D3 candidate's parity, focal length, two-star attitude and quick-test hits.
 
     For candidate (n0, n1, n2) with catalog vectors E0, E1, E2:
@@ -214,9 +213,14 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
       (offsets from the principal point; the triangle's three stars first);
     - R from the pairs (E0, F0), (E1, F1) (the paper's R, ``f = R·e``);
     - the quick test: the other stars turned to the sky (``e = Rᵀ·f``) and looked
-      up in the sky grid within ΔR = ``radius_px``/Φ; when none of the first
-      ``first`` hits, the rest are not looked up, nor any once ``enough`` have hit
-      (the right candidate hits most of them, each look-up a cache miss when cold).
+      up in the near grid (:class:`~boresight.catalog.neargrid.NearGrid`, its arrays
+      ``vectors`` to ``reach``) within ΔR = ``radius_px``/Φ (at most its reach); when
+      none of the first ``first`` hits, the rest are not looked up, nor any once
+      ``enough`` have hit.
+
+    The first ``first`` look-ups of every candidate are made together: their cells are
+    found first, then read (the loads overlap, where one look-up after another waited
+    for each); the rest, for the few candidates that hit, one by one.
 
     Returns hits (int64), parity (int64), Φ (float64) and R ``(n, 3, 3)``.
     """
@@ -227,6 +231,10 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
     R = np.empty((n, 3, 3))
     scratch = np.empty((6 + k, 3))  # one allocation: the two triads and the camera vectors
     be, bf, f = scratch[:3], scratch[3:6], scratch[6:]
+    looked = max(min(first, k - 3), 0)  # the look-ups every candidate makes
+    cos_radius = np.empty(n)
+    sky = np.empty((n * looked, 3))  # the first look-ups' unit directions and cells
+    cell = np.empty(n * looked, dtype=np.int64)
     for c in range(n):
         e0, e1, e2 = bright[d3[c, 0]], bright[d3[c, 1]], bright[d3[c, 2]]
         handed_e = (e0[0] * (e1[1] * e2[2] - e1[2] * e2[1])
@@ -236,33 +244,70 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
         parity[c] = p
         if parity_only != 0 and p != parity_only:
             hits[c] = -1
+            for s in range(looked):
+                cell[c * looked + s] = -1
             continue
-        sky = _angle(e0, e1) + _angle(e0, e2) + _angle(e1, e2)
-        phi = focal_px * measured_px_sum / sky
+        perimeter = _angle(e0, e1) + _angle(e0, e2) + _angle(e1, e2)
+        phi = focal_px * measured_px_sum / perimeter
         focal[c] = phi
-        camera_vectors(dx, dy, phi, p, 0, min(k, 3 + first), f)  # the rest when needed
+        camera_vectors(dx, dy, phi, p, 0, 3 + looked, f)  # the rest when needed
         _triad(e0, e1, be)
         _triad(f[0], f[1], bf)
         for i in range(3):
             for j in range(3):
                 R[c, i, j] = bf[i, 0] * be[j, 0] + bf[i, 1] * be[j, 1] + bf[i, 2] * be[j, 2]
-        cos_radius = np.cos(min(radius_px / phi, band_height))  # the grid serves up to h
-        count = 0
-        for s in range(3, k):
+        cos_radius[c] = np.cos(min(radius_px / phi, reach))
+        for s in range(looked):
+            ex, ey, ez = _to_sky(R[c], f[3 + s])
+            norm = np.sqrt(ex * ex + ey * ey + ez * ez)
+            ex, ey, ez = ex / norm, ey / norm, ez / norm
+            j = c * looked + s
+            sky[j, 0], sky[j, 1], sky[j, 2] = ex, ey, ez
+            cell[j] = near_cell(ex, ey, ez, band_offset, n_ra)
+    # The cells' starts, then their stars: loads that do not wait on one another.
+    low = np.empty(n * looked, dtype=np.int64)
+    high = np.empty(n * looked, dtype=np.int64)
+    for j in range(n * looked):
+        if cell[j] >= 0:
+            low[j], high[j] = cell_start[cell[j]], cell_start[cell[j] + 1]
+        else:
+            low[j] = high[j] = 0
+    for j in range(n * looked):
+        c = j // looked
+        x, y, z, bound = sky[j, 0], sky[j, 1], sky[j, 2], cos_radius[c]
+        hit = 0
+        for i in range(low[j], high[j]):
+            hit |= np.int64(vectors[i, 0] * x + vectors[i, 1] * y + vectors[i, 2] * z >= bound)
+        hits[c] += hit
+    if k <= 3 + looked:
+        for c in range(n):
+            hits[c] = min(hits[c], enough)
+        return hits, parity, focal, R
+    for c in range(n):  # the rest of the stars, for the candidates that hit
+        count = hits[c]
+        if count >= enough:
+            hits[c] = enough
+            continue
+        if count <= 0:
+            continue
+        camera_vectors(dx, dy, focal[c], parity[c], 3 + looked, k, f)
+        for s in range(3 + looked, k):
             if count >= enough:
                 break
-            if s == 3 + first:
-                if count == 0:
-                    break
-                camera_vectors(dx, dy, phi, p, s, k, f)
-            ex = R[c, 0, 0] * f[s, 0] + R[c, 1, 0] * f[s, 1] + R[c, 2, 0] * f[s, 2]
-            ey = R[c, 0, 1] * f[s, 0] + R[c, 1, 1] * f[s, 1] + R[c, 2, 1] * f[s, 2]
-            ez = R[c, 0, 2] * f[s, 0] + R[c, 1, 2] * f[s, 1] + R[c, 2, 2] * f[s, 2]
-            if grid_nearest(ex, ey, ez, cos_radius, vectors, cell_start, band_offset, n_ra,
-                            band_height) >= 0:
+            ex, ey, ez = _to_sky(R[c], f[s])
+            if near_nearest(ex, ey, ez, cos_radius[c], vectors, cell_start, band_offset,
+                            n_ra) >= 0:
                 count += 1
         hits[c] = count
     return hits, parity, focal, R
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _to_sky(R, f):
+    """Rᵀ·f of a camera vector: its direction on the sky at attitude R."""
+    return (R[0, 0] * f[0] + R[1, 0] * f[1] + R[2, 0] * f[2],
+            R[0, 1] * f[0] + R[1, 1] * f[1] + R[2, 1] * f[2],
+            R[0, 2] * f[0] + R[1, 2] * f[1] + R[2, 2] * f[2])
 
 
 @numba.njit(cache=True, nogil=True)

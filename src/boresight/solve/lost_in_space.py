@@ -332,7 +332,7 @@ class _Plan:
     quick_tails: np.ndarray
     """P(X > k), X ~ Poisson(quick_expected), for every k a quick test can need."""
     grid: tuple
-    """The quick test's sky grid (its arrays)."""
+    """The quick test's near grid (:meth:`~boresight.catalog.neargrid.NearGrid.arrays`)."""
     cone: tuple
     """The deep list's cone grid (its arrays and its cells' geometry)."""
     deep_rows: int
@@ -404,8 +404,9 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
         quick_mag=quick_mag, quick_expected=quick_expected,
         # The stars a quick test looks at: at most quick_stars less the triangle's three.
         quick_tails=pdtrc(np.arange(1, quick_stars + 1), quick_expected),
-        # The grid's cells serve every candidate's ΔR (kernels.screen_candidates).
-        grid=catalog.grid(1.5 * radius_px / camera.focal_length_px, quick_mag).arrays(),
+        # The grid serves every candidate's ΔR (kernels.screen_candidates): its Φ is at
+        # least 0.77 f where the triangle's sides are 10 px or more (min_side_px).
+        grid=catalog.near_grid(1.5 * radius_px / camera.focal_length_px, quick_mag).arrays(),
         cone=catalog.cone_grid().footprint_arrays(),
         deep_rows=catalog.count_brighter(mag_limit),
         **_pattern_plan(catalog, camera, settings, tolerance),

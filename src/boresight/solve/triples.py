@@ -289,7 +289,7 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     The triangles reported count the look-ups and the joins; the budget, the joins.
 
     ``tiers`` is :meth:`~boresight.catalog.pairs.PairTiers.arrays`, ``grid`` the quick
-    test's :meth:`~boresight.catalog.skygrid.SkyGrid.arrays` and ``cone`` the deep
+    test's :meth:`~boresight.catalog.neargrid.NearGrid.arrays` and ``cone`` the deep
     list's :meth:`~boresight.catalog.skygrid.SkyGrid.footprint_arrays`; the deep list of
     a candidate is kept within ``slack`` pixels of its frame (what the finish uses);
     ``bins`` are the brightest ``verify_stars`` binned for their matching
