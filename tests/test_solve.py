@@ -114,6 +114,31 @@ def test_candidate_triangles_are_the_papers_d3(catalog):
         assert got.tolist() == [[n0, n1, n2] for n0, _, _, n1, n2 in expected]
 
 
+def test_the_arc_of_a_chord_is_the_angle_between_to_the_last_bits():
+    """The screening's side of a catalog triangle (``kernels._arc``: a series in the
+    chord below SHORT_CHORD, atan2 above) against 2·arcsin(chord/2) in 80-bit floats of
+    the same vectors, from a thousandth of an arcsecond to 180°."""
+    from boresight.geometry import unit_vectors
+
+    rng = np.random.default_rng(11)
+    angles = np.concatenate([np.geomspace(5e-9, np.pi, 4000), [kernels.SHORT_CHORD]])
+    n = len(angles)
+    a = unit_vectors(rng.uniform(0, 2 * np.pi, n), np.arcsin(rng.uniform(-1, 1, n)))
+    axis = np.cross(a, rng.normal(size=a.shape))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    b = a * np.cos(angles)[:, None] + np.cross(axis, a) * np.sin(angles)[:, None]
+    got = np.array([kernels._arc(u, v) for u, v in zip(a, b, strict=True)])
+    chord = np.sqrt(np.sum((a.astype(np.longdouble) - b) ** 2, axis=1))
+    exact = 2 * np.arcsin(np.minimum(chord / 2, 1))
+    short = chord < kernels.SHORT_CHORD
+    assert short.sum() > 2000 and (~short).sum() > 500
+    relative = np.abs(got - exact) / exact
+    assert relative[short].max() < 1e-15  # the series: rounding and 1.4e-16 of truncation
+    # atan2 above, as angle_between computes it (far from 0 and π, where both are exact)
+    middle = ~short & (angles < 3.1)
+    np.testing.assert_allclose(got[middle], angle_between(a[middle], b[middle]), rtol=1e-15)
+
+
 def test_candidate_screening_is_the_numpy_computation(catalog):
     """The compiled screening (parity, Φ, R from two pairs, quick-test hits) against the
     same steps in numpy and the KD-tree, on the candidates of a real triangle."""

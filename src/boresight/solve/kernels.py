@@ -172,17 +172,43 @@ def _angle(a, b):
     return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
 
 
+ARC_TERMS = (1.0, 1.0 / 24, 3.0 / 640, 5.0 / 7168, 35.0 / 294_912, 63.0 / 2_883_584,
+             231.0 / 54_525_952)
+"""2·arcsin(c/2) = c·Σ a_k c^(2k), the series of the arc of chord c, to c^13: within
+3e-16 relative below SHORT_CHORD (the first term left out, 8.5e-7·c^15, is 1.4e-16 of
+the arc there; 2.8e-16 measured against 80-bit arcsin)."""
+
+SHORT_CHORD = 0.2
+"""Chords (unit-vector differences) below which :func:`_arc` sums ARC_TERMS (arcs
+below 11.5°, every side the pair catalog holds by default) rather than call atan2."""
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _arc(a, b):
+    """The angle between unit 3-vectors: from the chord |a − b| by ARC_TERMS where it is
+    short, else :func:`_angle` (which costs an atan2, a third of a candidate's screening
+    where three were made)."""
+    d0, d1, d2 = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    chord2 = d0 * d0 + d1 * d1 + d2 * d2
+    if chord2 >= SHORT_CHORD * SHORT_CHORD:
+        return _angle(a, b)
+    t0, t1, t2, t3, t4, t5, t6 = ARC_TERMS
+    u = chord2
+    return np.sqrt(chord2) * (t0 + u * (t1 + u * (t2 + u * (t3 + u * (t4 + u * (t5 + u * t6))))))
+
+
 @numba.njit(cache=True, nogil=True)
 def _triad(v0, v1, out):
     """The paper's basis of two directions as the columns of ``out`` (see
-    :func:`boresight.solve.attitude.triad_basis`), in scalars (no array is made)."""
-    n0 = np.sqrt(v0[0] ** 2 + v0[1] ** 2 + v0[2] ** 2)
-    a0, a1, a2 = v0[0] / n0, v0[1] / n0, v0[2] / n0
+    :func:`boresight.solve.attitude.triad_basis`), in scalars (no array is made); the
+    same for directions of any length."""
+    n0 = 1.0 / np.sqrt(v0[0] ** 2 + v0[1] ** 2 + v0[2] ** 2)
+    a0, a1, a2 = v0[0] * n0, v0[1] * n0, v0[2] * n0
     c0 = a1 * v1[2] - a2 * v1[1]
     c1 = a2 * v1[0] - a0 * v1[2]
     c2 = a0 * v1[1] - a1 * v1[0]
-    n2 = np.sqrt(c0 ** 2 + c1 ** 2 + c2 ** 2)
-    c0, c1, c2 = c0 / n2, c1 / n2, c2 / n2
+    n2 = 1.0 / np.sqrt(c0 ** 2 + c1 ** 2 + c2 ** 2)
+    c0, c1, c2 = c0 * n2, c1 * n2, c2 * n2
     out[0, 0], out[1, 0], out[2, 0] = a0, a1, a2
     out[0, 1], out[1, 1], out[2, 1] = c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0
     out[0, 2], out[1, 2], out[2, 2] = c0, c1, c2
@@ -232,9 +258,11 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
     scratch = np.empty((6 + k, 3))  # one allocation: the two triads and the camera vectors
     be, bf, f = scratch[:3], scratch[3:6], scratch[6:]
     looked = max(min(first, k - 3), 0)  # the look-ups every candidate makes
-    cos_radius = np.empty(n)
-    sky = np.empty((n * looked, 3))  # the first look-ups' unit directions and cells
-    cell = np.empty(n * looked, dtype=np.int64)
+    m = n * looked  # the first look-ups: their unit directions, cells and cell starts
+    floats = np.empty(n + 3 * m)  # (two allocations, not five: each costs ~0.1 µs)
+    cos_radius, sky = floats[:n], floats[n:].reshape((m, 3))
+    ints = np.empty(3 * m, dtype=np.int64)
+    cell, low, high = ints[:m], ints[m:2 * m], ints[2 * m:]
     for c in range(n):
         e0, e1, e2 = bright[d3[c, 0]], bright[d3[c, 1]], bright[d3[c, 2]]
         handed_e = (e0[0] * (e1[1] * e2[2] - e1[2] * e2[1])
@@ -247,38 +275,40 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
             for s in range(looked):
                 cell[c * looked + s] = -1
             continue
-        perimeter = _angle(e0, e1) + _angle(e0, e2) + _angle(e1, e2)
+        perimeter = _arc(e0, e1) + _arc(e0, e2) + _arc(e1, e2)
         phi = focal_px * measured_px_sum / perimeter
         focal[c] = phi
-        camera_vectors(dx, dy, phi, p, 0, 3 + looked, f)  # the rest when needed
+        _pointing(dx, dy, phi, p, 0, 3 + looked, f)  # the rest when needed
         _triad(e0, e1, be)
         _triad(f[0], f[1], bf)
         for i in range(3):
             for j in range(3):
                 R[c, i, j] = bf[i, 0] * be[j, 0] + bf[i, 1] * be[j, 1] + bf[i, 2] * be[j, 2]
-        cos_radius[c] = np.cos(min(radius_px / phi, reach))
+        radius = min(radius_px / phi, reach)
+        r2 = radius * radius  # cos r to 1e-22 below 1e-3 rad (ΔR is some arcseconds)
+        cos_radius[c] = 1.0 - r2 * (0.5 - r2 / 24) if radius < 1e-3 else np.cos(radius)
         for s in range(looked):
             ex, ey, ez = _to_sky(R[c], f[3 + s])
-            norm = np.sqrt(ex * ex + ey * ey + ez * ez)
-            ex, ey, ez = ex / norm, ey / norm, ez / norm
+            norm = 1.0 / np.sqrt(ex * ex + ey * ey + ez * ez)
+            ex, ey, ez = ex * norm, ey * norm, ez * norm
             j = c * looked + s
             sky[j, 0], sky[j, 1], sky[j, 2] = ex, ey, ez
             cell[j] = near_cell(ex, ey, ez, band_offset, n_ra)
     # The cells' starts, then their stars: loads that do not wait on one another.
-    low = np.empty(n * looked, dtype=np.int64)
-    high = np.empty(n * looked, dtype=np.int64)
-    for j in range(n * looked):
+    for j in range(m):
         if cell[j] >= 0:
             low[j], high[j] = cell_start[cell[j]], cell_start[cell[j] + 1]
         else:
             low[j] = high[j] = 0
-    for j in range(n * looked):
-        c = j // looked
-        x, y, z, bound = sky[j, 0], sky[j, 1], sky[j, 2], cos_radius[c]
-        hit = 0
-        for i in range(low[j], high[j]):
-            hit |= np.int64(vectors[i, 0] * x + vectors[i, 1] * y + vectors[i, 2] * z >= bound)
-        hits[c] += hit
+    for c in range(n):
+        bound = cos_radius[c]
+        for j in range(c * looked, (c + 1) * looked):
+            x, y, z = sky[j, 0], sky[j, 1], sky[j, 2]
+            hit = 0
+            for i in range(low[j], high[j]):
+                hit |= np.int64(vectors[i, 0] * x + vectors[i, 1] * y + vectors[i, 2] * z
+                                >= bound)
+            hits[c] += hit
     if k <= 3 + looked:
         for c in range(n):
             hits[c] = min(hits[c], enough)
@@ -290,7 +320,7 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
             continue
         if count <= 0:
             continue
-        camera_vectors(dx, dy, focal[c], parity[c], 3 + looked, k, f)
+        _pointing(dx, dy, focal[c], parity[c], 3 + looked, k, f)
         for s in range(3 + looked, k):
             if count >= enough:
                 break
@@ -300,6 +330,15 @@ def screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum, handed_f, p
                 count += 1
         hits[c] = count
     return hits, parity, focal, R
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pointing(dx, dy, phi, parity, start, stop, out):
+    """Rows ``start:stop`` of ``out``: the camera vectors (7)-(9) of the pixel offsets
+    ``dx, dy`` at focal length Φ and parity, not normalised (:func:`camera_vectors`
+    over its norm), which the triad and the look-ups need not be."""
+    for s in range(start, stop):
+        out[s, 0], out[s, 1], out[s, 2] = parity * dx[s], dy[s], phi
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
