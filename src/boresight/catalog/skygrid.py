@@ -65,7 +65,8 @@ class SkyGrid:
         cells = _cells(vectors, self.band_height, self.n_ra, self.band_offset)
         # np.argsort(cells, kind="stable") and the cells' starts in it, by a counting sort
         # (a solve's plan makes a grid for each camera: 16 ms for 130,000 stars, 4 now).
-        rows, cell_start, binned = binned_by_cell(cells, int(self.band_offset[-1]), vectors)
+        rows, cell_start, binned = binned_by_cell(cells, int(self.band_offset[-1]), vectors,
+                                                  np.arange(len(vectors)))
         # In memory backed by huge pages where the system has them (catalog/memory.py):
         # a cold look-up walks fewer page tables.
         self.rows, self.cell_start, self.vectors, self.band_offset, self.n_ra = (
@@ -147,10 +148,10 @@ def cell_geometry(n_ra, band_offset, band_height) -> tuple:
 
 
 @numba.njit(cache=True, nogil=True)
-def binned_by_cell(cells, n_cells, vectors):
+def binned_by_cell(cells, n_cells, vectors, rows):
     """The stable order of ``cells`` (np.argsort(cells, kind="stable"), by a counting
-    sort), where each of the ``n_cells`` cells starts in it (``n_cells + 1`` entries, the
-    last the count), and ``vectors`` in that order."""
+    sort) as ``rows`` in that order, where each of the ``n_cells`` cells starts in it
+    (``n_cells + 1`` entries, the last the count), and ``vectors[rows]`` in that order."""
     n = cells.shape[0]
     start = np.zeros(n_cells + 1, dtype=np.int64)
     for k in range(n):
@@ -163,9 +164,10 @@ def binned_by_cell(cells, n_cells, vectors):
     for k in range(n):
         j = fill[cells[k]]
         fill[cells[k]] = j + 1
-        order[j] = k
-        sorted_vectors[j, 0], sorted_vectors[j, 1] = vectors[k, 0], vectors[k, 1]
-        sorted_vectors[j, 2] = vectors[k, 2]
+        r = rows[k]
+        order[j] = r
+        sorted_vectors[j, 0], sorted_vectors[j, 1] = vectors[r, 0], vectors[r, 1]
+        sorted_vectors[j, 2] = vectors[r, 2]
     return order, start, sorted_vectors
 
 
