@@ -104,7 +104,7 @@ def test_one_grid_serves_every_radius_up_to_its_cell(catalog):
 def test_a_near_grid_serves_radii_up_to_its_reach_and_lists_few_stars_twice(catalog):
     """The quick test's near grid of the openstartracker frames (ΔR = 3 px at 13,074 px,
     reach 1.5 ΔR; stars to G 8.8): a star is listed again in each other cell it lies
-    within the reach of, 12 % more entries, not one cell's stars in nine; a look-up
+    within the reach of, 13 % more entries, not one cell's stars in nine; a look-up
     beyond the reach is refused."""
     reach = 1.5 * 3.0 / 13_074
     grid = catalog.near_grid(reach, 8.8)

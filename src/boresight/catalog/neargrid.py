@@ -7,7 +7,7 @@ a look-up finds the cells its cap reaches, one to four, and reads each: a chain 
 dependent loads and branches the processor cannot run ahead of, about 80 ns a look-up
 however the cells lie in memory.  Here each cell lists, beside its own stars, every
 star within ``reach`` of any of its points (a star near an edge is listed in each cell
-it is near: 12 % more entries for the openstartracker frames' grid), so a look-up
+it is near: 13 % more entries for the openstartracker frames' grid), so a look-up
 within ``reach`` reads only the cell its direction is in (:func:`near_cell`); a loop
 can then find all its look-ups' cells first and read them after, where the loads
 overlap (:func:`~boresight.solve.kernels.screen_candidates`: about 22 ns a look-up).
