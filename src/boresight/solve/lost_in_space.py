@@ -404,8 +404,9 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
         quick_mag=quick_mag, quick_expected=quick_expected,
         # The stars a quick test looks at: at most quick_stars less the triangle's three.
         quick_tails=pdtrc(np.arange(1, quick_stars + 1), quick_expected),
-        # The grid serves every candidate's ΔR (kernels.screen_candidates): its Φ is at
-        # least 0.77 f where the triangle's sides are 10 px or more (min_side_px).
+        # The grid serves a candidate's ΔR/Φ up to 1.5 ΔR/f (kernels.screen_candidates
+        # looks no farther): a Φ below f/1.5 is a wrong candidate's (Φ ≥ 0.77 f with the
+        # default sides of 10 px or more and window of 3 px).
         grid=catalog.near_grid(1.5 * radius_px / camera.focal_length_px, quick_mag).arrays(),
         cone=catalog.cone_grid().footprint_arrays(),
         deep_rows=catalog.count_brighter(mag_limit),
