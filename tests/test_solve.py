@@ -178,6 +178,7 @@ def test_candidate_screening_is_the_numpy_computation(catalog):
     assert np.array_equal(parity, expected_parity)
     sky = sum(angle_between(e[:, a], e[:, b]) for a, b in ((0, 1), (0, 2), (1, 2)))
     np.testing.assert_allclose(focal, camera.focal_length_px * sum(side) / sky, rtol=1e-12)
+    every = []  # each candidate's hits of the KD-tree, star by star
     for k in range(len(d3)):
         g = np.column_stack([parity[k] * (xy[:, 0] - 511.5), xy[:, 1] - 383.5,
                              np.full(len(xy), focal[k])])
@@ -186,6 +187,21 @@ def test_candidate_screening_is_the_numpy_computation(catalog):
                                    atol=1e-12)
         found = catalog.nearest(g[3:] @ R[k], radius_px / focal[k]) >= 0
         assert hits[k] == (found.sum() if found[:3].any() else 0)
+        every.append(found)
+    # The same look-ups with fewer frame stars, another number looked up first, a cap
+    # and one parity only: what the KD-tree found, by the rules of the docstring.
+    for stars, first, enough, parity_only in [(4, 3, 10**9, 0), (5, 3, 2, 0), (6, 0, 5, 0),
+                                              (17, 1, 3, 1), (17, 5, 6, -1), (8, 2, 1, 1)]:
+        got = kernels.screen_candidates(d3, bright, screening[2][:stars], screening[3][:stars],
+                                        *screening[4:6], handed_f, parity_only, radius_px,
+                                        first, *grid.arrays(), enough)
+        for k, found in enumerate(every):
+            hit = found[:stars - 3]
+            expected = min(hit.sum(), enough) if hit[:first].any() else 0
+            if parity_only and parity[k] != parity_only:
+                expected = -1
+            assert got[0][k] == expected
+        assert np.array_equal(got[1], parity)
     right = np.flatnonzero(np.all(d3 == rows[inside][:3][None, :], axis=1))
     assert len(right) == 1 and parity[right[0]] == 1
     assert hits[right[0]] >= 9  # its 9 other real stars hit
