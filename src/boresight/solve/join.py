@@ -40,20 +40,25 @@ def _surviving(first, second, marks, own, other):
     """The entries 2k + orientation of a list's pairs ((first, second) of row k for 0,
     the other way for 1) whose own star (the first of the entry) has the mark bit
     ``own`` and whose other star the bit ``other``: D2's with n0 IN_D1 and n2 MAY_BE_N2
-    (bits 0 and 2), D1's with n0 FIRST_IN_D2 and n1 MAY_BE_N1 (bits 1 and 4).
+    (bits 0 and 2), D1's with n0 FIRST_IN_D2 and n1 MAY_BE_N1 (bits 1 and 4).  In two
+    runs, each ascending: the entries of orientation 0, then those of orientation 1.
 
     Branch-free: whether an entry survives is a coin toss that a branch would
-    mispredict half the time (it had cost more than the rest of the join)."""
+    mispredict half the time (it had cost more than the rest of the join).  Each
+    orientation has its own count, so that an entry's place waits on one addition, not
+    two."""
     size = first.shape[0]
     entries = np.empty(2 * size, dtype=np.int32)
-    s = 0
+    s0, s1 = 0, size
     for k in range(size):
         mark_a, mark_b = marks[first[k]], marks[second[k]]
-        entries[s] = 2 * k
-        s += (mark_a >> own) & (mark_b >> other) & 1
-        entries[s] = 2 * k + 1
-        s += (mark_b >> own) & (mark_a >> other) & 1
-    return entries[:s]
+        entries[s0] = 2 * k
+        s0 += (mark_a >> own) & (mark_b >> other) & 1
+        entries[s1] = 2 * k + 1
+        s1 += (mark_b >> own) & (mark_a >> other) & 1
+    for j in range(size, s1):  # the second run after the first (forward: it only moves down)
+        entries[s0 + j - size] = entries[j]
+    return entries[:s0 + s1 - size]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -138,6 +143,7 @@ def candidate_triangles(first1, second1, first2, second2, first12, second12, vec
     _marked_n1(first12, second12, marks)
     out = np.empty((1024, 3), dtype=np.int32)
     key = np.empty(1024, dtype=np.int64)
+    made_by = np.empty(1024, dtype=np.int32)
     count = 0
     for entry in _surviving(first1, second1, marks, 1, 4):
         k, orientation = entry >> 1, entry & 1
@@ -154,10 +160,14 @@ def candidate_triangles(first1, second1, first2, second2, first12, second12, vec
             if count == out.shape[0]:
                 out = grown(out, count, 2 * count)
                 key = grown(key, count, 2 * count)
+                made_by = grown(made_by, count, 2 * count)
             out[count, 0], out[count, 1], out[count, 2] = n0, n1, other[i]
             key[count] = (np.int64(n0) << 32) | entries[i]  # n0, then the D2 entry
+            made_by[count] = entry
             count += 1
-    # Ordered by n0, then by the D2 entry, then by the D1 entry: made in the D1 entries'
-    # order, so one stable sort on (n0, D2 entry) does it (n0 and an entry < 2^31).
-    order = np.argsort(key[:count], kind="mergesort")
+    # Ordered by n0, then by the D2 entry, then by the D1 entry: made in the order of
+    # the D1 entries' two runs (_surviving), so a stable sort on the D1 entry, then one
+    # on (n0, D2 entry) does it (n0 and an entry < 2^31).
+    by_d1 = np.argsort(made_by[:count], kind="mergesort")
+    order = by_d1[np.argsort(key[:count][by_d1], kind="mergesort")]
     return out[order[:limit]]
