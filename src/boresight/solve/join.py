@@ -51,7 +51,8 @@ def _surviving(first, second, marks, own, other):
     entries = np.empty(2 * size, dtype=np.int32)
     s0, s1 = 0, size
     for k in range(size):
-        mark_a, mark_b = marks[first[k]], marks[second[k]]
+        # (ints: in numba's pure Python mode a uint8 would make the counts uint8 too)
+        mark_a, mark_b = int(marks[first[k]]), int(marks[second[k]])
         entries[s0] = 2 * k
         s0 += (mark_a >> own) & (mark_b >> other) & 1
         entries[s1] = 2 * k + 1
