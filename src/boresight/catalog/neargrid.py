@@ -20,7 +20,13 @@ import numpy as np
 
 from boresight.catalog.buffers import grown
 from boresight.catalog.memory import huge_page_copies
-from boresight.catalog.skygrid import ATAN_ERROR, band_layout, binned_by_cell, coarse_atan2
+from boresight.catalog.skygrid import (
+    band_layout,
+    binned_by_cell,
+    cap_reach,
+    coarse_atan2,
+    reached_cells,
+)
 from boresight.errors import InputError
 
 MARGIN = 1e-6
@@ -85,44 +91,23 @@ class NearGrid:
 @numba.njit(cache=True, nogil=True)
 def _listed(vectors, rho, n_ra, band_offset, height):
     """Every (vector, cell) with a point of the cell within ``rho`` of the vector (and
-    some a little farther): two index arrays, by vector.
-
-    In every band the vector's declinations reach, the cells within the half-width
-    sin ρ / cos δ_far of its right ascension (the sine of the right-ascension offset of
-    a point within ρ is at most sin ρ over the cosine of its declination, and δ_far =
-    |δ| + ρ bounds that), widened to 1.05 times it (arcsin s ≤ 1.05 s below s = 0.5);
-    the whole band past 0.5, or in a band of three cells or fewer.  The angles are
-    :func:`coarse_atan2`'s, the reaches widened by its error, and cos δ_far is
-    cos |δ| cos ρ − sin |δ| sin ρ: no libm call, so a new camera's grid takes
-    milliseconds (four a star had taken 18 ms for the 145,000 stars of the
+    some a little farther): two index arrays, by vector.  The cells are those a
+    look-up of radius ρ around the vector reads
+    (:func:`~boresight.catalog.skygrid.cap_reach`,
+    :func:`~boresight.catalog.skygrid.reached_cells`): no libm call, so a new camera's
+    grid takes milliseconds (four a star had taken 18 ms for the 145,000 stars of the
     openstartracker frames' quick test)."""
     n, n_bands = vectors.shape[0], n_ra.shape[0]
     sin_rho, cos_rho = np.sin(rho), np.cos(rho)
-    reach = rho + ATAN_ERROR
-    to_band = 1.0 / height
     star = np.empty(2 * n, dtype=np.int64)
     cell = np.empty(2 * n, dtype=np.int64)
     m = 0
     for k in range(n):
-        x, y, z = vectors[k, 0], vectors[k, 1], vectors[k, 2]
-        cos_dec = np.sqrt(x * x + y * y)
-        dec = coarse_atan2(z, cos_dec)
-        ra = coarse_atan2(y, x)
-        if ra < 0:
-            ra += 2 * np.pi
-        first_band = min(max(int((dec - reach + np.pi / 2) * to_band), 0), n_bands - 1)
-        last_band = min(max(int((dec + reach + np.pi / 2) * to_band), 0), n_bands - 1)
-        cos_far = cos_dec * cos_rho - abs(z) * sin_rho
-        wide = sin_rho >= 0.5 * cos_far  # (and every cap that reaches a pole)
-        half = 1.05 * sin_rho / cos_far + 1e-9 + ATAN_ERROR if not wide else np.pi
+        ra, half, wide, first_band, last_band = cap_reach(
+            vectors[k, 0], vectors[k, 1], vectors[k, 2], sin_rho, cos_rho, n_bands, height)
         for b in range(first_band, last_band + 1):
             cells = n_ra[b]
-            first, last = 0, cells - 1
-            if cells > 3 and not wide:
-                scale = cells * (0.5 / np.pi)
-                low, high = int(np.floor((ra - half) * scale)), int(np.floor((ra + half) * scale))
-                if high - low + 1 < cells:
-                    first, last = low, high
+            first, last = reached_cells(ra, half, wide, cells)
             if m + last - first + 1 > star.shape[0]:
                 star = grown(star, m, 2 * (m + last - first + 1))
                 cell = grown(cell, m, 2 * (m + last - first + 1))

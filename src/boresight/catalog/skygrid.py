@@ -209,43 +209,61 @@ def coarse_atan2(y, x):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def grid_nearest(x, y, z, cos_radius, vectors, cell_start, band_offset, n_ra, band_height):
-    """Index (into the grid's sorted ``vectors``) of the vector nearest (x, y, z) with
-    ``v·d >= cos_radius``, or −1.  (x, y, z) is normalised here.
+def cap_reach(x, y, z, sin_radius, cos_radius, n_bands, band_height):
+    """What a cap of radius r (its sine and cosine) around the unit direction (x, y, z)
+    reaches: its right ascension α, its half-width in α, whether that is every cell of a
+    band (``wide``), and its first and last bands.
 
-    Only the cells the cap of radius r around the direction reaches are read: the bands
-    within tan r ≥ r of its declination δ, and in each the cells within its half-width in
-    right ascension, arcsin(sin r / cos δ) ≤ 1.05 · sin r / cos δ (below 0.5), or the
-    whole band where that is larger or the band has three cells or fewer.  A look-up
-    far smaller than the cells (the quick test's ΔR, under a fortieth of them) reads one
-    cell, not the nine around it: each a cache miss when cold.
-
-    δ and α are :func:`coarse_atan2`'s, and both reaches are widened by its error: the
-    cells read hold every star of the cap, and the one found is the same."""
-    norm = np.sqrt(x * x + y * y + z * z)
-    x, y, z = x / norm, y / norm, z / norm
+    The bands are those within tan r ≥ r (r ≤ h ≤ π/8) of its declination δ; the
+    half-width 1.05·sin r / cos δ ≥ arcsin(sin r / cos δ), the cap's largest offset in α,
+    below 0.5, and the whole band past that (and in every cap that holds a pole).  δ and
+    α are :func:`coarse_atan2`'s, and both reaches are widened by its error and a hair:
+    the cells reached hold the whole cap."""
     cos_dec = np.sqrt(x * x + y * y)
     dec = coarse_atan2(z, cos_dec)
     ra = coarse_atan2(y, x)
     if ra < 0:
         ra += 2 * np.pi
-    sin_radius = np.sqrt(max(1.0 - cos_radius * cos_radius, 0.0))
-    # tan r ≥ r (r ≤ h ≤ π/8), a hair, and the error of δ
     reach = sin_radius / cos_radius + 1e-9 + ATAN_ERROR
-    wide = sin_radius >= 0.5 * cos_dec  # (and every cap that holds a pole)
+    wide = sin_radius >= 0.5 * cos_dec
     half = 1.05 * sin_radius / cos_dec + 1e-9 + ATAN_ERROR if not wide else np.pi
-    n_bands = n_ra.shape[0]
     first_band = min(max(int((dec - reach + np.pi / 2) / band_height), 0), n_bands - 1)
     last_band = min(max(int((dec + reach + np.pi / 2) / band_height), 0), n_bands - 1)
+    return ra, half, wide, first_band, last_band
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def reached_cells(ra, half, wide, cells):
+    """The first and last right-ascension cells (numbers that may run past the band's
+    ``cells``: take them modulo) of a band of ``cells`` that :func:`cap_reach`'s α and
+    half-width reach; the whole band when ``wide``, or when it has three cells or fewer."""
+    first, last = 0, cells - 1
+    if cells > 3 and not wide:
+        scale = cells / (2 * np.pi)
+        low, high = int(np.floor((ra - half) * scale)), int(np.floor((ra + half) * scale))
+        if high - low + 1 < cells:
+            first, last = low, high
+    return first, last
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def grid_nearest(x, y, z, cos_radius, vectors, cell_start, band_offset, n_ra, band_height):
+    """Index (into the grid's sorted ``vectors``) of the vector nearest (x, y, z) with
+    ``v·d >= cos_radius``, or −1.  (x, y, z) is normalised here.
+
+    Only the cells the cap of radius r around the direction reaches are read
+    (:func:`cap_reach`, :func:`reached_cells`).  A look-up far smaller than the cells
+    (the quick test's ΔR, under a fortieth of them) reads one cell, not the nine around
+    it: each a cache miss when cold."""
+    norm = np.sqrt(x * x + y * y + z * z)
+    x, y, z = x / norm, y / norm, z / norm
+    sin_radius = np.sqrt(max(1.0 - cos_radius * cos_radius, 0.0))
+    ra, half, wide, first_band, last_band = cap_reach(x, y, z, sin_radius, cos_radius,
+                                                      n_ra.shape[0], band_height)
     best, best_dot = -1, cos_radius
     for b in range(first_band, last_band + 1):
         cells = n_ra[b]
-        first, last = 0, cells - 1
-        if cells > 3 and not wide:
-            scale = cells / (2 * np.pi)
-            low, high = int(np.floor((ra - half) * scale)), int(np.floor((ra + half) * scale))
-            if high - low + 1 < cells:
-                first, last = low, high
+        first, last = reached_cells(ra, half, wide, cells)
         for c in range(first, last + 1):
             cell = band_offset[b] + (c % cells)
             for k in range(cell_start[cell], cell_start[cell + 1]):

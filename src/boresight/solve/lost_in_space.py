@@ -510,7 +510,7 @@ def _solve(x, y, sigma, camera, plan, settings, started) -> Solution:
     σ.  The refined centre moves by a
     fraction of a pixel: the verification's cone serves every round (DEEP_MARGIN).
     """
-    frame, triples = _compiled()
+    _, triples = _compiled()
     limit = settings.timeout_s
     out = np.empty(outcome.size(len(x)))
     packed = plan.packed
