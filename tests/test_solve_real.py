@@ -10,7 +10,7 @@ from astropy.io import fits
 from astropy.wcs import WCS
 
 from boresight.api import angle_between, build_defect_map, detect_stars, read_frame
-from boresight.geometry import unit_vectors
+from boresight.geometry import pointing_from_camera, unit_vectors
 from boresight.solve.lost_in_space import solve_lost_in_space
 
 TETRA3_FOCAL_PX = 206264.806 / 40.3065  # from the MANIFEST's 40.31″/px (median of the 8)
@@ -116,6 +116,99 @@ def test_openstartracker_frame_without_a_reference(data_dir, openstartracker_def
                f"false-match probability of {best:.2g} (chance explains it)")
         assert best > 1e-6  # consistent: a candidate below the threshold would be solved
         pytest.xfail("img1 (no reference, astrometry.net failed too): not solved")
+
+
+def _turned(rotation, angle_rad, axis):
+    """``rotation`` turned by ``angle_rad`` about the unit ``axis`` (Rodrigues)."""
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return rotation @ (np.eye(3) + np.sin(angle_rad) * k + (1 - np.cos(angle_rad)) * k @ k)
+
+
+def _catalog_stars_on_detections(catalog, camera_from_icrs, focal_length_px, stars, width,
+                                 height, mag_limit, radius_px):
+    """How many catalog stars brighter than ``mag_limit`` that the attitude puts inside
+    the frame have a detection within ``radius_px`` (mutual nearest), and how many are
+    inside."""
+    from boresight.camera import CameraModel
+    from boresight.solve.verify import mutual_matches
+
+    rows = catalog.cone(camera_from_icrs[2], np.radians(5.0), mag_limit)
+    f_camera = catalog.stars.vectors[rows] @ camera_from_icrs.T
+    x, y = CameraModel(focal_length_px, width, height).project(f_camera)
+    inside = (f_camera[:, 2] > 0) & (x >= 0) & (x <= width - 1) & (y >= 0) & (y <= height - 1)
+    t, _, _ = mutual_matches(np.c_[stars.x, stars.y], np.c_[x[inside], y[inside]], radius_px)
+    return len(t), int(inside.sum())
+
+
+def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
+        data_dir, openstartracker_defects, catalog, report):
+    """img1 without a reference: what the search finds and how sure it is.
+
+    The MANIFEST's 13,074 px is 0.3 % short of what the other four frames' stars say, 4 px
+    over a 1,100 px side, and at it the search's best candidate is chance (p = 1).  Given
+    the focal length the four frames refine to, its best candidate is one attitude,
+    whose false-match probability (2.6e-4, with the 8,800 candidates tried before it
+    counted) is above the 1e-6 that the solve reports: img1 is not solved.  The check
+    here weighs that attitude with what the verification leaves out: every detection
+    (1,623, most of them noise) against the catalog stars brighter than G 8 that it puts
+    in the frame, nothing refitted.  Attitudes turned 0.3-3 degrees from it are the
+    chance level, in the same frame with the same detections.  The candidate also lies
+    among the other four frames' pointings (the same night's sequence, 16.7 degrees
+    across)."""
+    from boresight.solve.lost_in_space import SolveSettings
+
+    folder = data_dir / "frames" / "openstartracker"
+    focal, axes, rolls, seen = [], [], [], []
+    for name in ("img0.png", "img2.png", "img3.png", "img4.png"):
+        frame = read_frame(folder / name)
+        stars = detect_stars(frame, defects=openstartracker_defects, threshold_sigma=4.0)
+        solution = solve_lost_in_space(stars.x, stars.y, frame.width, frame.height,
+                                       OPENSTARTRACKER_FOCAL_PX, catalog,
+                                       position_sigma_px=stars.position_sigma_px())
+        assert solution.solved, (name, solution.status)
+        focal.append(solution.camera.focal_length_px)
+        axes.append(solution.camera_from_icrs[2])
+        rolls.append(np.degrees(solution.pointing_rad()[2]))
+        seen.append(_catalog_stars_on_detections(
+            catalog, solution.camera_from_icrs, solution.camera.focal_length_px, stars,
+            frame.width, frame.height, 8.0, 3.0))
+    focal_px = float(np.median(focal))
+    frame = read_frame(folder / "img1.png")
+    stars = detect_stars(frame, defects=openstartracker_defects, threshold_sigma=4.0)
+    solution = solve_lost_in_space(stars.x, stars.y, frame.width, frame.height, focal_px,
+                                   catalog, position_sigma_px=stars.position_sigma_px())
+    if solution.solved:
+        candidate, p = solution.camera_from_icrs, solution.false_match_probability
+    else:
+        candidate = solution.best_candidate["camera_from_icrs"]
+        p = solution.best_candidate["false_match_probability"]
+    radius_px = SolveSettings().n_delta * SolveSettings().pixel_error_px  # ΔR (20)
+    matched, inside = _catalog_stars_on_detections(catalog, candidate, focal_px, stars,
+                                                   frame.width, frame.height, 8.0, radius_px)
+    rng = np.random.default_rng(20261224)
+    chance = []
+    for _ in range(200):
+        axis = rng.normal(size=3)
+        turned = _turned(candidate, np.radians(rng.uniform(0.3, 3.0)), axis / np.linalg.norm(axis))
+        chance.append(_catalog_stars_on_detections(catalog, turned, focal_px, stars, frame.width,
+                                                   frame.height, 8.0, radius_px)[0])
+    centre = np.mean(axes, axis=0)
+    centre /= np.linalg.norm(centre)
+    spread = max(angle_between(axis, centre) for axis in axes)
+    off = angle_between(candidate[2], centre)
+    ra, dec, roll = np.degrees(pointing_from_camera(candidate))
+    report(f"solve openstartracker/img1.png at the other frames' {focal_px:.1f} px: "
+           f"{solution.status}, best candidate RA {ra:.3f} Dec {dec:+.3f} roll {roll:.2f} "
+           f"(false-match probability {p:.2g}, {solution.candidates} candidates); it puts "
+           f"{matched} of the {inside} catalog stars brighter than G 8 in the frame on a "
+           f"detection within {radius_px:g} px, where 200 attitudes turned 0.3-3 deg from "
+           f"it put {np.mean(chance):.2f} on average and {max(chance)} at most; "
+           f"{np.degrees(off):.1f} deg from the centre of the other frames' pointings, "
+           f"which lie within {np.degrees(spread):.1f} deg of it (their rolls "
+           f"{', '.join(f'{r:.1f}' for r in rolls)}; their own solutions put "
+           f"{', '.join(f'{m} of {n}' for m, n in seen)} of theirs on a detection)")
+    assert matched > max(chance) and matched >= 5 * np.mean(chance)
+    assert off <= spread
 
 
 @pytest.mark.parametrize("name", ["img0.png", "img2.png", "img3.png", "img4.png"])
