@@ -87,6 +87,15 @@ def test_solve_a_star_list_and_several_frames(tmp_path, capsys):
     code, out, _ = run(capsys, "solve", "--stars", star_list, "--width", 1024, "--height", 768,
                        "--focal-length-px", 4000, "--json")
     assert code == 0 and json.loads(out)["status"] == "solved"
+    solved = json.loads(out)
+    # The same stars held to a threshold below their own probability: not a solution,
+    # and the summary says its candidate is one to check, not chance.
+    threshold = solved["false_match_probability"] / 10
+    code, out, _ = run(capsys, "solve", "--stars", star_list, "--width", 1024, "--height", 768,
+                       "--focal-length-px", 4000, "--false-match-threshold", threshold)
+    assert code == 1 and "not solved (no_match)" in out
+    assert "chance rarely matches as well" in out and "chance explains it" not in out
+    assert f"RA {solved['ra_deg']:.3f}° Dec {solved['dec_deg']:+.3f}°" in out
 
 
 def test_solve_exit_codes_for_no_match_and_bad_input(tmp_path, capsys):

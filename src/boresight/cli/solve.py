@@ -117,7 +117,7 @@ def run_solve(args) -> int:
         elif args.json:
             print_json(result)
         else:
-            _print_summary(result)
+            _print_summary(result, settings.false_match_threshold)
         if args.plot:
             from boresight.report.solve import plot_solution
 
@@ -177,15 +177,23 @@ def _progress(done: int, total: int, started: float, status: str) -> None:
           end=end, file=sys.stderr, flush=True)
 
 
-def _print_summary(result: dict) -> None:
+RARE = 0.01
+"""A best candidate that chance matches as well less often than this is worth a look."""
+
+
+def _print_summary(result: dict, threshold: float) -> None:
     if result["status"] != "solved":
         print(f"{result['input']}: not solved ({result['status']}) after "
               f"{result['triangles']} triangles, {result['timing_ms']['total_ms']:.0f} ms")
         best = result.get("best_candidate")
         if best:
+            p = best["false_match_probability"]
+            verdict = "chance explains it" if p >= RARE else (
+                "chance rarely matches as well, but only below the threshold "
+                f"{threshold:g} is a candidate reported (--false-match-threshold): one to "
+                "check (a better focal length, more stars), not a solution")
             print(f"  the best candidate (RA {best['ra_deg']:.3f}° Dec {best['dec_deg']:+.3f}°) "
-                  f"has a false-match probability of {best['false_match_probability']:.2g}: "
-                  "chance explains it")
+                  f"has a false-match probability of {p:.2g}: {verdict}")
         return
     print(f"{result['input']}: solved, RA {result['ra_deg']:.5f}° Dec {result['dec_deg']:+.5f}° "
           f"roll {result['roll_deg']:.4f}°, focal length {result['focal_length_px']:.2f} px, "
