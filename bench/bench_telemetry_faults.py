@@ -435,6 +435,12 @@ def build_series(root, quick, rng) -> list[Series]:
                        source=s.source + "; filter = smooth, window = 31; with "
                        "sum_of_squares(a), the same filter")
                for s in thrust[:2]]
+    # (3) in geocentric axes cannot see r_z or g_z: formula (1) over the same r and g (the
+    # two unit vectors nearly opposite, their summed projections near 0 and smooth) can,
+    # screened beside it.
+    series.append(replace(rg, key=rg.key + "+unit_vectors",
+                          extra=(("unit_vector_sum", rg.arguments, {"filter": "smooth"}),),
+                          source=rg.source + "; with unit_vector_sum(r, g), filter = smooth"))
     if quick:
         for s in series:
             n = min(len(s.clean), QUICK_SAMPLES)

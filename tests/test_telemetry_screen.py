@@ -517,3 +517,44 @@ def test_a_zeroed_position_and_gravity_record_is_flagged_by_the_meridian_check()
     result = screen_columns(columns, [check]).results[0]
     assert np.array_equal(np.flatnonzero(result.flags), zeroed)
     assert all(result.invalidated[name][zeroed].all() for name in names)
+
+
+def test_the_unit_vector_sum_of_r_and_g_sees_the_axis_that_the_meridian_check_cannot():
+    """In geocentric axes formula (3), r_x·g_y − r_y·g_x = 0, has no r_z or g_z in it.
+    Formula (1) over the same r and g (two nearly opposite unit vectors, whose summed
+    projections are near 0 and smooth; the J2 field tilts g off −r by up to 1e-3 rad)
+    sees them: screened beside (3), spikes of 200-2,000 σ on r_z and g_z are flagged,
+    under 0.1 % of the valid samples with them."""
+    rng = np.random.default_rng(13)
+    n = 6_000  # 1 Hz, an inclined orbit (about a revolution)
+    t = np.arange(n, dtype=np.float64)
+    u = 2 * np.pi * t / 5_800.0
+    inclination = np.radians(51.6)
+    r = 6.9e6 * np.column_stack([np.cos(u), np.sin(u) * np.cos(inclination),
+                                 np.sin(u) * np.sin(inclination)])
+    mu, j2, radius = 3.986004418e14, 1.08263e-3, 6.378137e6
+    norm = np.linalg.norm(r, axis=1)
+    z2 = (r[:, 2] / norm) ** 2
+    factor = 1.5 * j2 * (radius / norm) ** 2
+    g = -mu * r / norm[:, None] ** 3 * np.column_stack([1 + factor * (1 - 5 * z2),
+                                                        1 + factor * (1 - 5 * z2),
+                                                        1 + factor * (3 - 5 * z2)])
+    sigma_r, sigma_g = 5.0, 1e-5
+    r += rng.normal(0.0, sigma_r, r.shape)
+    g += rng.normal(0.0, sigma_g, g.shape)
+    rows = rng.choice(np.arange(3, n - 3), 60, replace=False)
+    on_r, on_g = rows[:30], rows[30:]
+    size = rng.choice([-1.0, 1.0], 60) * rng.uniform(200.0, 2_000.0, 60)
+    r[on_r, 2] += size[:30] * sigma_r
+    g[on_g, 2] += size[30:] * sigma_g
+    names = ("rx", "ry", "rz", "gx", "gy", "gz")
+    columns = dict(zip(names, np.column_stack([r, g]).T, strict=True))
+    meridian = Check("meridian", "gravity_meridian", names)
+    unit_vectors = Check("unit-vectors", "unit_vector_sum", names, filter="smooth")
+    result = screen_columns(columns, [meridian, unit_vectors], time=t)
+    assert not result.results[0].flags[rows].any()  # (3) is blind to the z axis
+    caught = result.rejected[rows]
+    valid = np.ones(n, dtype=bool)
+    valid[rows] = False
+    assert caught.mean() >= 0.95, f"{caught.sum()} of {len(rows)} flagged"
+    assert result.rejected[valid].mean() < 1e-3

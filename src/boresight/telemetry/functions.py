@@ -438,8 +438,12 @@ def gravity_meridian(r, g, transform=None) -> np.ndarray:
     0.3° apart in the 2020s) leave a small residual, so the rule is a tolerance
     (MISSION, "Reading the papers").  Blind spots: r_z and g_z do not enter
     without a transform, and a corruption that scales r or g as a whole keeps
-    them coplanar with z.  y is in the unit of r times the unit of g (m²/s² for
-    SI); :func:`gravity_meridian_normalised` gives a unit-free version.
+    them coplanar with z.  Formula (1) over the same r and g
+    (:func:`unit_vector_sum`, two nearly opposite unit vectors: smooth, screen it
+    with ``filter = "smooth"``) sees the z axis; screened beside (3) on a J2 orbit
+    at 1 Hz it raised the corruptions above 5 σ rejected from 68 to 93 %
+    (``bench/telemetry_faults.md``).  y is in the unit of r times the unit of g
+    (m²/s² for SI); :func:`gravity_meridian_normalised` gives a unit-free version.
 
     Parameters
     ----------
