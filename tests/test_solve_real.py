@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from astropy.io import fits
 from astropy.wcs import WCS
+from scipy.stats import spearmanr
 
 from boresight.api import angle_between, build_defect_map, detect_stars, read_frame
 from boresight.geometry import pointing_from_camera, unit_vectors
@@ -127,8 +128,8 @@ def _turned(rotation, angle_rad, axis):
 def _catalog_stars_on_detections(catalog, camera_from_icrs, focal_length_px, stars, width,
                                  height, mag_limit, radius_px):
     """How many catalog stars brighter than ``mag_limit`` that the attitude puts inside
-    the frame have a detection within ``radius_px`` (mutual nearest), and how many are
-    inside."""
+    the frame have a detection within ``radius_px`` (mutual nearest), how many are
+    inside, and the matched detections' brightness and the stars' G."""
     from boresight.camera import CameraModel
     from boresight.solve.verify import mutual_matches
 
@@ -136,8 +137,8 @@ def _catalog_stars_on_detections(catalog, camera_from_icrs, focal_length_px, sta
     f_camera = catalog.stars.vectors[rows] @ camera_from_icrs.T
     x, y = CameraModel(focal_length_px, width, height).project(f_camera)
     inside = (f_camera[:, 2] > 0) & (x >= 0) & (x <= width - 1) & (y >= 0) & (y <= height - 1)
-    t, _, _ = mutual_matches(np.c_[stars.x, stars.y], np.c_[x[inside], y[inside]], radius_px)
-    return len(t), int(inside.sum())
+    t, g, _ = mutual_matches(np.c_[stars.x, stars.y], np.c_[x[inside], y[inside]], radius_px)
+    return len(t), int(inside.sum()), stars.brightness[t], catalog.stars.g_mag[rows][inside][g]
 
 
 def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
@@ -152,9 +153,10 @@ def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
     here weighs that attitude with what the verification leaves out: every detection
     (1,623, most of them noise) against the catalog stars brighter than G 8 that it puts
     in the frame, nothing refitted.  Attitudes turned 0.3-3 degrees from it are the
-    chance level, in the same frame with the same detections.  The candidate also lies
-    among the other four frames' pointings (the same night's sequence, 16.7 degrees
-    across)."""
+    chance level, in the same frame with the same detections.  The matched detections'
+    brightness, which the search does not use, must follow the stars' magnitudes.  The
+    candidate also lies among the other four frames' pointings (the same night's
+    sequence, 16.7 degrees across)."""
     from boresight.solve.lost_in_space import SolveSettings
 
     folder = data_dir / "frames" / "openstartracker"
@@ -171,7 +173,7 @@ def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
         rolls.append(np.degrees(solution.pointing_rad()[2]))
         seen.append(_catalog_stars_on_detections(
             catalog, solution.camera_from_icrs, solution.camera.focal_length_px, stars,
-            frame.width, frame.height, 8.0, 3.0))
+            frame.width, frame.height, 8.0, 3.0)[:2])
     focal_px = float(np.median(focal))
     frame = read_frame(folder / "img1.png")
     stars = detect_stars(frame, defects=openstartracker_defects, threshold_sigma=4.0)
@@ -183,8 +185,11 @@ def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
         candidate = solution.best_candidate["camera_from_icrs"]
         p = solution.best_candidate["false_match_probability"]
     radius_px = SolveSettings().n_delta * SolveSettings().pixel_error_px  # ΔR (20)
-    matched, inside = _catalog_stars_on_detections(catalog, candidate, focal_px, stars,
-                                                   frame.width, frame.height, 8.0, radius_px)
+    matched, inside, brightness, g_mag = _catalog_stars_on_detections(
+        catalog, candidate, focal_px, stars, frame.width, frame.height, 8.0, radius_px)
+    # Photometry, which the search does not use: a right attitude matches brighter
+    # detections to brighter stars; chance matches noise peaks to any star.
+    rho, chance_of_rho = spearmanr(-brightness, g_mag)
     rng = np.random.default_rng(20261224)
     chance = []
     for _ in range(200):
@@ -206,9 +211,12 @@ def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
            f"{np.degrees(off):.1f} deg from the centre of the other frames' pointings, "
            f"which lie within {np.degrees(spread):.1f} deg of it (their rolls "
            f"{', '.join(f'{r:.1f}' for r in rolls)}; their own solutions put "
-           f"{', '.join(f'{m} of {n}' for m, n in seen)} of theirs on a detection)")
+           f"{', '.join(f'{m} of {n}' for m, n in seen)} of theirs on a detection); "
+           f"the matched detections' brightness follows the stars' G (Spearman "
+           f"{rho:.2f}, chance {chance_of_rho:.1g})")
     assert matched > max(chance) and matched >= 5 * np.mean(chance)
     assert off <= spread
+    assert rho >= 0.7 and chance_of_rho < 0.02
 
 
 @pytest.mark.parametrize("name", ["img0.png", "img2.png", "img3.png", "img4.png"])
