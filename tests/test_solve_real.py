@@ -141,6 +141,12 @@ def _catalog_stars_on_detections(catalog, camera_from_icrs, focal_length_px, sta
     return len(t), int(inside.sum()), stars.brightness[t], catalog.stars.g_mag[rows][inside][g]
 
 
+def _zero_point(brightness, g_mag) -> str:
+    offset = -2.5 * np.log10(brightness[brightness > 0]) - g_mag[brightness > 0]
+    middle = np.median(offset)
+    return f"{middle:.2f} ({1.4826 * np.median(np.abs(offset - middle)):.2f})"
+
+
 def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
         data_dir, openstartracker_defects, catalog, report):
     """img1 without a reference: what the search finds and how sure it is.
@@ -173,7 +179,7 @@ def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
         rolls.append(np.degrees(solution.pointing_rad()[2]))
         seen.append(_catalog_stars_on_detections(
             catalog, solution.camera_from_icrs, solution.camera.focal_length_px, stars,
-            frame.width, frame.height, 8.0, 3.0)[:2])
+            frame.width, frame.height, 8.0, 3.0))
     focal_px = float(np.median(focal))
     frame = read_frame(folder / "img1.png")
     stars = detect_stars(frame, defects=openstartracker_defects, threshold_sigma=4.0)
@@ -211,9 +217,11 @@ def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
            f"{np.degrees(off):.1f} deg from the centre of the other frames' pointings, "
            f"which lie within {np.degrees(spread):.1f} deg of it (their rolls "
            f"{', '.join(f'{r:.1f}' for r in rolls)}; their own solutions put "
-           f"{', '.join(f'{m} of {n}' for m, n in seen)} of theirs on a detection); "
+           f"{', '.join(f'{m} of {n}' for m, n, _, _ in seen)} of theirs on a detection); "
            f"the matched detections' brightness follows the stars' G (Spearman "
-           f"{rho:.2f}, chance {chance_of_rho:.1g})")
+           f"{rho:.2f}, chance {chance_of_rho:.1g}), zero point (-2.5 lg brightness - G, "
+           f"median, MAD) {_zero_point(brightness, g_mag)}, the other frames' "
+           f"{', '.join(_zero_point(b, g) for _, _, b, g in seen)}")
     assert matched > max(chance) and matched >= 5 * np.mean(chance)
     assert off <= spread
     assert rho >= 0.7 and chance_of_rho < 0.02
