@@ -113,6 +113,9 @@ def test_solve_exit_codes_for_no_match_and_bad_input(tmp_path, capsys):
     assert code == 1 and "not solved (no_match)" in out
     code, _, err = run(capsys, "solve", "--stars", dots, "--focal-length-px", 5000)
     assert code == 2 and "--width" in err
+    code, _, err = run(capsys, "solve", "--stars", dots, "--width", 1024, "--height", 768,
+                       "--focal-length-px", 11000, "--focal-length-tolerance", 0.5)
+    assert code == 2 and "focal_length_tolerance=0.5" in err and "0.005 for 0.5 %" in err
     code, _, err = run(capsys, "solve", "--focal-length-px", 5000)
     assert code == 2 and "FRAME" in err
     bad = tmp_path / "bad.csv"

@@ -115,7 +115,8 @@ def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index):
         d01, d02, d12 = (angle_between(vectors[a], vectors[b]) + rng.uniform(-0.9, 0.9) * TOLERANCE,
                          angle_between(vectors[a], vectors[c]) + rng.uniform(-0.9, 0.9) * TOLERANCE,
                          angle_between(vectors[b], vectors[c]) + rng.uniform(-0.9, 0.9) * TOLERANCE)
-        got = {tuple(row) for row in look_up(d01, d02, d12, TOLERANCE, *index.arrays()).tolist()}
+        got = {tuple(row)
+               for row in look_up(d01, d02, d12, TOLERANCE, 0.0, *index.arrays()).tolist()}
         w1 = pairs.window(d01 - TOLERANCE, d01 + TOLERANCE)
         w2 = pairs.window(d02 - TOLERANCE, d02 + TOLERANCE)
         w12 = pairs.window(d12 - TOLERANCE - 1e-9, d12 + TOLERANCE + 1e-9)

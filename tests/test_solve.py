@@ -640,6 +640,46 @@ def test_another_focal_length_is_no_match(catalog):
     assert wrong.status == "no_match"
 
 
+@pytest.mark.parametrize("seed", [3, 8])
+def test_a_focal_length_off_beyond_the_windows_is_found_with_its_tolerance(catalog, seed,
+                                                                          report):
+    """The paper's windows (N_σ·Δx, 3 px) hold a side d only while the focal length given
+    is within 3 px/d of the true one: given 2 % short, sides over 150 px miss them.  With
+    ``focal_length_tolerance=0.025`` the windows are 3 px plus 2.5 % of each side: the
+    frame is solved and the refinement brings the focal length back to the true one."""
+    truth = 4000.0
+    camera = CameraModel(truth, 1024, 768)
+    rng = np.random.default_rng(seed)
+    R = camera_from_pointing(rng.uniform(0, 2 * np.pi), np.arcsin(rng.uniform(-1, 1)),
+                             rng.uniform(-np.pi, np.pi))
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=seed).to_frame())
+    given = truth * 0.98
+    plain = solve_lost_in_space(stars.x, stars.y, 1024, 768, given, catalog)
+    tolerant = solve_lost_in_space(stars.x, stars.y, 1024, 768, given, catalog,
+                                   settings=SolveSettings(focal_length_tolerance=0.025))
+    report(f"focal length given 2 % short (seed {seed}): {plain.status} with the paper's "
+           f"windows ({plain.candidates} candidates), {tolerant.status} with a 2.5 % "
+           f"tolerance ({tolerant.candidates} candidates), focal length "
+           f"{tolerant.camera.focal_length_px:.2f} px (true {truth:.0f})")
+    assert tolerant.solved
+    assert angle_between(tolerant.camera_from_icrs[2], R[2]) * truth < 0.2
+    assert abs(tolerant.camera.focal_length_px / truth - 1) < 5e-4
+    assert tolerant.false_match_probability < 1e-6
+
+
+def test_random_dots_are_not_solved_with_a_focal_length_tolerance(catalog):
+    """Wider windows give more candidates to chance; the false-match probability counts
+    every one tried, so frames of random dots still come back "no_match"."""
+    settings = SolveSettings(focal_length_tolerance=0.01)
+    for seed in range(20):
+        rng = np.random.default_rng(1000 + seed)
+        n = int(rng.integers(10, 40))
+        focal = 512 / np.tan(np.radians(rng.uniform(2.5, 4.0)))
+        solution = solve_lost_in_space(rng.uniform(0, 1024, n), rng.uniform(0, 768, n), 1024,
+                                       768, focal, catalog, settings=settings)
+        assert solution.status == "no_match", seed
+
+
 def test_a_mirrored_image_is_identified_with_parity_minus_one(catalog):
     camera = CameraModel(4000.0, 1024, 768, parity=-1)
     R = camera_from_pointing(np.radians(83.0), np.radians(-5.0), np.radians(40.0))
@@ -865,6 +905,10 @@ def test_bad_settings_and_input_are_refused(catalog):
         SolveSettings(criterion="votes")
     with pytest.raises(InputError, match="triangle_order"):
         SolveSettings(triangle_order="random")
+    with pytest.raises(InputError, match="focal_length_tolerance"):
+        SolveSettings(focal_length_tolerance=0.2)
+    with pytest.raises(InputError, match="focal_length_tolerance"):
+        SolveSettings(focal_length_tolerance=-0.01)
     with pytest.raises(InputError, match="finite"):
         solve_lost_in_space([1.0, np.nan, 3.0], [1.0, 2.0, 3.0], 100, 100, 500.0, catalog)
     with pytest.raises(InputError, match="finite"):  # too few, and not finite either

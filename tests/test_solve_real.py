@@ -225,6 +225,20 @@ def test_img1s_best_candidate_puts_the_catalog_on_its_detections(
     assert matched > max(chance) and matched >= 5 * np.mean(chance)
     assert off <= spread
     assert rho >= 0.7 and chance_of_rho < 0.02
+    # At the MANIFEST's focal length, windows allowing for its 0.3 % put the triangles
+    # back in D3: the same best candidate, still short of the threshold.
+    tolerant = solve_lost_in_space(stars.x, stars.y, frame.width, frame.height,
+                                   OPENSTARTRACKER_FOCAL_PX, catalog,
+                                   settings=SolveSettings(focal_length_tolerance=0.003),
+                                   position_sigma_px=stars.position_sigma_px())
+    best = (tolerant.camera_from_icrs if tolerant.solved
+            else tolerant.best_candidate["camera_from_icrs"])
+    apart_px = angle_between(best[2], candidate[2]) * focal_px
+    report(f"solve openstartracker/img1.png at {OPENSTARTRACKER_FOCAL_PX:.0f} px with "
+           f"focal_length_tolerance=0.003: {tolerant.status}, {tolerant.candidates} "
+           f"candidates, the best {apart_px:.2f} px from the one above, false-match "
+           f"probability {tolerant.best_candidate.get('false_match_probability', 0):.2g}")
+    assert apart_px < 1.0
 
 
 @pytest.mark.parametrize("name", ["img0.png", "img2.png", "img3.png", "img4.png"])

@@ -242,13 +242,15 @@ def pattern_triangles(first, second, separation, pattern, stars, bin_rad, bins):
 
 
 @numba.njit(cache=True, nogil=True)
-def look_up(d01, d02, d12, tolerance, keys, starts, shift, stars, sides, bin_rad, bins):
-    """The triangles of the index whose sides lie within ``tolerance`` (inclusive) of a
-    frame triple's sides d01, d02, d12 (of its stars i0, i1, i2), as D3 rows
-    (n0, n1, n2) matched to (i0, i1, i2), int32: for each order (p, q, r) of the
-    triple's vertices its sides allow (each within 2·``tolerance`` of
-    |pq| ≥ |pr| ≥ |qr|), the bins of the three windows, each a range of the sorted
-    keys found by binary search among those of its high part (``starts``, ``shift``:
+def look_up(d01, d02, d12, tolerance, relative, keys, starts, shift, stars, sides, bin_rad,
+            bins):
+    """The triangles of the index whose sides lie within ``tolerance`` + ``relative``·s
+    (inclusive) of a frame triple's sides s = d01, d02, d12 (of its stars i0, i1, i2;
+    ``relative`` the focal length's relative uncertainty, 0 for the paper's windows), as
+    D3 rows (n0, n1, n2) matched to (i0, i1, i2), int32: for each order (p, q, r) of
+    the triple's vertices its sides allow (|pq| ≥ |pr| ≥ |qr|, each pair within the sum
+    of their windows), the bins of the three windows, each a range of the sorted keys
+    found by binary search among those of its high part (``starts``, ``shift``:
     :attr:`PatternIndex.radix`)."""
     out = np.empty((16, 3), dtype=np.int32)
     count = 0
@@ -269,14 +271,14 @@ def look_up(d01, d02, d12, tolerance, keys, starts, shift, stars, sides, bin_rad
         s1 = _side(p, q, d01, d02, d12)
         s2 = _side(p, r, d01, d02, d12)
         s3 = _side(q, r, d01, d02, d12)
-        if s1 < s2 - 2 * tolerance or s2 < s3 - 2 * tolerance or s1 < s3 - 2 * tolerance:
+        t1, t2, t3 = (tolerance + relative * s1, tolerance + relative * s2,
+                      tolerance + relative * s3)
+        if s1 < s2 - t1 - t2 or s2 < s3 - t2 - t3 or s1 < s3 - t1 - t3:
             continue
-        for b1 in range(int(max(s1 - tolerance, 0.0) / bin_rad),
-                        int((s1 + tolerance) / bin_rad) + 1):
-            for b2 in range(int(max(s2 - tolerance, 0.0) / bin_rad),
-                            int((s2 + tolerance) / bin_rad) + 1):
-                for b3 in range(int(max(s3 - tolerance, 0.0) / bin_rad),
-                                int((s3 + tolerance) / bin_rad) + 1):
+        for b1 in range(int(max(s1 - t1, 0.0) / bin_rad), int((s1 + t1) / bin_rad) + 1):
+            for b2 in range(int(max(s2 - t2, 0.0) / bin_rad), int((s2 + t2) / bin_rad) + 1):
+                for b3 in range(int(max(s3 - t3, 0.0) / bin_rad),
+                                int((s3 + t3) / bin_rad) + 1):
                     if b1 >= bins or b2 >= bins or b3 >= bins:
                         continue
                     key = (b1 * bins + b2) * bins + b3
@@ -285,9 +287,8 @@ def look_up(d01, d02, d12, tolerance, keys, starts, shift, stars, sides, bin_rad
                     lo = first + np.searchsorted(part, key, side="left")
                     hi = first + np.searchsorted(part, key, side="right")
                     for k in range(lo, hi):
-                        if (abs(sides[k, 0] - s1) > tolerance
-                                or abs(sides[k, 1] - s2) > tolerance
-                                or abs(sides[k, 2] - s3) > tolerance):
+                        if (abs(sides[k, 0] - s1) > t1 or abs(sides[k, 1] - s2) > t2
+                                or abs(sides[k, 2] - s3) > t3):
                             continue
                         if count == out.shape[0]:
                             out = grown(out, count, 2 * count)

@@ -38,6 +38,10 @@ def register(commands) -> None:
                        help="focal length in pixels (the paper's Φ)")
     solve.add_argument("--pixel-error-px", type=float, default=1.0,
                        help="Δx, the star position error in pixels (default: %(default)s)")
+    solve.add_argument("--focal-length-tolerance", type=float, default=0.0, metavar="FRACTION",
+                       help="relative uncertainty of --focal-length-px (0.005 for 0.5 %%): "
+                            "each triangle side is looked for within N_σ·Δx plus this "
+                            "fraction of it (default: %(default)s, the paper's windows)")
     solve.add_argument("--n-sigma", type=float, default=3.0,
                        help="N_σ of the pair windows (default: %(default)s)")
     solve.add_argument("--n-delta", type=float, default=3.0,
@@ -77,7 +81,9 @@ def run_solve(args) -> int:
         raise InputError("give FRAME arguments or --stars STARS.csv (one of the two)")
     if args.plot and len(args.frames) > 1:
         raise InputError("--plot draws one frame; give a single FRAME with it")
-    settings = SolveSettings(pixel_error_px=args.pixel_error_px, n_sigma=args.n_sigma,
+    settings = SolveSettings(pixel_error_px=args.pixel_error_px,
+                             focal_length_tolerance=args.focal_length_tolerance,
+                             n_sigma=args.n_sigma,
                              n_delta=args.n_delta, deep_mag_limit=args.deep_mag_limit,
                              criterion=args.criterion,
                              triangle_order="paper" if args.paper_order else "cheapest",

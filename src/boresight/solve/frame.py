@@ -43,7 +43,7 @@ GOOD, NOT_FINITE, BAD_SIGMA = 0, 1, 2
 """What :func:`stars_table` found of its input."""
 
 LAYOUT = ("ffffffffiiifffb(I1F1R1R1I1F1R1R1)F2iifiF1(F2I1I1I1f)ifi(F2I1I1I1I1fF2F1F1)"
-          "(iiiiiiiii)bfibfibbff(I1J1iJ2F2fi)f")
+          "(iiiiiiiii)bfibfibbff(I1J1iJ2F2fi)ff")
 """:func:`solve_table`'s arguments after the deadline, as :func:`pack_constants`
 takes them and :func:`_unpacked` gives them back: f a float, i an integer, b a bool,
 an array by its dtype (F float64, I int64, J int32, and R the pair tiers' rows: H
@@ -165,7 +165,7 @@ def _unpacked(table, c, rows):
             c[11], c[12], c[13], c[14] != 0, tiers, _matrix(table, 8, f8), int(c[15]),
             int(c[16]), c[17], int(c[18]), _vector(table, 9, f8), grid, int(c[20]), c[21],
             int(c[22]), cone, cuts, c[33] != 0, c[34], int(c[35]), c[36] != 0, c[37],
-            int(c[38]), c[39] != 0, c[40] != 0, c[41], c[42], patterns, c[46])
+            int(c[38]), c[39] != 0, c[40] != 0, c[41], c[42], patterns, c[46], c[47])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -192,10 +192,12 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
                 step, use_tiers, tiers, bright, quick_stars, parity_only, radius_px,
                 quick_first, quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,
                 by_probability, threshold, iterations, cheapest_first, small_perimeter, rounds,
-                refine_focal, fit_centre, max_centre_sigma, slack, patterns, pattern_side):
+                refine_focal, fit_centre, max_centre_sigma, slack, patterns, pattern_side,
+                relative):
     """:func:`search_triples` (its arguments, ``sigma`` the stars' σ, ones for equal
     weights, and the ``deadline`` first, the rest what is the same frame after frame of
-    a camera), then, when a candidate was accepted, ``rounds`` rounds of the finish
+    a camera, ``relative`` last), then, when a candidate was accepted, ``rounds`` rounds
+    of the finish
     from its R and Φ (the given Φ when ``refine_focal`` is false) with its parity.
 
     Returns the search's outcome (how it ended, triangles, candidates, the best
@@ -215,11 +217,11 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     bins = frame_bins(np.ascontiguousarray(xy[:n_t]), radius_px)
     (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity, joining,
      examining) = search_triples(
-        xy, focal_px, cx, cy, width, height, tolerance, largest, min_side_px, triangle_stars,
-        budget, max_candidates, tier_stars, frames_on_sky, step, use_tiers, tiers, bright,
-        quick_stars, parity_only, radius_px, quick_first, quick_tails, grid, verify_stars,
-        margin, row_limit, cone, cuts, by_probability, threshold, iterations, deadline,
-        cheapest_first, small_perimeter, slack, patterns, pattern_side, bins)
+        xy, focal_px, cx, cy, width, height, tolerance, relative, largest, min_side_px,
+        triangle_stars, budget, max_candidates, tier_stars, frames_on_sky, step, use_tiers,
+        tiers, bright, quick_stars, parity_only, radius_px, quick_first, quick_tails, grid,
+        verify_stars, margin, row_limit, cone, cuts, by_probability, threshold, iterations,
+        deadline, cheapest_first, small_perimeter, slack, patterns, pattern_side, bins)
     search = (end, triangles, candidates, best, best_R, best_parity, joining, examining)
     _, R, parity, phi, probability, counts, deep, deep_e = found[:8]
     candidate = (parity, probability, paper_criterion(counts))

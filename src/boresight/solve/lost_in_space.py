@@ -128,6 +128,10 @@ PATTERN_MAX_DIAGONAL = 0.29
 (16.6°: PATTERN_SIDE of it is the pair catalog's 10°); wider frames' brightest stars are
 the catalog's brightest, which the magnitude tiers find at once."""
 
+MAX_FOCAL_LENGTH_TOLERANCE = 0.05
+"""The largest relative uncertainty of the focal length a solve takes (windows 5 % of a
+side wide hold most of the pair catalog's pairs of that length, a join of millions)."""
+
 LADDER = 4
 """The pattern index's radii and bin are rounded to powers of 2^(1/LADDER) radians, so
 that frames of nearly the same size share one index."""
@@ -141,6 +145,13 @@ class SolveSettings:
     ----------
     pixel_error_px : float
         Δx, the error of the star positions in the focal plane, pixels.
+    focal_length_tolerance : float
+        Beyond the paper: the relative uncertainty ε of the focal length given (0.005
+        for 0.5 %).  A side d of a frame triangle is looked for within
+        N_σ·Δx/Φ + ε·d of it, so that a focal length a little off still finds its
+        large triangles (a 1,100 px side at 0.3 % is 3.3 px off, beyond the paper's
+        ±3 px windows); each candidate's own Φ then follows its catalog triangle.
+        0 (the default): the paper's windows.  Wider windows give more candidates.
     n_sigma : float
         N_σ of the windows (14)-(15); the paper found N_σ < 5 best.
     n_delta : float
@@ -195,6 +206,7 @@ class SolveSettings:
     """
 
     pixel_error_px: float = 1.0
+    focal_length_tolerance: float = 0.0
     n_sigma: float = 3.0
     n_delta: float = 3.0
     deep_mag_limit: float | None = None
@@ -230,6 +242,11 @@ class SolveSettings:
             raise InputError(f"parity={self.parity!r} must be +1, -1 or None (both)")
         if self.triangle_stars < 3 or self.verify_stars < 3:
             raise InputError("triangle_stars and verify_stars must be at least 3")
+        if not (isinstance(self.focal_length_tolerance, int | float | np.number)
+                and 0 <= self.focal_length_tolerance <= MAX_FOCAL_LENGTH_TOLERANCE):
+            raise InputError(f"focal_length_tolerance={self.focal_length_tolerance!r} must "
+                             f"lie in [0, {MAX_FOCAL_LENGTH_TOLERANCE}] (a fraction: 0.005 "
+                             "for 0.5 %); windows wider still would join most of the pair catalog")
         if not (0 < self.false_match_threshold < 1):
             raise InputError(f"false_match_threshold={self.false_match_threshold!r} must lie "
                              "in (0, 1)")
@@ -317,6 +334,8 @@ class _Plan:
 
     tolerance: float
     """The half-width of the windows (14)-(15): N_σ·Δx/Φ, radians."""
+    relative: float
+    """The focal length's relative uncertainty ε: a side d's window is widened by ε·d."""
     radius_px: float
     """ΔR = N_δ·Δx (20), pixels."""
     largest: float
@@ -396,9 +415,11 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
     frames_on_sky = 4 * np.pi * camera.focal_length_px**2 / (camera.width * camera.height)
     quick_mag, quick_expected = _quick_test_plan(catalog, camera, radius_px, mag_limit,
                                                  quick_stars, frames_on_sky)
+    relative = settings.focal_length_tolerance
     fields = dict(
-        tolerance=tolerance, radius_px=radius_px,
-        largest=catalog.info.max_separation_rad - tolerance, mag_limit=mag_limit,
+        tolerance=tolerance, relative=relative, radius_px=radius_px,
+        largest=(catalog.info.max_separation_rad - tolerance) / (1 + relative),
+        mag_limit=mag_limit,
         frames_on_sky=frames_on_sky, quick_stars=quick_stars,
         budget=math.comb(min(settings.triangle_stars, quick_stars), 3),
         quick_mag=quick_mag, quick_expected=quick_expected,
@@ -410,16 +431,16 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
         grid=catalog.near_grid(1.5 * radius_px / camera.focal_length_px, quick_mag).arrays(),
         cone=catalog.cone_grid().footprint_arrays(),
         deep_rows=catalog.count_brighter(mag_limit),
-        **_pattern_plan(catalog, camera, settings, tolerance),
+        **_pattern_plan(catalog, camera, settings, tolerance, relative),
         tiers=catalog.pair_tiers(TIER_STEP).arrays())
     frame, _ = _compiled()
     return _Plan(**fields, packed=frame.pack_constants(
         _constant_arguments(catalog, camera, settings, **fields)))
 
 
-def _constant_arguments(catalog, camera, settings, *, tolerance, radius_px, largest, budget,
-                        frames_on_sky, quick_stars, quick_tails, grid, deep_rows, cone, tiers,
-                        patterns, pattern_side, **_) -> tuple:
+def _constant_arguments(catalog, camera, settings, *, tolerance, relative, radius_px, largest,
+                        budget, frames_on_sky, quick_stars, quick_tails, grid, deep_rows, cone,
+                        tiers, patterns, pattern_side, **_) -> tuple:
     """:func:`~boresight.solve.frame.solve_frame`'s arguments after the stars and the
     deadline: those of the catalog, the camera and the settings."""
     cx, cy = map(float, camera.principal_point_px)
@@ -434,14 +455,16 @@ def _constant_arguments(catalog, camera, settings, *, tolerance, radius_px, larg
         SMALL_PERIMETER * math.hypot(camera.width, camera.height) / camera.focal_length_px,
         FINISH_ROUNDS if settings.refine else 0, settings.refine and settings.fit_focal_length,
         settings.fit_principal_point, settings.max_principal_point_sigma_px,
-        2.0 * radius_px + 0.01 * max(camera.width, camera.height), patterns, pattern_side)
+        2.0 * radius_px + 0.01 * max(camera.width, camera.height), patterns, pattern_side,
+        relative)
 
 
-def _pattern_plan(catalog, camera, settings, tolerance) -> dict:
+def _pattern_plan(catalog, camera, settings, tolerance, relative) -> dict:
     """The pattern index of frames of this size (:mod:`boresight.catalog.patterns`), and
     the longest side a triple looked up in it may have: its radius, largest side and
     bin (at least twice the windows' half-width, so that a window spans two bins at
-    most) on the ladder of LADDER steps an octave.  None (an empty index and 0) when
+    most; more with a ``focal_length_tolerance``) on the ladder of LADDER steps an
+    octave.  None (an empty index and 0) when
     the settings ask for the paper's join only or the frame is wider than
     PATTERN_MAX_DIAGONAL."""
     wx, wy, diagonal = camera.fov_rad()
@@ -454,7 +477,7 @@ def _pattern_plan(catalog, camera, settings, tolerance) -> dict:
         side = _on_ladder(reach, math.floor)
     index = catalog.pattern_index(radius, PATTERN_STARS, side,
                                   min(_on_ladder(2 * tolerance, math.ceil), side))
-    return {"patterns": index.arrays(), "pattern_side": side - tolerance}
+    return {"patterns": index.arrays(), "pattern_side": (side - tolerance) / (1 + relative)}
 
 
 def _on_ladder(value: float, rounding) -> float:

@@ -160,9 +160,9 @@ def _examined(d3, i0, i1, i2, measured_sum, bright, xy, quick_stars, focal_px, c
 
 
 @numba.njit(cache=True, nogil=True)
-def _in_patterns(f, angle, px, brightest, pattern_side, min_side_px, tolerance, patterns,
-                 bright, xy, quick_stars, focal_px, cx, cy, parity_only, radius_px,
-                 quick_first, quick_tails, grid, verify_stars, width, height, margin,
+def _in_patterns(f, angle, px, brightest, pattern_side, min_side_px, tolerance, relative,
+                 patterns, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
+                 radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
                  row_limit, cone, cuts, by_probability, threshold, iterations, slack,
                  deadline, candidates, best, best_R, best_parity, found, bins):
     """The triples of the ``brightest`` stars (``f`` their unit vectors, ``angle`` and
@@ -200,7 +200,7 @@ def _in_patterns(f, angle, px, brightest, pattern_side, min_side_px, tolerance, 
                     return (TIMED_OUT, looked, candidates, i0, i1, i2, found, best, best_R,
                             best_parity, joining, examining)
                 looked += 1
-                d3 = look_up(d01, d02, d12, tolerance, *patterns)
+                d3 = look_up(d01, d02, d12, tolerance, relative, *patterns)
                 joined = clock()
                 joining += joined - began
                 if d3.shape[0] == 0:
@@ -219,8 +219,9 @@ def _in_patterns(f, angle, px, brightest, pattern_side, min_side_px, tolerance, 
 
 
 @numba.njit(cache=True, nogil=True)
-def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, frames_on_sky,
-             step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
+def _look_up(i0, i1, i2, d01, d02, d12, tolerance, relative, max_candidates, tier_stars,
+             frames_on_sky, step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx,
+             cy, parity_only,
              radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
              row_limit, cone, cuts, by_probability, threshold, iterations, slack, candidates,
              best, best_R, best_parity, found, bins):
@@ -230,8 +231,11 @@ def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, f
     the seconds of the joins and of the examinations."""
     (counts, whole_sep, whole_first, whole_second, start, tier_sep, tier_first,
      tier_second) = tiers
-    cos_low = np.cos(min(d12 + tolerance, np.pi))
-    cos_high = np.cos(max(d12 - tolerance, 0.0))
+    # Each side's window: N_σ·Δx/Φ, and the focal length's relative uncertainty of it.
+    t01, t02, t12 = (tolerance + relative * d01, tolerance + relative * d02,
+                     tolerance + relative * d12)
+    cos_low = np.cos(min(d12 + t12, np.pi))
+    cos_high = np.cos(max(d12 - t12, 0.0))
     examined = 0
     joining = examining = 0.0
     began = clock()
@@ -242,12 +246,12 @@ def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, f
         else:
             a, b = start[tier - 1], start[tier]
             sep, first, second = tier_sep[a:b], tier_first[a:b], tier_second[a:b]
-        lo1 = np.searchsorted(sep, d01 - tolerance, side="left")
-        hi1 = np.searchsorted(sep, d01 + tolerance, side="right")
-        lo2 = np.searchsorted(sep, d02 - tolerance, side="left")
-        hi2 = np.searchsorted(sep, d02 + tolerance, side="right")
-        lo3 = np.searchsorted(sep, d12 - tolerance - HAIR, side="left")
-        hi3 = np.searchsorted(sep, d12 + tolerance + HAIR, side="right")
+        lo1 = np.searchsorted(sep, d01 - t01, side="left")
+        hi1 = np.searchsorted(sep, d01 + t01, side="right")
+        lo2 = np.searchsorted(sep, d02 - t02, side="left")
+        hi2 = np.searchsorted(sep, d02 + t02, side="right")
+        lo3 = np.searchsorted(sep, d12 - t12 - HAIR, side="left")
+        hi3 = np.searchsorted(sep, d12 + t12 + HAIR, side="right")
         d3 = candidate_triangles(first[lo1:hi1], second[lo1:hi1], first[lo2:hi2],
                                  second[lo2:hi2], first[lo3:hi3], second[lo3:hi3],
                                  bright[:counts[tier]], cos_low, cos_high, max_candidates)
@@ -270,9 +274,10 @@ def _look_up(i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, f
 
 
 @numba.njit(cache=True, nogil=True)
-def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_side_px,
-                   triangle_stars, budget, max_candidates, tier_stars, frames_on_sky, step,
-                   use_tiers, tiers, bright, quick_stars, parity_only, radius_px, quick_first,
+def search_triples(xy, focal_px, cx, cy, width, height, tolerance, relative, largest,
+                   min_side_px, triangle_stars, budget, max_candidates, tier_stars,
+                   frames_on_sky, step, use_tiers, tiers, bright, quick_stars, parity_only,
+                   radius_px, quick_first,
                    quick_tails, grid, verify_stars, margin, row_limit, cone, cuts,
                    by_probability, threshold, iterations, deadline, cheapest_first,
                    small_perimeter, slack, patterns, pattern_side, bins):
@@ -287,6 +292,10 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     :func:`ordered_triples`' order; then, while the budget lasts (where some of those
     could not be looked up), those with a fainter third star, in the paper's order.
     The triangles reported count the look-ups and the joins; the budget, the joins.
+
+    ``tolerance`` is the windows' half-width N_σ·Δx/Φ (radians) and ``relative`` the
+    focal length's relative uncertainty, which widens the window of a side d by
+    ``relative``·d (0: the paper's windows).
 
     ``tiers`` is :meth:`~boresight.catalog.pairs.PairTiers.arrays`, ``grid`` the quick
     test's :meth:`~boresight.catalog.neargrid.NearGrid.arrays` and ``cone`` the deep
@@ -311,7 +320,8 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
     if pattern_side > 0:  # the pattern index first (beyond the paper)
         (end, triangles, candidates, i0, i1, i2, found, best, best_R, best_parity, joining,
          examining) = _in_patterns(
-            f, angle, px, brightest, pattern_side, min_side_px, tolerance, patterns, bright, xy,
+            f, angle, px, brightest, pattern_side, min_side_px, tolerance, relative, patterns,
+            bright, xy,
             quick_stars, focal_px, cx, cy, parity_only, radius_px, quick_first, quick_tails,
             grid, verify_stars, width, height, margin, row_limit, cone, cuts, by_probability,
             threshold, iterations, slack, deadline, candidates, best, best_R, best_parity,
@@ -358,8 +368,9 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, largest, min_
                     best_parity, joining, examining)
         triangles += 1
         accepted, candidates, found, best, best_R, best_parity, joined, examined = _look_up(
-            i0, i1, i2, d01, d02, d12, tolerance, max_candidates, tier_stars, frames_on_sky,
-            step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy, parity_only,
+            i0, i1, i2, d01, d02, d12, tolerance, relative, max_candidates, tier_stars,
+            frames_on_sky, step, use_tiers, tiers, bright, xy, quick_stars, focal_px, cx, cy,
+            parity_only,
             radius_px, quick_first, quick_tails, grid, verify_stars, width, height, margin,
             row_limit, cone, cuts, by_probability, threshold, iterations, slack, candidates,
             best, best_R, best_parity, found, bins)
