@@ -197,8 +197,8 @@ def solve_table(xy, sigma, deadline, focal_px, cx, cy, width, height, tolerance,
     """:func:`search_triples` (its arguments, ``sigma`` the stars' σ, ones for equal
     weights, and the ``deadline`` first, the rest what is the same frame after frame of
     a camera, ``relative`` last), then, when a candidate was accepted, ``rounds`` rounds
-    of the finish
-    from its R and Φ (the given Φ when ``refine_focal`` is false) with its parity.
+    of the finish from its R and Φ (the given Φ when ``refine_focal`` is false) with its
+    parity.
 
     Returns the search's outcome (how it ended, triangles, candidates, the best
     verified probability with its R and parity, the seconds of the join and of the

@@ -129,8 +129,8 @@ PATTERN_MAX_DIAGONAL = 0.29
 the catalog's brightest, which the magnitude tiers find at once."""
 
 MAX_FOCAL_LENGTH_TOLERANCE = 0.05
-"""The largest relative uncertainty of the focal length a solve takes (windows 5 % of a
-side wide hold most of the pair catalog's pairs of that length, a join of millions)."""
+"""The largest relative uncertainty of the focal length a solve takes: at 5 % a 5° side's
+window holds some 300,000 pairs of the pair catalog, a join of those a triple."""
 
 LADDER = 4
 """The pattern index's radii and bin are rounded to powers of 2^(1/LADDER) radians, so
