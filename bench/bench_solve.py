@@ -3,7 +3,7 @@ given the same centroids, side by side in one run, reported as ratios (peer time
 Boresight time).
 
     BORESIGHT_DATA=/work/shared/data .venv-bench/bin/python bench/bench_solve.py \
-        [--repeat 7] [--random 1000]
+        [--repeat 7] [--random 1000] [--focal-length-tolerance 0.003]
 
 The peers live in their own venv (bench/peers.md says how to make it, the versions and
 each peer's coordinate convention); `.venv-bench` holds Boresight (editable), cedar-solve
@@ -51,6 +51,13 @@ The solutions are cross-checked against frames/reference/pinhole_solutions.json:
 or not, and the angle between the method's optical axis (Boresight: row 2 of
 camera_from_icrs; the peers: RA/Dec of the image centre) and the reference's, in pixels
 (angle × the reference's focal length). img1.png has no reference.
+
+`--focal-length-tolerance EPS` adds "boresight ±EPS": the brightest 30 solved with
+`SolveSettings(focal_length_tolerance=EPS)` (windows N_σ·Δx + EPS of each side; the
+peers are given the field of view ± 5 %). In each round it runs right after the other two
+Boresight calls on the same frame, so where a frame solves in microseconds it is timed
+with that frame's data in the cache and its ratio is not comparable; on a frame that
+fails (img1), where the joins dominate, it is.
 
 `--random N` adds N frames of random dots (1024×768, 10-40 dots placed uniformly, FOV
 uniform in 5-8°, focal length 512 / tan(FOV / 2)), seeded, solved once each by Boresight
@@ -169,18 +176,25 @@ def load_items(data: Path, api) -> dict[str, list[Item]]:
     return items
 
 
-def boresight_methods(solve, catalog) -> list[Method]:
-    """Boresight on the brightest 30 (as the peers) and on every detected star."""
+def boresight_methods(solve, catalog, tolerance=0.0) -> list[Method]:
+    """Boresight on the brightest 30 (as the peers) and on every detected star; with a
+    ``tolerance``, also on the brightest 30 with that focal_length_tolerance."""
+    from boresight.solve.lost_in_space import SolveSettings
 
     def axis(solution) -> np.ndarray | None:
         return np.asarray(solution.camera_from_icrs)[2] if solution.solved else None
 
-    def run(item: Item, n: int | None):
+    def run(item: Item, n: int | None, settings=None):
         return solve(item.x[:n], item.y[:n], item.width, item.height, item.focal_px, catalog,
-                     position_sigma_px=item.sigma_px[:n])
+                     settings=settings, position_sigma_px=item.sigma_px[:n])
 
-    return [Method("boresight", lambda item: run(item, TOP_N), axis),
-            Method("boresight all", lambda item: run(item, None), axis)]
+    methods = [Method("boresight", lambda item: run(item, TOP_N), axis),
+               Method("boresight all", lambda item: run(item, None), axis)]
+    if tolerance > 0:
+        tolerant = SolveSettings(focal_length_tolerance=tolerance)
+        methods.append(Method(f"boresight ±{100 * tolerance:g}%",
+                              lambda item: run(item, TOP_N, tolerant), axis))
+    return methods
 
 
 def cedar_method(tetra3) -> Method:
@@ -459,10 +473,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7, help="timed calls per method per frame")
     parser.add_argument("--random", type=int, default=1000, help="random-dot frames (0: none)")
+    parser.add_argument("--focal-length-tolerance", type=float, default=0.0, metavar="FRACTION",
+                        help="also time Boresight with this focal_length_tolerance (0: not)")
     args = parser.parse_args()
     data = data_dir("bench_solve")
     command = (f"BORESIGHT_DATA={data} {sys.executable} bench/bench_solve.py "
-               f"--repeat {args.repeat} --random {args.random}")
+               f"--repeat {args.repeat} --random {args.random}"
+               + (f" --focal-length-tolerance {args.focal_length_tolerance:g}"
+                  if args.focal_length_tolerance else ""))
     versions = {p: version(p) for p in PACKAGES}
     print(command)
     print("versions: " + ", ".join(f"{p} {v}" for p, v in versions.items()))
@@ -478,7 +496,8 @@ def main() -> None:
     start = time.perf_counter()
     items = load_items(data, api)
     print(f"frames decoded and stars detected in {time.perf_counter() - start:.1f} s (untimed)")
-    methods = boresight_methods(solve_lost_in_space, catalog) + peer_methods()
+    methods = (boresight_methods(solve_lost_in_space, catalog, args.focal_length_tolerance)
+               + peer_methods())
     results = {}
     for set_name, set_items in items.items():
         if not set_items:
