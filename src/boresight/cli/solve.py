@@ -197,7 +197,8 @@ def _print_summary(result: dict, threshold: float) -> None:
             verdict = "chance explains it" if p >= RARE else (
                 "chance rarely matches as well, but only below the threshold "
                 f"{threshold:g} is a candidate reported (--false-match-threshold): one to "
-                "check (a better focal length, more stars), not a solution")
+                "check (with a better focal length or --focal-length-tolerance, or more "
+                "stars), not a solution")
             print(f"  the best candidate (RA {best['ra_deg']:.3f}° Dec {best['dec_deg']:+.3f}°) "
                   f"has a false-match probability of {p:.2g}: {verdict}")
         return
