@@ -95,12 +95,14 @@ def test_the_radix_table_gives_each_keys_range_of_the_whole_binary_search(index)
     assert np.all(keys[first[last > first]] >> shift == probe[last > first] >> shift)
 
 
-def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index):
+@pytest.mark.parametrize("relative", [0.0, 0.004])
+def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index, relative):
     """:func:`patterns.look_up` of a triple gives the paper's D3 (the join of the whole
     pair catalog's windows, :func:`join.candidate_triangles`) less the triangles
     with a star that is not a pattern star or a side past the largest: on triangles
     of the index with their sides moved within the windows, in every order of their
-    vertices, and on isosceles and random ones."""
+    vertices, and on isosceles and random ones.  With a focal length tolerance
+    (``relative``) each side s has its own window, TOLERANCE + relative·s, in both."""
     vectors, pairs = catalog.bright.vectors, catalog.pairs
     rng = np.random.default_rng(4)
     triples = []
@@ -112,18 +114,17 @@ def test_a_look_up_is_the_papers_d3_of_pattern_stars(catalog, index):
         if len(near) >= 3:
             triples.append(rng.choice(near, 3, replace=False))
     for k, (a, b, c) in enumerate(triples):
-        d01, d02, d12 = (angle_between(vectors[a], vectors[b]) + rng.uniform(-0.9, 0.9) * TOLERANCE,
-                         angle_between(vectors[a], vectors[c]) + rng.uniform(-0.9, 0.9) * TOLERANCE,
-                         angle_between(vectors[b], vectors[c]) + rng.uniform(-0.9, 0.9) * TOLERANCE)
-        got = {tuple(row)
-               for row in look_up(d01, d02, d12, TOLERANCE, 0.0, *index.arrays()).tolist()}
-        w1 = pairs.window(d01 - TOLERANCE, d01 + TOLERANCE)
-        w2 = pairs.window(d02 - TOLERANCE, d02 + TOLERANCE)
-        w12 = pairs.window(d12 - TOLERANCE - 1e-9, d12 + TOLERANCE + 1e-9)
+        sides = [angle_between(vectors[u], vectors[v]) for u, v in ((a, b), (a, c), (b, c))]
+        d01, d02, d12 = (s + rng.uniform(-0.9, 0.9) * (TOLERANCE + relative * s) for s in sides)
+        t01, t02, t12 = (TOLERANCE + relative * d for d in (d01, d02, d12))
+        got = {tuple(row) for row in
+               look_up(d01, d02, d12, TOLERANCE, relative, *index.arrays()).tolist()}
+        w1 = pairs.window(d01 - t01, d01 + t01)
+        w2 = pairs.window(d02 - t02, d02 + t02)
+        w12 = pairs.window(d12 - t12 - 1e-9, d12 + t12 + 1e-9)
         d3 = join.candidate_triangles(pairs.first[w1], pairs.second[w1], pairs.first[w2],
                                          pairs.second[w2], pairs.first[w12], pairs.second[w12],
-                                         vectors, np.cos(d12 + TOLERANCE),
-                                         np.cos(d12 - TOLERANCE), 10**7)
+                                         vectors, np.cos(d12 + t12), np.cos(d12 - t12), 10**7)
         expected = {tuple(row) for row in d3.tolist()
                     if index.pattern[row].all()
                     and max(angle_between(vectors[row[0]], vectors[row[1]]),
