@@ -25,6 +25,7 @@ from boresight.catalog.skygrid import (
     binned_by_cell,
     cap_reach,
     coarse_atan2,
+    nearest_rows,
     reached_cells,
 )
 from boresight.errors import InputError
@@ -75,12 +76,8 @@ class NearGrid:
 
     def nearest(self, directions, radius_rad: float) -> np.ndarray:
         """The row of the nearest vector within ``radius_rad`` of each direction, or −1."""
-        if not 0 < radius_rad <= self.reach_rad:
-            raise InputError(f"lookup radius {radius_rad!r} rad must lie in (0, "
-                             f"{self.reach_rad!r}], the grid's reach")
-        directions = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 3)
-        out = _nearest_many(directions, np.cos(radius_rad), *self.arrays())
-        return np.where(out >= 0, self.rows[np.maximum(out, 0)], -1)
+        return nearest_rows(_nearest_many, self, directions, radius_rad, self.reach_rad,
+                            "reach")
 
     def arrays(self) -> tuple:
         """The arrays and the reach that compiled look-ups take (:func:`near_cell` the

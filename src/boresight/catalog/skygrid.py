@@ -32,6 +32,19 @@ def cell_size(count: int, radius_rad: float) -> float:
     return float(min(max(radius_rad, average), np.pi / 8))
 
 
+
+def nearest_rows(many, grid, directions, radius_rad: float, largest: float, what: str):
+    """``grid.nearest``'s work for a sky grid or a near grid: the radius checked against
+    the ``largest`` the grid serves (its ``what``, named in the error), and the grid's
+    rows of what the compiled ``many(directions, cos r, *grid.arrays())`` found (−1:
+    none)."""
+    if not 0 < radius_rad <= largest:
+        raise InputError(f"lookup radius {radius_rad!r} rad must lie in (0, {largest!r}], "
+                         f"the grid's {what}")
+    directions = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 3)
+    out = many(directions, np.cos(radius_rad), *grid.arrays())
+    return np.where(out >= 0, grid.rows[np.maximum(out, 0)], -1)
+
 class SkyGrid:
     """Unit vectors binned by (declination band, right-ascension cell).
 
@@ -75,12 +88,8 @@ class SkyGrid:
 
     def nearest(self, directions, radius_rad: float) -> np.ndarray:
         """The row of the nearest vector within ``radius_rad`` of each direction, or −1."""
-        if not 0 < radius_rad <= self.radius_rad:
-            raise InputError(f"lookup radius {radius_rad!r} rad must lie in (0, "
-                             f"{self.radius_rad!r}], the grid's cell")
-        directions = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 3)
-        out = _nearest_many(directions, np.cos(radius_rad), *self.arrays())
-        return np.where(out >= 0, self.rows[np.maximum(out, 0)], -1)
+        return nearest_rows(_nearest_many, self, directions, radius_rad, self.radius_rad,
+                            "cell")
 
     def cone(self, direction, radius_rad: float, row_limit: int | None = None):
         """The rows within ``radius_rad`` of ``direction`` (a unit vector), ascending,

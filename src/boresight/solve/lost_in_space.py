@@ -334,8 +334,6 @@ class _Plan:
 
     tolerance: float
     """The half-width of the windows (14)-(15): N_σ·Δx/Φ, radians."""
-    relative: float
-    """The focal length's relative uncertainty ε: a side d's window is widened by ε·d."""
     radius_px: float
     """ΔR = N_δ·Δx (20), pixels."""
     largest: float
@@ -415,10 +413,11 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
     frames_on_sky = 4 * np.pi * camera.focal_length_px**2 / (camera.width * camera.height)
     quick_mag, quick_expected = _quick_test_plan(catalog, camera, radius_px, mag_limit,
                                                  quick_stars, frames_on_sky)
-    relative = settings.focal_length_tolerance
     fields = dict(
-        tolerance=tolerance, relative=relative, radius_px=radius_px,
-        largest=(catalog.info.max_separation_rad - tolerance) / (1 + relative),
+        tolerance=tolerance, radius_px=radius_px,
+        # the longest side whose window (widened by ε·d) stays within the pair catalog
+        largest=((catalog.info.max_separation_rad - tolerance)
+                 / (1 + settings.focal_length_tolerance)),
         mag_limit=mag_limit,
         frames_on_sky=frames_on_sky, quick_stars=quick_stars,
         budget=math.comb(min(settings.triangle_stars, quick_stars), 3),
@@ -431,16 +430,16 @@ def _make_plan(catalog, camera, settings, quick_stars) -> _Plan:
         grid=catalog.near_grid(1.5 * radius_px / camera.focal_length_px, quick_mag).arrays(),
         cone=catalog.cone_grid().footprint_arrays(),
         deep_rows=catalog.count_brighter(mag_limit),
-        **_pattern_plan(catalog, camera, settings, tolerance, relative),
+        **_pattern_plan(catalog, camera, settings, tolerance),
         tiers=catalog.pair_tiers(TIER_STEP).arrays())
     frame, _ = _compiled()
     return _Plan(**fields, packed=frame.pack_constants(
         _constant_arguments(catalog, camera, settings, **fields)))
 
 
-def _constant_arguments(catalog, camera, settings, *, tolerance, relative, radius_px, largest,
-                        budget, frames_on_sky, quick_stars, quick_tails, grid, deep_rows, cone,
-                        tiers, patterns, pattern_side, **_) -> tuple:
+def _constant_arguments(catalog, camera, settings, *, tolerance, radius_px, largest, budget,
+                        frames_on_sky, quick_stars, quick_tails, grid, deep_rows, cone, tiers,
+                        patterns, pattern_side, **_) -> tuple:
     """:func:`~boresight.solve.frame.solve_frame`'s arguments after the stars and the
     deadline: those of the catalog, the camera and the settings."""
     cx, cy = map(float, camera.principal_point_px)
@@ -456,17 +455,16 @@ def _constant_arguments(catalog, camera, settings, *, tolerance, relative, radiu
         FINISH_ROUNDS if settings.refine else 0, settings.refine and settings.fit_focal_length,
         settings.fit_principal_point, settings.max_principal_point_sigma_px,
         2.0 * radius_px + 0.01 * max(camera.width, camera.height), patterns, pattern_side,
-        relative)
+        settings.focal_length_tolerance)
 
 
-def _pattern_plan(catalog, camera, settings, tolerance, relative) -> dict:
+def _pattern_plan(catalog, camera, settings, tolerance) -> dict:
     """The pattern index of frames of this size (:mod:`boresight.catalog.patterns`), and
     the longest side a triple looked up in it may have: its radius, largest side and
     bin (at least twice the windows' half-width, so that a window spans two bins at
     most; more with a ``focal_length_tolerance``) on the ladder of LADDER steps an
-    octave.  None (an empty index and 0) when
-    the settings ask for the paper's join only or the frame is wider than
-    PATTERN_MAX_DIAGONAL."""
+    octave.  None (an empty index and 0) when the settings ask for the paper's join only
+    or the frame is wider than PATTERN_MAX_DIAGONAL."""
     wx, wy, diagonal = camera.fov_rad()
     reach = catalog.info.max_separation_rad
     if not settings.pattern_index or diagonal > PATTERN_MAX_DIAGONAL:
@@ -477,7 +475,8 @@ def _pattern_plan(catalog, camera, settings, tolerance, relative) -> dict:
         side = _on_ladder(reach, math.floor)
     index = catalog.pattern_index(radius, PATTERN_STARS, side,
                                   min(_on_ladder(2 * tolerance, math.ceil), side))
-    return {"patterns": index.arrays(), "pattern_side": (side - tolerance) / (1 + relative)}
+    return {"patterns": index.arrays(),
+            "pattern_side": (side - tolerance) / (1 + settings.focal_length_tolerance)}
 
 
 def _on_ladder(value: float, rounding) -> float:
