@@ -98,3 +98,26 @@ def test_detect_rejects_bad_settings(tmp_path, capsys):
     assert code == 2 and "threshold_sigma" in err
     code, _, err = run(capsys, "detect", image, "--psf-sigma-px", 50)
     assert code == 2 and "psf_sigma_px" in err
+    # A negative count would slice stars off the list's end, a zero gain make no SNR.
+    for flag, value, word in (("--max-stars", -1, "max_stars"), ("--max-stars", 0, "max_stars"),
+                              ("--gain-e-per-adu", 0, "gain_e_per_adu")):
+        for fast in ((), ("--fast",)):
+            code, out, err = run(capsys, "detect", image, flag, value, *fast)
+            assert code == 2 and word in err and not out, (flag, value, fast)
+
+
+def test_a_picture_or_map_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys):
+    image = tmp_path / "frame.fits"
+    run(capsys, "simulate", "-o", image)
+    missing = tmp_path / "no" / "stars.png"
+    for plot, word in ((missing, "does not exist; create it first"),
+                       (tmp_path, "is a folder"),
+                       (tmp_path / "stars.txt", "cannot draw a picture as '.txt'")):
+        code, out, err = run(capsys, "detect", image, "--plot", plot)
+        assert code == 2 and word in err and str(plot) in err and not out, plot
+    code, out, err = run(capsys, "defects", "build", image, image, image, "-o",
+                         tmp_path / "no" / "map.fits")
+    # Refused for the folder before the frames are read (they are also too few).
+    assert code == 2 and "does not exist" in err
+    assert not (tmp_path / "no").exists() and sorted(p.name for p in tmp_path.iterdir()) == [
+        "frame.fits", "frame.truth.json"]

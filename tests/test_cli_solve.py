@@ -126,3 +126,8 @@ def test_solve_exit_codes_for_no_match_and_bad_input(tmp_path, capsys):
     code, _, err = run(capsys, "solve", "--stars", dots, "--width", 10, "--height", 10,
                        "--focal-length-px", -5)
     assert code == 2 and "positive" in err
+    for plot, word in ((tmp_path / "no" / "solved.png", "does not exist; create it first"),
+                       (tmp_path / "solved.csv", "cannot draw a picture as '.csv'")):
+        code, out, err = run(capsys, "solve", "--stars", dots, "--width", 1024, "--height", 768,
+                             "--focal-length-px", 11000, "--plot", plot)
+        assert code == 2 and word in err and not out, plot  # refused before the solve

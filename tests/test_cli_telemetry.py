@@ -105,6 +105,12 @@ def test_screen_refuses_bad_input_with_exit_code_2(tmp_path, capsys):
     code, _, err = run(capsys, "telemetry", "screen", path, "--checks", tmp_path / "no.toml",
                        "--out", tmp_path / "o")
     assert code == 2 and "no.toml" in err
+    slash = tmp_path / "slash.toml"  # a check's name is also its plot's file name
+    slash.write_text('[[check]]\nname = "q/x"\nfunction = "quaternion_norm"\n'
+                     'arguments = ["qx", "qy", "qz", "qw"]\n')
+    code, _, err = run(capsys, "telemetry", "screen", path, "--checks", slash, "--out",
+                       tmp_path / "o", "--plot")
+    assert code == 2 and "'q/x'" in err and "slashes" in err
     assert not os.path.exists(tmp_path / "o" / "flags.csv")
 
 

@@ -4,6 +4,7 @@ import sys
 
 from boresight.cli.output import print_csv, print_json, print_table
 from boresight.errors import InputError
+from boresight.fileio import writable_path
 from boresight.frames.defects import build_defect_map, read_defect_map, write_defect_map
 from boresight.frames.detect import detect_stars
 from boresight.frames.fast import detect_stars_fast
@@ -53,6 +54,10 @@ def register(commands) -> None:
 
 def run_detect(args) -> int:
     """Detect the stars of one frame and print them."""
+    if args.plot:
+        from boresight.report.frames import figure_path
+
+        figure_path(args.plot)
     frame = read_frame(args.frame)
     defects = read_defect_map(args.defects) if args.defects else None
     if args.fast:
@@ -89,6 +94,7 @@ def run_detect(args) -> int:
 
 def run_defects_build(args) -> int:
     """Build a defect map from frames and write it."""
+    writable_path(args.output)
     frames = [read_frame(path) for path in args.frames]
     defects = build_defect_map(frames, hot_sigma=args.hot_sigma, cold_sigma=args.cold_sigma)
     write_defect_map(args.output, defects)

@@ -15,6 +15,7 @@ from boresight.camera import CameraModel
 from boresight.catalog.starcatalog import load_catalog
 from boresight.cli.output import print_json
 from boresight.errors import InputError
+from boresight.fileio import writable_path
 from boresight.frames.simulate import IMAGE_SUFFIXES, SimulationSettings, simulate_frame
 from boresight.geometry import camera_from_pointing
 from boresight.units import DEG
@@ -117,8 +118,8 @@ def _checked_paths(args) -> tuple[Path, Path | None]:
                          f"{', '.join(IMAGE_SUFFIXES)}")
     truth_path = Path(args.truth) if args.truth else None
     for path in (image_path, truth_path):
-        if path is not None and not path.parent.is_dir():
-            raise InputError(f"{path}: the folder {path.parent} does not exist; create it first")
+        if path is not None:
+            writable_path(path)
     if truth_path is not None and truth_path.resolve() == image_path.resolve():
         raise InputError(f"--truth {args.truth}: must differ from the image file -o")
     return image_path, truth_path

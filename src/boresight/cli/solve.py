@@ -81,6 +81,10 @@ def run_solve(args) -> int:
         raise InputError("give FRAME arguments or --stars STARS.csv (one of the two)")
     if args.plot and len(args.frames) > 1:
         raise InputError("--plot draws one frame; give a single FRAME with it")
+    if args.plot:
+        from boresight.report.frames import figure_path
+
+        figure_path(args.plot)
     settings = SolveSettings(pixel_error_px=args.pixel_error_px,
                              focal_length_tolerance=args.focal_length_tolerance,
                              n_sigma=args.n_sigma,

@@ -123,6 +123,21 @@ class StarList:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
 
 
+def check_list_options(max_stars, gain_e_per_adu) -> None:
+    """Refuse a ``max_stars`` or ``gain_e_per_adu`` that would make a wrong list silently
+    (a negative count slices stars off its end, a gain of 0 is no gain)."""
+    if max_stars is not None and (isinstance(max_stars, bool | np.bool_)
+                                  or not isinstance(max_stars, int | np.integer)
+                                  or max_stars < 1):
+        raise InputError(f"max_stars={max_stars!r} must be a whole number of at least 1 "
+                         "(None keeps every star)")
+    if gain_e_per_adu is not None and not (isinstance(gain_e_per_adu, int | float | np.number)
+                                           and np.isfinite(gain_e_per_adu)
+                                           and gain_e_per_adu > 0):
+        raise InputError(f"gain_e_per_adu={gain_e_per_adu!r} must be a positive number of "
+                         "electrons per ADU (None when it is not known)")
+
+
 def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | None = None,
                  defects=None, cell_px: int = 32, max_stars: int | None = None,
                  gain_e_per_adu: float | None = None, threads: int | None = 1) -> StarList:
@@ -156,6 +171,7 @@ def detect_stars(frame, *, threshold_sigma: float = 5.0, psf_sigma_px: float | N
     """
     if not (np.isfinite(threshold_sigma) and threshold_sigma > 0):
         raise InputError(f"threshold_sigma={threshold_sigma!r} must be a positive number")
+    check_list_options(max_stars, gain_e_per_adu)
     if psf_sigma_px is not None and not (0.3 <= psf_sigma_px <= 20):
         raise InputError(f"psf_sigma_px={psf_sigma_px!r} must lie in [0.3, 20] pixels")
     image = np.asarray(frame.pixels, dtype=np.float32)

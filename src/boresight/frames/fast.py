@@ -51,6 +51,7 @@ from boresight.frames.detect import (
     _kernels,
     _median,
     _neighbour_ratio,
+    check_list_options,
     detect_stars,
     warn_if_compiling,
 )
@@ -147,6 +148,7 @@ def detect_stars_fast(frame, *, threshold_sigma: float = 5.0, pixel_sigma: float
     for name, value in (("threshold_sigma", threshold_sigma), ("pixel_sigma", pixel_sigma)):
         if not (np.isfinite(value) and value > 0):
             raise InputError(f"{name}={value!r} must be a positive number")
+    check_list_options(max_stars, gain_e_per_adu)
     image = np.ascontiguousarray(frame.pixels, dtype=np.float32)
     if defects is not None:
         image = defects.correct(image)

@@ -1,11 +1,12 @@
 """Pictures of frames: the image with its detections circled."""
 
 import os
+from pathlib import Path
 
 import numpy as np
 
 from boresight.errors import InputError
-from boresight.fileio import atomic_path
+from boresight.fileio import atomic_path, writable_path
 from boresight.frames.background import estimate_background
 
 
@@ -57,7 +58,25 @@ def plot_detections(frame, stars, path, title: str | None = None, max_labels: in
     plt.close(figure)
 
 
+def figure_path(path) -> Path:
+    """``path`` checked as a picture to write, before any work is done for it: its folder
+    exists (:func:`~boresight.fileio.writable_path`) and matplotlib writes its type (by
+    the extension; none is PNG)."""
+    path = writable_path(path)
+    kind = path.suffix.lower().lstrip(".")
+    if kind:
+        _pyplot()
+        from matplotlib.backend_bases import FigureCanvasBase
+
+        kinds = FigureCanvasBase.get_supported_filetypes()
+        if kind not in kinds:
+            raise InputError(f"{path}: cannot draw a picture as {path.suffix!r}; give a file "
+                             f"ending in {', '.join('.' + k for k in sorted(kinds))}")
+    return path
+
+
 def save_figure(figure, path) -> None:
     """Save a matplotlib figure atomically (temporary file beside it, then rename)."""
+    figure_path(path)
     with atomic_path(path, suffix=os.path.splitext(os.fspath(path))[1] or ".png") as temporary:
         figure.savefig(temporary, bbox_inches="tight")

@@ -147,9 +147,11 @@ def parse_check(table: dict, where: str = "check") -> Check:
         if key not in table:
             raise InputError(f"{where}: missing '{key}'")
     name, function, arguments = table["name"], table["function"], table["arguments"]
-    if not (isinstance(name, str) and name and name != "rejected" and "," not in name):
-        raise InputError(f"{where}: name {name!r} must be a non-empty string without commas, "
-                         "other than 'rejected'")
+    if not (isinstance(name, str) and name.strip(". ") and name != "rejected"
+            and not set(name) & set(',/\\\0')):
+        raise InputError(f"{where}: name {name!r} must be a non-empty string without commas "
+                         "or slashes (it names a column of flags.csv and the file of its "
+                         "plot), other than 'rejected'")
     if function not in FUNCTION_ARGUMENTS:
         raise InputError(f"{where} ({name}): function {function!r} is not one of "
                          f"{sorted(FUNCTION_ARGUMENTS)}")

@@ -63,8 +63,6 @@ def write_table(table_or_columns, path) -> Path:
     if suffix not in CSV_SUFFIXES + PARQUET_SUFFIXES:
         raise InputError(f"{path}: cannot write a table as {path.suffix or '(no extension)'!r}; "
                          "use .csv or .parquet")
-    if not (path.parent if str(path.parent) else Path(".")).is_dir():
-        raise InputError(f"{path}: the folder {path.parent} does not exist; create it first")
     with atomic_path(path) as temporary:
         if suffix in CSV_SUFFIXES:
             _write_csv(table, temporary)
