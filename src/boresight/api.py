@@ -1,6 +1,8 @@
-"""The public names of Boresight.
+"""The public names of Boresight: the catalogs, frames to stars, the simulator, the
+lost-in-space solve and the telemetry screening.
 
 >>> from boresight.api import load_catalog, unit_vectors, ARCSEC
+>>> from boresight.api import SolveSettings, solve_lost_in_space, Check, screen_columns
 """
 
 from boresight.camera import CameraModel
@@ -27,6 +29,13 @@ from boresight.frames.defects import (
 from boresight.frames.detect import StarList, detect_stars
 from boresight.frames.fast import detect_stars_fast
 from boresight.frames.image import Frame, frame_from_array, read_frame, write_frame
+from boresight.frames.simulate import (
+    FrameTruth,
+    SimulatedFrame,
+    SimulationSettings,
+    read_truth,
+    simulate_frame,
+)
 from boresight.geometry import (
     angle_between,
     camera_from_pointing,
@@ -35,6 +44,27 @@ from boresight.geometry import (
     radec_from_vectors,
     unit_vectors,
 )
+from boresight.solve.lost_in_space import SolveSettings, solve_lost_in_space
+from boresight.solve.solution import Solution
+from boresight.telemetry.checks import Check, read_checks
+from boresight.telemetry.dataframe import FrameScreenResult, screen_frame
+from boresight.telemetry.functions import (
+    dcm_cofactor,
+    dcm_columns,
+    dcm_rows,
+    dcm_total,
+    gravity_meridian,
+    quaternion_continuity,
+    quaternion_norm,
+    sin_cos,
+    sum_of_squares,
+    thrust_axis,
+    unit_vector_sum,
+)
+from boresight.telemetry.readers import read_table
+from boresight.telemetry.screen import CheckResult, ScreenResult, screen_columns
+from boresight.telemetry.stream import StreamScreen, screen_stream
+from boresight.telemetry.writers import write_table
 from boresight.units import ARCMIN, ARCSEC, DEG, MAS
 
 __all__ = [
@@ -79,4 +109,37 @@ __all__ = [
     "radec_from_vectors",
     "read_gaia_binary",
     "unit_vectors",
+    # the simulator
+    "FrameTruth",
+    "SimulatedFrame",
+    "SimulationSettings",
+    "read_truth",
+    "simulate_frame",
+    # the lost-in-space solve (paper 000 §4)
+    "Solution",
+    "SolveSettings",
+    "solve_lost_in_space",
+    # telemetry screening (paper 001)
+    "Check",
+    "CheckResult",
+    "FrameScreenResult",
+    "ScreenResult",
+    "StreamScreen",
+    "dcm_cofactor",
+    "dcm_columns",
+    "dcm_rows",
+    "dcm_total",
+    "gravity_meridian",
+    "quaternion_continuity",
+    "quaternion_norm",
+    "read_checks",
+    "read_table",
+    "screen_columns",
+    "screen_frame",
+    "screen_stream",
+    "sin_cos",
+    "sum_of_squares",
+    "thrust_axis",
+    "unit_vector_sum",
+    "write_table",
 ]
