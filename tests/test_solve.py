@@ -1231,6 +1231,8 @@ def test_false_match_probability_is_the_binomial_bound():
     def reference(brightest_g, n_g, radius, area, trials):
         n_t = len(brightest_g)
         rank = np.where(brightest_g >= 0, brightest_g, n_g)
+        _, first = np.unique(rank, return_index=True)  # a partner counts once, first
+        rank[np.setdiff1d(np.arange(n_t), first)] = n_g
         g_cuts = np.array([m for m in BRIGHTEST_CUTS if m < n_g] + [n_g])
         t_cuts = np.array([n for n in BRIGHTEST_CUTS if n < n_t] + [n_t])
         matched = np.cumsum(rank[None, :] < g_cuts[:, None], axis=1)[:, t_cuts - 1]
@@ -1330,3 +1332,64 @@ def test_ranks_by_key_are_the_ranks_in_the_sorted_list():
     expected = [np.sum(keys < keys[c]) if c >= 0 else -1 for c in chosen]
     assert ranks.tolist() == expected
     assert kernels.ranks_by_key(np.array([-1]), keys).tolist() == [-1]
+
+
+_BOUNDS_CHECKED_SOLVE = """
+import json, numpy as np
+from boresight.api import load_catalog
+from boresight.solve.lost_in_space import solve_lost_in_space
+catalog = load_catalog()
+out = []
+for x, y, focal in json.loads(input()):
+    s = solve_lost_in_space(np.array(x), np.array(y), 1024, 768, focal, catalog)
+    out.append([s.status, s.triangles, s.candidates])
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.slow
+def test_the_compiled_solve_stays_within_its_arrays(catalog, tmp_path):
+    """With numba's bounds checks on (NUMBA_BOUNDSCHECK=1, compiled afresh: about 100 s)
+    the solve indexes no array past its end, on a 60° field of random dots, where most
+    sides pass the pair catalog's 10° and fainter stars join the triples (one had
+    written a quick-test star past the end of its list), and on a solved 11.5° frame;
+    and it finds what the unchecked code finds."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    rng = np.random.default_rng(0)
+    wide = (rng.uniform(0, 1024, 40), rng.uniform(0, 768, 40), 887.0)
+    camera = CameraModel(5100.0, 1024, 768)
+    R = camera_from_pointing(np.radians(84.0), np.radians(-3.0), 0.0)
+    stars = detect_stars(simulate_frame(catalog, camera, R, seed=1).to_frame())
+    lists = [wide, (stars.x[:40], stars.y[:40], 5100.0)]
+    expected = []
+    for x, y, focal in lists:
+        s = solve_lost_in_space(x, y, 1024, 768, focal, catalog)
+        expected.append([s.status, s.triangles, s.candidates])
+    assert [status for status, _, _ in expected] == ["no_match", "solved"]
+    assert expected[0][1] > 20  # the wide field's search reached fainter stars
+    done = subprocess.run(
+        [sys.executable, "-c", _BOUNDS_CHECKED_SOLVE],
+        input=json.dumps([[x.tolist(), y.tolist(), f] for x, y, f in lists]),
+        capture_output=True, text=True, timeout=900, check=False,
+        env={**os.environ, "NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(tmp_path)})
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert json.loads(done.stdout.splitlines()[-1]) == expected
+
+
+def test_a_star_list_given_twice_is_not_solved(catalog):
+    """Each random dot twice, at the same place or 0.3 px apart (a list given twice, a
+    star detected twice): one coincidence each under chance, not two.  Counted twice,
+    71 of 80 such lists were accepted (false-match probabilities 1e-12 to 9.6e-7)."""
+    for seed in range(12):
+        rng = np.random.default_rng(2000 + seed)
+        n = int(rng.integers(10, 30))
+        x, y = rng.uniform(0, 1024, n), rng.uniform(0, 768, n)
+        jitter = rng.normal(0, 0.3, (2, n))
+        for xx, yy in ((np.repeat(x, 2), np.repeat(y, 2)),
+                       (np.r_[x, x + jitter[0]], np.r_[y, y + jitter[1]])):
+            solution = solve_lost_in_space(xx, yy, 1024, 768, 5000.0, catalog)
+            assert solution.status == "no_match", seed

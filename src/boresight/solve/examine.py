@@ -105,16 +105,28 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     into the deep list (empty when none was accepted).
     """
     n_stars = xy.shape[0]
-    stars = np.empty(quick_stars, dtype=np.int64)
+    # The triple and the others among the first quick_stars: quick_stars + 1 of them
+    # when a fainter star has joined the triple (i2 ≥ quick_stars).
+    stars = np.empty(quick_stars + 3, dtype=np.int64)
     stars[0], stars[1], stars[2] = i0, i1, i2
     s = 3
+    # A star within 2ΔR of one of the triangle's is left out of the quick test: it
+    # would find that star's catalog partner for every candidate (a bright star
+    # detected twice, a list given twice), a hit that confirms nothing.
+    twin = 4.0 * radius_px * radius_px
     for k in range(quick_stars):
         if k != i0 and k != i1 and k != i2:
-            stars[s] = k
-            s += 1
-    offsets = np.empty((2, quick_stars))  # one allocation (each costs more than its use)
+            near = False
+            for i in range(3):
+                ddx, ddy = xy[k, 0] - xy[stars[i], 0], xy[k, 1] - xy[stars[i], 1]
+                near |= ddx * ddx + ddy * ddy < twin
+            if not near:
+                stars[s] = k
+                s += 1
+    stars = stars[:s]
+    offsets = np.empty((2, s))  # one allocation (each costs more than its use)
     dx, dy = offsets[0], offsets[1]
-    for k in range(quick_stars):
+    for k in range(s):
         dx[k], dy[k] = xy[stars[k], 0] - cx, xy[stars[k], 1] - cy
     # F0 · (F1 × F2) of the triangle's unit vectors (7)-(9) at parity +1: its handedness.
     f = np.empty((4, 3))  # the triangle's vectors, then a candidate's first star's and e0
@@ -123,7 +135,7 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
     handed_f = (f[0, 0] * (f[1, 1] * f[2, 2] - f[1, 2] * f[2, 1])
                 - f[0, 1] * (f[1, 0] * f[2, 2] - f[1, 2] * f[2, 0])
                 + f[0, 2] * (f[1, 0] * f[2, 1] - f[1, 1] * f[2, 0]))
-    needed = quick_needed(quick_tails, d3.shape[0], quick_stars - 3)
+    needed = quick_needed(quick_tails, d3.shape[0], s - 3)
     hits, parity, focal, R = screen_candidates(d3, bright, dx, dy, focal_px, measured_px_sum,
                                                handed_f, parity_only, radius_px, quick_first,
                                                grid_vectors, grid_start, grid_offset,
@@ -169,8 +181,8 @@ def examine_candidates(d3, bright, xy, i0, i1, i2, quick_stars, focal_px, cx, cy
                 row_limit, cone_vectors, cone_rows_, cone_start, cone_offset, cone_n_ra,
                 cone_band, cone_centres, cone_sin_rho, cone_cos_rho)
             found, counts, probability = verify_view(deep, projected, inside, t_xy, bins,
-                                                     radius_px, width * height, others, trials,
-                                                     cuts)
+                                                     radius_px, width * height, others,
+                                                     stars[:3], trials, cuts)
             if by_probability:
                 accepted = probability <= threshold
             else:

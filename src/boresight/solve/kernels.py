@@ -467,6 +467,7 @@ def chance_of_ranks(brightest_g, n_g, radius_px, area_px2, trials, cuts):
     n_t = brightest_g.shape[0]
     if n_t == 0 or n_g == 0:
         return 1.0
+    brightest_g = first_partners(brightest_g, n_g)
     # The cuts below n_g and then n_g itself; the same for n_t (no list is made).
     n_cuts = len(cuts)
     g_tests = t_tests = 1
@@ -494,6 +495,24 @@ def chance_of_ranks(brightest_g, n_g, radius_px, area_px2, trials, cuts):
                 best = min(best, log_binomial_tail(matched, n, p))
     tests = g_tests * t_tests
     return min(1.0, math.exp(best) * tests * max(trials, 1))
+
+
+@numba.njit(cache=True, nogil=True)
+def first_partners(brightest_g, n_g):
+    """``brightest_g`` with each partner counted once: a frame star whose brightest
+    partner is an earlier star's gets −1.  Two detections of one star (a bright star
+    split in two, a list given twice) match one catalog star, and that is one
+    coincidence under chance, not two: counted twice, a star list of random dots given
+    twice over had been accepted (p 6.8e-7 from four stars)."""
+    seen = np.zeros(n_g, dtype=np.bool_)
+    first = np.empty_like(brightest_g)
+    for t in range(brightest_g.shape[0]):
+        g = brightest_g[t]
+        first[t] = -1
+        if 0 <= g < n_g and not seen[g]:
+            seen[g] = True
+            first[t] = g
+    return first
 
 
 @numba.njit(cache=True, nogil=True)
@@ -578,7 +597,8 @@ def ranks_by_key(chosen, keys):
 
 
 @numba.njit(cache=True, nogil=True)
-def verify_view(rows, g_xy, inside, t_xy, bins, radius, area_px2, others, trials, cuts):
+def verify_view(rows, g_xy, inside, t_xy, bins, radius, area_px2, others, triple, trials,
+                cuts):
     """One verification of a candidate, on its
     :func:`~boresight.solve.footprint.frame_view` (its stars' catalog rows, positions
     and the indices of those inside the frame): the arrays of
@@ -586,10 +606,19 @@ def verify_view(rows, g_xy, inside, t_xy, bins, radius, area_px2, others, trials
     :func:`frame_bins`) with those inside (ordered by row),
     the paper's counts (20), and the false-match probability of the frame stars
     ``others`` (:func:`chance_of_ranks` over the area ``area_px2``), the same as with
-    the list sorted by row."""
+    the list sorted by row.  A catalog star that is the brightest partner of one of the
+    ``triple`` (the candidate's own stars, which match by construction) counts for none
+    of the others: a second detection of a triangle's star confirms nothing."""
     keys = take(rows, inside)
     found = neighbours_in(bins, t_xy, take_rows(g_xy, inside), radius, keys)
-    ranks = ranks_by_key(take(found[5], others), keys)
+    chosen = take(found[5], others)
+    for i in range(triple.shape[0]):
+        if triple[i] < t_xy.shape[0]:
+            own = found[5][triple[i]]
+            for k in range(chosen.shape[0]):
+                if own >= 0 and chosen[k] == own:
+                    chosen[k] = -1
+    ranks = ranks_by_key(chosen, keys)
     probability = chance_of_ranks(ranks, inside.shape[0], radius, area_px2, trials, cuts)
     return found, paper_counts(found[0], found[1]), probability
 

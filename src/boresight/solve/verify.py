@@ -122,7 +122,9 @@ def false_match_probability(t_xy: np.ndarray, g_xy: np.ndarray, radius_px: float
     probability ``p = min(1, m·π·radius²/area)``.  The number that do is then at
     most binomial(n, p), and the tail ``P(K ≥ k)`` bounds the chance of the
     observed k.  The stars that made the candidate (its triangle) match by
-    construction: leave them out of ``t_xy``.
+    construction: leave them out of ``t_xy``.  A catalog star counts once: a frame star
+    whose brightest partner is an earlier one's adds nothing (two detections of one
+    star are one coincidence under chance, not two).
 
     Real stars are the bright ones, so the test is run with the first m of the
     predicted stars (``g_xy`` sorted brightest first) for each m in
