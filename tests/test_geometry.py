@@ -2,6 +2,7 @@
 the accuracy of angle_between where arccos fails."""
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -44,3 +45,11 @@ def test_chord_matches_distance_between_unit_vectors():
     angles = np.radians([0.0, 1.0, 10.0, 90.0, 180.0])
     chords = np.linalg.norm(unit_vectors(angles, 0.0) - unit_vectors(0.0, 0.0), axis=1)
     np.testing.assert_allclose(chord_from_angle(angles), chords, atol=1e-15)
+
+
+def test_a_pointing_that_is_not_finite_is_refused():
+    from boresight.api import InputError, camera_from_pointing
+
+    for angles in ((np.nan, 0.0, 0.0), (0.0, np.inf, 0.0), (0.0, 0.0, np.nan)):
+        with pytest.raises(InputError, match="must be finite"):
+            camera_from_pointing(*angles)

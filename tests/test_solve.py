@@ -921,6 +921,23 @@ def test_bad_settings_and_input_are_refused(catalog):
     with pytest.raises(InputError, match="positive"):
         solve_lost_in_space([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], 100, 100, 500.0, catalog,
                             position_sigma_px=[0.1, 0.0, 0.1])
+    # Settings of the wrong type or range, named (they had passed, or raised TypeError).
+    for settings, word in ((dict(triangle_stars=3.5), "triangle_stars"),
+                           (dict(verify_stars="10"), "verify_stars"),
+                           (dict(max_candidates=0), "max_candidates"),
+                           (dict(timeout_s=-1.0), "timeout_s"),
+                           (dict(deep_mag_limit=float("nan")), "deep_mag_limit")):
+        with pytest.raises(InputError, match=word):
+            SolveSettings(**settings)
+    x, y = np.array([10.0, 500.0, 900.0, 300.0]), np.array([20.0, 700.0, 100.0, 400.0])
+    with pytest.raises(InputError, match="StarCatalog"):
+        solve_lost_in_space(x, y, 1024, 768, 5000.0, None)
+    with pytest.raises(InputError, match="width=1024.5 must be a whole number"):
+        solve_lost_in_space(x, y, 1024.5, 768, 5000.0, catalog)
+    with pytest.raises(InputError, match="field of 178° across the diagonal"):
+        solve_lost_in_space(x, y, 1024, 768, 10.0, catalog)  # the focal length in mm?
+    with pytest.raises(InputError, match=r"shape \(4, 2\)"):
+        solve_lost_in_space(np.c_[x, x], np.c_[y, y], 1024, 768, 5000.0, catalog)
 
 
 def test_the_weighted_refinement_gives_a_noisy_star_its_weight():

@@ -378,6 +378,16 @@ def test_checks_are_refused_with_a_message_that_says_what_to_fix():
     with pytest.raises(InputError, match="no known constant"):
         screen_columns({"x": np.ones(3), "y": np.ones(3)},
                        [Check("a", "sum_of_squares", ("x", "y"))])
+    # A Check made in Python is held to the file's rules (it had raised KeyError later).
+    with pytest.raises(InputError, match="Check 'a' \\(a\\): function 'norm' is not one of"):
+        Check("a", "norm", ("x", "y"))
+    with pytest.raises(InputError, match="takes 4 arguments"):
+        Check("a", "quaternion_norm", ("q0", "q1"))
+    with pytest.raises(InputError, match="n_sigma must be a positive number"):
+        Check("a", "sin_cos", ("s", "c"), n_sigma=0)
+    with pytest.raises(InputError, match="time has shape \\(2,\\) for 3 samples"):
+        screen_columns({"s": np.zeros(3), "c": np.ones(3)}, [Check("a", "sin_cos", ("s", "c"))],
+                       time=[0.0, 1.0])
 
 
 def test_the_cofactor_check_sees_sign_flips_and_swaps_that_no_norm_sees():

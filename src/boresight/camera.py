@@ -72,7 +72,13 @@ class CameraModel:
         if not (isinstance(self.focal_length_px, _NUMBERS)
                 and math.isfinite(self.focal_length_px) and self.focal_length_px > 0):
             raise InputError(f"focal_length_px={self.focal_length_px!r} must be positive")
-        if int(self.width) < 1 or int(self.height) < 1:
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if (isinstance(value, bool) or not isinstance(value, _NUMBERS)
+                    or not math.isfinite(value) or value != int(value)):
+                raise InputError(f"{name}={value!r} must be a whole number of pixels")
+            object.__setattr__(self, name, int(value))
+        if self.width < 1 or self.height < 1:
             raise InputError(f"frame size {self.width}x{self.height} must be at least 1x1")
         if self.parity not in (1, -1):
             raise InputError(f"parity={self.parity!r} must be +1 or -1")

@@ -7,6 +7,8 @@ expect.  Angles are radians.
 
 import numpy as np
 
+from boresight.errors import InputError
+
 
 def unit_vectors(ra_rad, dec_rad) -> np.ndarray:
     """Return the unit vectors of equatorial directions (paper 000, formula (5)).
@@ -110,6 +112,10 @@ def camera_from_pointing(ra_rad: float, dec_rad: float, roll_rad: float) -> np.n
     >>> (R @ [0.0, 0.0, 1.0]).round(12) + 0.0    # north is up: -y
     array([ 0., -1.,  0.])
     """
+    if not all(np.isfinite(np.asarray(v, dtype=float)).all()
+               for v in (ra_rad, dec_rad, roll_rad)):
+        raise InputError(f"pointing ({ra_rad!r}, {dec_rad!r}, {roll_rad!r}) rad: the right "
+                         "ascension, declination and roll must be finite")
     axis = unit_vectors(ra_rad, dec_rad)
     east = np.array([-np.sin(ra_rad), np.cos(ra_rad), 0.0])
     north = np.cross(axis, east)

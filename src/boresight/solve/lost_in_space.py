@@ -71,6 +71,7 @@ import numpy as np
 from scipy.special import pdtrc  # pdtrc(k, m) = P(X > k), X ~ Poisson(m)
 
 from boresight.camera import CameraModel
+from boresight.catalog.starcatalog import StarCatalog
 from boresight.errors import InputError
 from boresight.solve import outcome
 from boresight.solve.refine import ITERATIONS
@@ -78,6 +79,10 @@ from boresight.solve.solution import Solution, solved, stage_times
 from boresight.solve.verify import BRIGHTEST_CUTS
 
 CRITERIA = ("probability", "paper")
+
+MAX_FIELD_RAD = math.radians(120.0)
+"""The widest field a solve takes, across the frame's diagonal: a pinhole camera's
+image (18) of a field near 180° is unbounded, and the mission's widest is 60°."""
 TRIANGLE_ORDERS = ("cheapest", "paper")
 
 QUICK_TEST_STARS = 20
@@ -240,8 +245,20 @@ class SolveSettings:
                              f"{TRIANGLE_ORDERS}")
         if self.parity not in (None, 1, -1):
             raise InputError(f"parity={self.parity!r} must be +1, -1 or None (both)")
-        if self.triangle_stars < 3 or self.verify_stars < 3:
-            raise InputError("triangle_stars and verify_stars must be at least 3")
+        for name, least in (("triangle_stars", 3), ("verify_stars", 3), ("max_candidates", 1)):
+            value = getattr(self, name)
+            if (isinstance(value, bool) or not isinstance(value, int | np.integer)
+                    or value < least):
+                raise InputError(f"{name}={value!r} must be a whole number of at least {least}")
+        if self.timeout_s is not None and not (
+                isinstance(self.timeout_s, int | float | np.number) and self.timeout_s > 0):
+            raise InputError(f"timeout_s={self.timeout_s!r} must be a positive number of "
+                             "seconds, or None for none")
+        if self.deep_mag_limit is not None and not (
+                isinstance(self.deep_mag_limit, int | float | np.number)
+                and math.isfinite(self.deep_mag_limit)):
+            raise InputError(f"deep_mag_limit={self.deep_mag_limit!r} must be a finite G "
+                             "magnitude, or None for the catalog's own limit")
         if not (isinstance(self.focal_length_tolerance, int | float | np.number)
                 and 0 <= self.focal_length_tolerance <= MAX_FOCAL_LENGTH_TOLERANCE):
             raise InputError(f"focal_length_tolerance={self.focal_length_tolerance!r} must "
@@ -310,7 +327,7 @@ def solve_lost_in_space(x, y, width: int, height: int, focal_length_px: float, c
     if len(x) < 3:
         x, y, sigma = _plain(x, y, sigma)
         _refuse_bad(frame.stars_table(x, y, sigma)[0])
-        CameraModel(float(focal_length_px), int(width), int(height), principal_point_px)
+        CameraModel(float(focal_length_px), width, height, principal_point_px)
         return Solution("too_few_stars", timing_ms=stage_times(0.0, 0.0, 0.0, started))
     camera, plan = _plan(catalog, (focal_length_px, width, height, principal_point_px),
                          settings, len(x))
@@ -385,10 +402,21 @@ def _plan(catalog, given: tuple, settings: SolveSettings, stars: int):
             and (centre is None or type(centre) is tuple) and last[1] == given
             and last[0]() is catalog):
         return last[4], last[5]
+    if not isinstance(catalog, StarCatalog):
+        raise InputError(f"catalog={type(catalog).__name__}: give the StarCatalog of "
+                         "boresight.api.load_catalog()")
     kept = _PLANS.get(catalog)
     if kept is None:
         kept = _PLANS.setdefault(catalog, {})
-    camera = CameraModel(float(given[0]), int(given[1]), int(given[2]), centre)
+    camera = CameraModel(float(given[0]), given[1], given[2], centre)
+    half_diagonal = math.atan(math.hypot(camera.width, camera.height) / 2
+                              / camera.focal_length_px)
+    if 2 * half_diagonal > MAX_FIELD_RAD:
+        field = math.degrees(2 * half_diagonal)
+        raise InputError(f"focal_length_px={camera.focal_length_px!r} with a {camera.width}x"
+                         f"{camera.height} frame is a field of {field:.0f}° across the "
+                         f"diagonal; the solve takes pinhole fields up to "
+                         f"{math.degrees(MAX_FIELD_RAD):.0f}° (is the focal length in pixels?)")
     key = (camera, settings, quick_stars)
     plan = kept.get(key)
     if plan is None:
@@ -605,7 +633,11 @@ def _vector(values, name: str) -> np.ndarray:
             and values.flags.carray):
         return values
     try:
-        vector = np.asarray(values, dtype=np.float64).ravel()
+        vector = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError) as error:
         raise InputError(f"{name} must be numbers: {error}") from None
+    if vector.ndim > 1 and sum(size > 1 for size in vector.shape) > 1:
+        raise InputError(f"{name} must be one value a star; got an array of shape "
+                         f"{vector.shape} (x and y are given apart)")
+    vector = vector.ravel()
     return vector if vector.flags.carray else vector.copy()

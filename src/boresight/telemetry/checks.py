@@ -115,6 +115,14 @@ class Check:
     expression: str | None = None
     transform: np.ndarray | None = field(default=None, compare=False)
 
+    def __post_init__(self):
+        fields = _checked_fields(f"Check {self.name!r}", self.name, self.function,
+                                 self.arguments, self.tolerance, self.expected, self.n_sigma,
+                                 self.filter, self.window, self.restore, self.expression,
+                                 self.transform)
+        for key, value in fields.items():
+            object.__setattr__(self, key, value)
+
 
 def read_checks(path) -> list[Check]:
     """Read and check a checks file (TOML, a list of ``[[check]]`` tables)."""
@@ -146,7 +154,23 @@ def parse_check(table: dict, where: str = "check") -> Check:
     for key in ("name", "function", "arguments"):
         if key not in table:
             raise InputError(f"{where}: missing '{key}'")
-    name, function, arguments = table["name"], table["function"], table["arguments"]
+    arguments = table["arguments"]
+    if not isinstance(arguments, list):
+        raise InputError(f"{where} ({table['name']}): arguments must be a list of column "
+                         "names")
+    fields = _checked_fields(where, table["name"], table["function"], tuple(arguments),
+                             table.get("tolerance"), table.get("expected"),
+                             table.get("n_sigma"), table.get("filter"), table.get("window"),
+                             table.get("restore", False), table.get("expression"),
+                             table.get("transform"))
+    return Check(**fields)
+
+
+def _checked_fields(where, name, function, arguments, tolerance, expected, n_sigma, filter_,
+                    window, restore, expression, transform) -> dict:
+    """A :class:`Check`'s fields, each checked (the message starts with ``where``) and
+    made its type: what :func:`parse_check` reads from a file and what ``Check(...)``
+    is given in Python are held to the same rules."""
     if not (isinstance(name, str) and name.strip(". ") and name != "rejected"
             and not set(name) & set(',/\\\0')):
         raise InputError(f"{where}: name {name!r} must be a non-empty string without commas "
@@ -155,11 +179,10 @@ def parse_check(table: dict, where: str = "check") -> Check:
     if function not in FUNCTION_ARGUMENTS:
         raise InputError(f"{where} ({name}): function {function!r} is not one of "
                          f"{sorted(FUNCTION_ARGUMENTS)}")
-    if not (isinstance(arguments, list) and arguments
+    if not (isinstance(arguments, tuple | list) and arguments
             and all(isinstance(a, str) and a for a in arguments)):
         raise InputError(f"{where} ({name}): arguments must be a list of column names")
     _check_count(function, arguments, f"{where} ({name})")
-    expression = table.get("expression")
     if function == "expression":
         if not isinstance(expression, str):
             raise InputError(f"{where} ({name}): function 'expression' needs "
@@ -167,22 +190,18 @@ def parse_check(table: dict, where: str = "check") -> Check:
         compile_expression(expression, arguments)
     elif expression is not None:
         raise InputError(f"{where} ({name}): 'expression' is only for function = 'expression'")
-    tolerance = _positive(table, "tolerance", where, name)
-    n_sigma = _positive(table, "n_sigma", where, name)
-    expected = table.get("expected")
-    if expected is not None and not (isinstance(expected, int | float)
+    tolerance = _positive(tolerance, "tolerance", where, name)
+    n_sigma = _positive(n_sigma, "n_sigma", where, name)
+    if expected is not None and not (isinstance(expected, int | float | np.number)
                                      and np.isfinite(expected)):
         raise InputError(f"{where} ({name}): expected must be a number")
-    filter_ = table.get("filter")
     if filter_ is not None and filter_ not in FILTERS:
         raise InputError(f"{where} ({name}): filter {filter_!r} is not one of {FILTERS}")
-    window = table.get("window")
-    if window is not None and not (isinstance(window, int) and window >= 3 and window % 2):
+    if window is not None and not (isinstance(window, int | np.integer) and window >= 3
+                                   and window % 2):
         raise InputError(f"{where} ({name}): window must be an odd number of samples ≥ 3")
-    restore = table.get("restore", False)
-    if not isinstance(restore, bool):
+    if not isinstance(restore, bool | np.bool_):
         raise InputError(f"{where} ({name}): restore must be true or false")
-    transform = table.get("transform")
     if transform is not None:
         if function != "gravity_meridian":
             raise InputError(f"{where} ({name}): 'transform' is only for gravity_meridian")
@@ -193,10 +212,11 @@ def parse_check(table: dict, where: str = "check") -> Check:
         if transform is None or transform.shape != (3, 3) or not np.all(np.isfinite(transform)):
             raise InputError(f"{where} ({name}): transform must be a 3×3 matrix of numbers, "
                              "[[a, b, c], [d, e, f], [g, h, i]]")
-    return Check(name, function, tuple(arguments), tolerance,
-                 None if expected is None else float(expected),
-                 5.0 if n_sigma is None else n_sigma, filter_, window, restore, expression,
-                 transform)
+    return dict(name=name, function=function, arguments=tuple(arguments),
+                tolerance=tolerance, expected=None if expected is None else float(expected),
+                n_sigma=5.0 if n_sigma is None else n_sigma, filter=filter_,
+                window=None if window is None else int(window), restore=bool(restore),
+                expression=expression, transform=transform)
 
 
 def compile_expression(expression: str, names):
@@ -262,10 +282,10 @@ def _check_count(function, arguments, where):
         raise InputError(f"{where}: an argument is named twice: {list(arguments)}")
 
 
-def _positive(table, key, where, name):
-    value = table.get(key)
+def _positive(value, key, where, name):
     if value is None:
         return None
-    if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
+    if not (isinstance(value, int | float | np.number) and not isinstance(value, bool)
+            and np.isfinite(value) and value > 0):
         raise InputError(f"{where} ({name}): {key} must be a positive number, got {value!r}")
     return float(value)

@@ -518,8 +518,11 @@ def _time_axis(time, n: int) -> np.ndarray | None:
     if time is None:
         return None
     time = np.asarray(time, dtype=np.float64)
+    if time.shape != (n,):
+        raise InputError(f"time has shape {time.shape} for {n} samples; give one time a "
+                         "sample (or none: the sample index)")
     from boresight.telemetry.kernels import strictly_increasing  # numba, when needed
 
-    if len(time) != n or not strictly_increasing(time):
+    if not strictly_increasing(time):
         return None
     return time
