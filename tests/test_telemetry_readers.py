@@ -155,7 +155,8 @@ def test_px4_damaged_log_warns_and_keeps_the_rest(px4_path, tmp_path):
 
 @pytest.mark.real_data
 def test_px4_topics_must_be_named(px4_path):
-    with pytest.raises(InputError, match=r"topics=.*vehicle_attitude \(6461 samples, 93\.7 Hz\)"):
+    with pytest.raises(InputError,
+                       match=r"--topic NAME.*topics=.*vehicle_attitude \(6461 samples, 93\.7 Hz\)"):
         read_table(px4_path)
     with pytest.raises(InputError, match="no topic 'vehicle_atitude'.*vehicle_attitude"):
         read_table(px4_path, topics=["vehicle_atitude"])

@@ -85,9 +85,10 @@ def read_ulog(path: Path, topics, time_column) -> Table:
     found = {(data.name, data.multi_id): data for data in ulog.data_list}
     if specs is None:
         if len(found) != 1:
-            raise InputError(f"{path}: a ULog log holds topics at different rates; pass "
-                             f"topics=['name', ...] (the first sets the rows). Topics: "
-                             f"{_topic_listing(ulog)}")
+            raise InputError(f"{path}: a ULog log holds topics at different rates; choose "
+                             "them (--topic NAME, repeated, on the command line; "
+                             "topics=['name', ...] in Python; the first sets the rows). "
+                             f"Topics: {_topic_listing(ulog)}")
         (data,) = found.values()
         specs = [(_topic_label(data), data.name, data.multi_id)]
     missing = [spec for spec, name, instance in specs if (name, instance) not in found]
