@@ -1369,7 +1369,8 @@ def test_the_compiled_solve_stays_within_its_arrays(catalog, tmp_path):
     """With numba's bounds checks on (NUMBA_BOUNDSCHECK=1, compiled afresh: about 100 s)
     the solve indexes no array past its end, on a 60° field of random dots, where most
     sides pass the pair catalog's 10° and fainter stars join the triples (one had
-    written a quick-test star past the end of its list), and on a solved 11.5° frame;
+    written a quick-test star past the end of its list), on six stars, fewer than the
+    ten that form triangles (the search had read a seventh), and on a solved 11.5° frame;
     and it finds what the unchecked code finds."""
     import json
     import os
@@ -1381,12 +1382,13 @@ def test_the_compiled_solve_stays_within_its_arrays(catalog, tmp_path):
     camera = CameraModel(5100.0, 1024, 768)
     R = camera_from_pointing(np.radians(84.0), np.radians(-3.0), 0.0)
     stars = detect_stars(simulate_frame(catalog, camera, R, seed=1).to_frame())
-    lists = [wide, (stars.x[:40], stars.y[:40], 5100.0)]
+    few = (rng.uniform(0, 1024, 6), rng.uniform(0, 768, 6), 5000.0)  # below triangle_stars
+    lists = [wide, (stars.x[:40], stars.y[:40], 5100.0), few]
     expected = []
     for x, y, focal in lists:
         s = solve_lost_in_space(x, y, 1024, 768, focal, catalog)
         expected.append([s.status, s.triangles, s.candidates])
-    assert [status for status, _, _ in expected] == ["no_match", "solved"]
+    assert [status for status, _, _ in expected] == ["no_match", "solved", "no_match"]
     assert expected[0][1] > 20  # the wide field's search reached fainter stars
     done = subprocess.run(
         [sys.executable, "-c", _BOUNDS_CHECKED_SOLVE],

@@ -347,8 +347,10 @@ def search_triples(xy, focal_px, cx, cy, width, height, tolerance, relative, lar
                 i1, i0 = i1 + 1, 0
                 if i1 >= i2:
                     i2, i1 = i2 + 1, 1
-                    if i2 >= count or triangles >= budget:
+                    if triangles >= budget:
                         break
+            if i2 >= count:  # (with no more stars than triangle_stars, at once)
+                break
             fainter = (i2, i1, i0)
         if i2 < brightest:  # one of the first triples: its sides are made
             d01, p01 = angle[i0, i1], px[i0, i1]
