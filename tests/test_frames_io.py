@@ -135,3 +135,17 @@ def test_bad_frames_raise_a_clear_error_and_exit_2(tmp_path, capsys, name, make,
     assert str(path) in str(error.value)
     assert main(["detect", str(path)]) == 2
     assert words in capsys.readouterr().err
+
+
+def test_a_tiff_of_several_frames_is_refused_and_a_preview_page_ignored(tmp_path, pattern):
+    """Pages of the first one's size are more frames, refused as a FITS cube is; a smaller
+    page after it (a preview) leaves the frame as it is."""
+    stack = tmp_path / "stack.tif"
+    tifffile.imwrite(stack, pattern.astype(np.uint16))
+    tifffile.imwrite(stack, pattern.astype(np.uint16), append=True)
+    with pytest.raises(InputError, match="holds 2 frames"):
+        read_frame(stack)
+    previewed = tmp_path / "previewed.tif"
+    tifffile.imwrite(previewed, pattern.astype(np.uint16))
+    tifffile.imwrite(previewed, pattern[::4, ::4].astype(np.uint16), append=True)
+    np.testing.assert_array_equal(read_frame(previewed).pixels, pattern.astype(np.float32))

@@ -177,11 +177,17 @@ def _read_tiff(path: Path) -> Frame:
     try:
         with tifffile.TiffFile(path) as tif:
             page = tif.pages[0]
+            # Pages of the first one's size are more frames (a stack); smaller ones are
+            # previews of it.
+            frames = sum(other.shape == page.shape for other in tif.pages)
             data = page.asarray()
             bits = page.bitspersample
             stamp = page.tags.get("DateTime")
     except Exception as exc:  # tifffile raises TiffFileError, ValueError, ...
         raise InputError(f"{path}: not a readable TIFF file ({exc})") from exc
+    if frames > 1:
+        raise InputError(f"{path}: the TIFF holds {frames} frames of {page.shape}; give a "
+                         "single frame (one file a frame)")
     if data.ndim == 3 and data.shape[0] in (3, 4) and data.shape[2] not in (3, 4):
         data = np.moveaxis(data, 0, -1)  # planar RGB
     bit_depth = int(bits) if data.dtype.kind in "ui" else 0
