@@ -131,3 +131,26 @@ def test_solve_exit_codes_for_no_match_and_bad_input(tmp_path, capsys):
         code, out, err = run(capsys, "solve", "--stars", dots, "--width", 1024, "--height", 768,
                              "--focal-length-px", 11000, "--plot", plot)
         assert code == 2 and word in err and not out, plot  # refused before the solve
+
+
+def test_a_batch_goes_on_past_a_frame_it_cannot_read(tmp_path, capsys):
+    """Many frames: one JSON line each, in order; an unreadable one gets status
+    "bad_input" with the reason, the others are still solved, and the exit code is 2."""
+    frames = []
+    for seed, (ra, dec) in enumerate([(84.0, -3.0), (230.0, 40.0)]):
+        image = tmp_path / f"frame{seed}.fits"
+        run(capsys, "simulate", "-o", image, "--ra-deg", ra, "--dec-deg", dec,
+            "--focal-length-px", 5100, "--seed", seed)
+        frames.append(image)
+    broken = tmp_path / "broken.png"
+    broken.write_bytes(b"not an image")
+    code, out, err = run(capsys, "solve", frames[0], broken, frames[1], "--focal-length-px",
+                         5100)
+    lines = [json.loads(line) for line in out.splitlines()]
+    assert code == 2 and [line["status"] for line in lines] == ["solved", "bad_input", "solved"]
+    assert lines[1]["input"] == str(broken) and "not a readable image" in lines[1]["error"]
+    assert "1 of 3 frames could not be read" in err
+    for line, image in zip((lines[0], lines[2]), frames, strict=True):
+        ra, dec, _ = np.degrees(read_truth(image.with_suffix(".truth.json")).pointing_rad())
+        assert abs(line["dec_deg"] - dec) * 3600 < 1.0  # arcsec
+        assert abs((line["ra_deg"] - ra + 180) % 360 - 180) * 3600 * np.cos(np.radians(dec)) < 1

@@ -102,7 +102,7 @@ def run_solve(args) -> int:
     catalog = load_catalog()
     jobs = [("stars", args.stars)] if args.stars else [("frame", f) for f in args.frames]
     many = len(jobs) > 1
-    all_solved = True
+    all_solved, unreadable = True, 0
     started = time.perf_counter()
     for number, (kind, path) in enumerate(jobs, 1):
         frame = None
@@ -112,9 +112,20 @@ def run_solve(args) -> int:
             x, y, sigma = read_star_list(path)
             width, height, stars = args.width, args.height, None
         else:
-            frame = read_frame(path)
-            detect = detect_stars_fast if args.fast else detect_stars
-            stars = detect(frame, threshold_sigma=args.threshold_sigma, defects=defects)
+            try:
+                frame = read_frame(path)
+                detect = detect_stars_fast if args.fast else detect_stars
+                stars = detect(frame, threshold_sigma=args.threshold_sigma, defects=defects)
+            except InputError as error:
+                if not many:
+                    raise
+                # One bad file of a batch: said in its line and on stderr, the rest solved.
+                unreadable += 1
+                print(json.dumps({"input": str(path), "status": "bad_input",
+                                  "error": str(error)}), flush=True)
+                print(f"boresight: error: {error}", file=sys.stderr)
+                _progress(number, len(jobs), started, "bad_input")
+                continue
             x, y, width, height = stars.x, stars.y, frame.width, frame.height
             sigma = stars.position_sigma_px()
         solution = solve_lost_in_space(x, y, width, height, args.focal_length_px, catalog,
@@ -134,6 +145,10 @@ def run_solve(args) -> int:
             plot_solution(solution, catalog, args.plot, frame=frame, stars=stars or _xy(x, y),
                           width=width, height=height)
             print(f"boresight: wrote {args.plot}", file=sys.stderr)
+    if unreadable:
+        print(f"boresight: {unreadable} of {len(jobs)} frames could not be read (status "
+              "\"bad_input\" in their lines)", file=sys.stderr)
+        return 2
     return 0 if all_solved else 1
 
 
