@@ -95,6 +95,7 @@ def test_pairs_in_paper_numbering(capsys, catalog):
     (["catalog", "pairs", "2", "1"], "LOW"),
     (["catalog", "build", "--mag-limit", "12"], "mag_limit"),
     (["catalog", "build", "--max-separation-deg", "0"], "max_separation"),
+    (["catalog", "cone", "10", "10", "3", "--mag-limit", "nan"], "mag_limit nan"),
 ])
 def test_bad_input_exits_2_with_a_message_naming_it(capsys, argv, word):
     code, out, err = run(capsys, *argv)
@@ -104,7 +105,8 @@ def test_bad_input_exits_2_with_a_message_naming_it(capsys, argv, word):
 
 
 @pytest.mark.parametrize("argv", [["catalog", "cone", "abc", "1", "1"], ["nonsense"], [],
-                                  ["catalog"], ["catalog", "build", "--json", "extra"]])
+                                  ["catalog"], ["catalog", "build", "--json", "extra"],
+                                  ["catalog", "pairs", "5", "5.001", "--limit", "-3"]])
 def test_bad_usage_exits_2(capsys, argv):
     code, _, err = run(capsys, *argv)
     assert code == 2 and "usage" in err

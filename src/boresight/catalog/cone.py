@@ -110,7 +110,10 @@ class ConeIndex:
 
     def count_brighter(self, mag_limit: float) -> int:
         """How many rows are brighter than ``mag_limit`` (they are the first ones)."""
-        return int(np.searchsorted(self._magnitudes, float(mag_limit), side="left"))
+        limit = float(mag_limit)
+        if limit != limit:  # NaN sorts after every magnitude: it would keep them all
+            raise InputError("mag_limit nan must be a G magnitude (or None for no limit)")
+        return int(np.searchsorted(self._magnitudes, limit, side="left"))
 
     def _brighter_tree(self, mag_limit: float):
         count = self.count_brighter(mag_limit)

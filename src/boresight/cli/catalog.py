@@ -43,14 +43,14 @@ def register(commands) -> None:
     cone.add_argument("radius_deg", type=float, metavar="RADIUS", help="radius, degrees")
     cone.add_argument("--mag-limit", type=float, default=None,
                       help="keep stars with G below this (default: all, G < 10)")
-    cone.add_argument("--limit", type=int, default=None, help="print at most this many rows")
+    cone.add_argument("--limit", type=_count, default=None, help="print at most this many rows")
     _add_format_options(cone)
     cone.set_defaults(run=run_cone)
 
     pairs = sub.add_parser("pairs", help="pairs of the distance catalog with d in [LOW, HIGH]")
     pairs.add_argument("low_deg", type=float, metavar="LOW", help="smallest d, degrees")
     pairs.add_argument("high_deg", type=float, metavar="HIGH", help="largest d, degrees")
-    pairs.add_argument("--limit", type=int, default=None, help="print at most this many rows")
+    pairs.add_argument("--limit", type=_count, default=None, help="print at most this many rows")
     _add_build_options(pairs)
     _add_format_options(pairs)
     pairs.set_defaults(run=run_pairs)
@@ -154,6 +154,18 @@ def _print_rows(args, columns: dict, formats: dict, total: int, what: str) -> No
         print_table(columns, formats)
         shown = len(next(iter(columns.values())))
         print(f"# {total} {what}" + (f", {shown} shown" if shown < total else ""))
+
+
+def _count(text: str) -> int:
+    """A --limit: a whole number of rows, 0 or more (a negative one would slice rows off
+    the end)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a count of rows (0 or more)")
+    return value
 
 
 def _direction(ra_deg: float, dec_deg: float) -> np.ndarray:
