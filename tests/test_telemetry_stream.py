@@ -136,6 +136,8 @@ def test_screen_stream_takes_pieces_and_refuses_what_it_cannot_use():
         list(stream.feed({"q0": t}, t))
     with pytest.raises(InputError, match="time with every piece"):
         list(stream.feed(columns))
+    with pytest.raises(InputError, match="time has shape \\(10,\\) for a piece of 3000 rows"):
+        list(stream.feed(columns, t[:10]))
     with pytest.raises(InputError, match="block_rows"):
         StreamScreen(CHECKS, block_rows=0)
     with pytest.raises(InputError, match="no checks"):

@@ -179,7 +179,12 @@ class StreamScreen:
             raise InputError("give time with every piece or with none")
         self._without_time = time is None
         n = lengths.pop()
-        self._pieces.append((piece, None if time is None else np.asarray(time, np.float64)))
+        if time is not None:
+            time = np.asarray(time, np.float64)
+            if time.shape != (n,):
+                raise InputError(f"time has shape {time.shape} for a piece of {n} rows; give "
+                                 "one time a row")
+        self._pieces.append((piece, time))
         self._rows += n
         yield from self._ready(final=False)
 
